@@ -1,0 +1,22 @@
+# Root config. Every key is documented in docs/config.md.
+defaults:
+  - env: pendulum
+  - approximator: nrbf
+  - model: known
+  - policy: value_gradient
+  - learner: ct_td
+  - init: zero
+  - logger: tensorboard
+  - _self_
+  - experiment: pendulum_thesis
+
+task: pendulum        # which module of torch_ctrl/experiments runs
+seed: 0               # learner i of the population uses seed + i
+population: 1         # independent learners run as one tensor batch
+trials: 20            # trials per learner
+device: cpu
+dtype: float32        # float64 for exact comparisons
+
+hydra:
+  job:
+    chdir: false

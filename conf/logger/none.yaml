@@ -1,0 +1,4 @@
+tensorboard: false
+figures: false
+checkpoint_every: 0
+progress_every: 0

@@ -1,0 +1,13 @@
+"""The errors torch_ctrl raises on bad input and failed runs; each message names the problem."""
+
+
+class ConfigError(ValueError):
+    """A configuration value is out of range, of the wrong kind, or inconsistent with another."""
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is damaged, truncated, or does not match the configuration."""
+
+
+class DivergenceError(RuntimeError):
+    """Learning produced a non-finite value (weights, TD error, model); the run stopped."""
