@@ -1,0 +1,1 @@
+"""Plants as pure, batched torch functions (leading population dimension P)."""

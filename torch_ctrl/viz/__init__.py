@@ -1,0 +1,1 @@
+"""Matplotlib figures: functions that return a Figure."""
