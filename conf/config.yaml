@@ -20,3 +20,4 @@ dtype: float32        # float64 for exact comparisons
 hydra:
   job:
     chdir: false
+resume: null          # path of a checkpoint.pt to continue from

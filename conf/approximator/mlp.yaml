@@ -1,0 +1,5 @@
+# Value function: tanh MLP (appendix C); periodic inputs encoded as cos/sin.
+_target_: torch_ctrl.approximators.MLP
+hidden: [64, 64]      # widths of the tanh hidden layers
+output_init: zero     # zero: V starts at 0 like the thesis NRBF; uniform: like hidden layers
+output_scale: 1.0     # output multiplier

@@ -1,0 +1,9 @@
+# Value-gradient greedy policy (eq. 3.20) with filtered exploration (eq. 3.37-3.38).
+c: 0.1                # action cost weight of eq. 3.19
+exploration:
+  enabled: true
+  tau_n: 0.5          # noise filter time constant, s
+  sigma_0: 0.5        # maximal noise amplitude
+  v0: -1.0            # value at (and below) which sigma = sigma_0
+  v1: 1.0             # value at (and above) which sigma = 0
+  schedule: value     # value: eq. 3.38; linear_decay: also times (1 - trial/trials) (sec. 7.3)

@@ -1,0 +1,59 @@
+"""The one interface every function approximator implements.
+
+An approximator holds the parameters of a whole population of ``P`` independent learners: every
+parameter tensor has a leading dimension ``P``, and learner ``i``'s output depends only on row
+``i`` of each parameter and of the input. It maps inputs ``x`` of shape ``(P, B, in_dim)`` (``B``
+query points per learner) to outputs of shape ``(P, B, out_dim)``. Because the learners are
+independent, ``torch.autograd.grad(y.sum(), (x, *params))`` gives every learner's own gradients
+(value gradient dV/dx, eq. 3.18; eligibility input dV/dw, eq. 3.29) in one call (DESIGN 2.2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+
+class Approximator(nn.Module):
+    """Population-batched function approximator ``(P, B, in_dim) -> (P, B, out_dim)``.
+
+    Subclasses set ``population``, ``in_dim``, ``out_dim``, ``periodic`` and implement
+    ``forward`` and ``reset_parameters``.
+    """
+
+    population: int
+    in_dim: int
+    out_dim: int
+    periodic: tuple[bool, ...]
+
+    def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
+        """Draw learner ``i``'s initial parameters from ``generators[i]`` (DESIGN 2.1)."""
+        raise NotImplementedError
+
+    def check_input(self, x: torch.Tensor) -> None:
+        """Raise ``ValueError`` naming the expected shape if ``x`` is not ``(P, B, in_dim)``."""
+        if x.dim() != 3 or x.shape[0] != self.population or x.shape[2] != self.in_dim:
+            raise ValueError(f"{type(self).__name__} expects input of shape (P={self.population}, "
+                             f"B, in_dim={self.in_dim}), got {tuple(x.shape)}")
+
+
+def wrap_angle(d: torch.Tensor) -> torch.Tensor:
+    """Shortest signed angular difference in ``[-pi, pi)`` (thesis section 5.4).
+
+    Its derivative is 1 everywhere except at the wrap point, which is the sign correction the
+    thesis's algorithm of section 5.4 applies by hand; autograd gets it for free.
+    """
+    return torch.remainder(d + torch.pi, 2 * torch.pi) - torch.pi
+
+
+def as_per_dim(value: float | Sequence[float], n: int, name: str) -> list[float]:
+    """Broadcast a scalar or a length-``n`` list to a list of ``n`` floats."""
+    if isinstance(value, (int, float)):
+        return [float(value)] * n
+    values = [float(v) for v in value]
+    if len(values) != n:
+        raise ValueError(f"{name} must have {n} entries (one per input dimension), got "
+                         f"{len(values)}")
+    return values

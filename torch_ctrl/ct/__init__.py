@@ -1,0 +1,1 @@
+"""Continuous-time reinforcement learning (thesis chapter 3)."""

@@ -1,0 +1,70 @@
+"""Exploration by low-pass filtered Gaussian noise (thesis section 3.4, eq. 3.37-3.38).
+
+The filter ``tau_n dn/dt = -n + N(t)`` is discretised with forward Euler and one standard normal
+draw ``N`` per learner step: ``n <- n + (dt/tau_n)(-n + N)``. Its stationary standard deviation is
+``sqrt(dt / (2 tau_n - dt))`` (0.142 for the thesis's ``dt = 0.02``, ``tau_n = 0.5``): the noise
+level depends on ``dt``, as the thesis's discretisation does. The amplitude is scaled by the value
+(eq. 3.38): ``sigma = sigma_0 clip((V_1 - V) / (V_1 - V_0), 0, 1)``, full exploration in poor
+states and none in good ones. ``schedule="linear_decay"`` (section 7.3) multiplies ``sigma`` by
+``1 - trial / trials``, reaching zero at the last trial.
+
+Each learner's normal draws come from its own generator, pre-drawn one trial at a time, so a
+learner sees the same noise whatever population it runs in (DESIGN 2.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+
+class FilteredNoise:
+    """Per-learner filtered noise ``n(t)`` of dimension ``action_dim`` with value-scaled
+    ``sigma``."""
+
+    def __init__(self, population: int, action_dim: int, dt: float, tau_n: float,
+                 sigma_0: float, v0: float, v1: float, steps_per_trial: int,
+                 generators: Sequence[torch.Generator], dtype: torch.dtype,
+                 device: torch.device | str = "cpu", schedule: str = "value",
+                 trials: int = 1) -> None:
+        if schedule not in ("value", "linear_decay"):
+            raise ValueError(f"schedule must be 'value' or 'linear_decay', got {schedule!r}")
+        self.dt, self.tau_n, self.sigma_0, self.v0, self.v1 = dt, tau_n, sigma_0, v0, v1
+        self.schedule, self.trials = schedule, trials
+        self.generators = generators
+        self.steps_per_trial = steps_per_trial
+        self.n = torch.zeros(population, action_dim, dtype=dtype, device=device)
+        self.draws = torch.zeros(population, steps_per_trial, action_dim, dtype=dtype,
+                                 device=device)
+        self.cursor = torch.zeros(population, dtype=torch.long, device=device)
+        self.reset(torch.ones(population, dtype=torch.bool, device=device))
+
+    def reset(self, mask: torch.Tensor) -> None:
+        """New trial for learners in ``mask``: ``n = 0`` and a fresh block of normal draws."""
+        for i in mask.nonzero().flatten().tolist():
+            self.draws[i] = torch.randn(self.draws.shape[1:], generator=self.generators[i],
+                                        dtype=torch.float64).to(self.draws.dtype)
+        self.n[mask] = 0
+        self.cursor[mask] = 0
+
+    def sigma(self, value: torch.Tensor, trial: torch.Tensor) -> torch.Tensor:
+        """Exploration amplitude (eq. 3.38), times the trial schedule: ``(P,)``."""
+        s = self.sigma_0 * ((self.v1 - value) / (self.v1 - self.v0)).clamp(0, 1)
+        if self.schedule == "linear_decay":
+            s = s * (1 - trial.to(s.dtype) / self.trials).clamp(min=0)
+        return s
+
+    def advance(self) -> torch.Tensor:
+        """One Euler step of the filter (eq. 3.37); returns the new ``n``: ``(P, action_dim)``."""
+        idx = self.cursor.clamp(max=self.steps_per_trial - 1)
+        big_n = self.draws[torch.arange(len(idx), device=idx.device), idx]
+        self.n = self.n + (self.dt / self.tau_n) * (big_n - self.n)
+        self.cursor += 1
+        return self.n
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return {"n": self.n, "draws": self.draws, "cursor": self.cursor}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        self.n, self.draws, self.cursor = state["n"], state["draws"], state["cursor"]

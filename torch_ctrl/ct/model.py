@@ -1,0 +1,40 @@
+"""Dynamics models that supply the model gain ``df/du`` to the value-gradient policy (eq. 3.20).
+
+The policy needs only ``(df/du)^T dV/dx`` at ``u = 0``: a vector-Jacobian product, which autograd
+computes in one backward pass through ``f`` (DESIGN 2.2). ``KnownModel`` differentiates the
+system's own ``f``; learned models (``torch_ctrl.ct.learned_model``) differentiate their network.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import torch
+
+
+class DynamicsSystem(Protocol):
+    action_dim: int
+
+    def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor: ...
+
+
+class KnownModel:
+    """The true dynamics ``f(x, u)`` of the system; nothing to learn."""
+
+    learns = False
+
+    def __init__(self, system: DynamicsSystem) -> None:
+        self.system = system
+
+    def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``f(x, u)``."""
+        return self.system.f(x, u)
+
+    def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """``(df/du)^T a`` at ``u = 0`` for a ``(P, n)`` covector ``a`` (eq. 3.18): ``(P, m)``."""
+        u = torch.zeros(x.shape[0], self.system.action_dim, dtype=x.dtype, device=x.device,
+                        requires_grad=True)
+        with torch.enable_grad():
+            y = self.predict(x.detach(), u)
+            (g,) = torch.autograd.grad((y * a.detach()).sum(), u)
+        return g

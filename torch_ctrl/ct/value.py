@@ -1,0 +1,114 @@
+"""Continuous-time TD learning of the value function with exponential eligibility traces
+(thesis sections 3.2.1 and 3.3.1).
+
+The learner updates the *past* estimate: at time ``t`` it knows ``x(t - dt)`` and ``x(t)`` and
+uses the weights ``w(t - dt)``:
+
+- TD error, eq. 3.27 (Algorithm 3.1 misprints ``1 - dt/tau_v`` as ``1 - 1/dt``)::
+
+      delta = r(t) + ((1 - dt/tau_v) V(x(t)) - V(x(t - dt))) / dt
+
+- trace, eq. 3.29-3.30: ``e += dt (-e / kappa + dV(x(t - dt))/dw)``
+- weights, eq. 3.28 and 3.31: ``w += dt eta_v delta e``
+
+``integrator="exact"`` (section 7.3's proposal) integrates the same ODEs in continuous time over
+the step, holding the reward and ``dV/dw`` constant across it: the discount becomes
+``exp(-dt/tau_v)`` with the reward weighted by ``tau_v (1 - exp(-dt/tau_v)) / dt``; the trace
+decays exactly, ``e(t) = a e(t-dt) + kappa (1 - a) g`` with ``a = exp(-dt/kappa)``; and the
+weight ODE ``dw/dt = eta_v delta e(t)`` is integrated with the exact integral of the trace over
+the step (second order in ``dt`` where Euler is first). As ``dt -> 0`` both integrators agree.
+
+Gradients come from autograd through the approximator (DESIGN 2.2), so the learner does not know
+whether it holds an NRBF or an MLP. Per-learner hyperparameters may be tensors of shape ``(P,)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from torch_ctrl.approximators import Approximator
+
+
+@dataclass
+class ValueEstimate:
+    """What one evaluation of the value network gives the learner and the policy."""
+
+    value_prev: torch.Tensor       # V(x(t - dt)), (P,)
+    value: torch.Tensor            # V(x(t)), (P,)
+    grad_w_prev: list[torch.Tensor]  # dV(x(t - dt))/dw, one tensor per parameter, (P, ...)
+    grad_x: torch.Tensor           # dV(x(t))/dx, (P, n)
+
+
+class ValueLearner:
+    """TD(lambda)-like learner of ``V(x)`` in continuous time (eq. 3.27-3.31).
+
+    Args:
+        value: the value approximator (any ``Approximator`` with ``out_dim == 1``).
+        dt: learner step in seconds.
+        tau_v: discount time constant.
+        kappa: eligibility-trace time constant, ``0 < kappa <= tau_v``.
+        eta_v: learning rate, a float or a ``(P,)`` tensor.
+        integrator: ``"euler"`` (thesis, backward Euler) or ``"exact"`` (section 7.3).
+    """
+
+    def __init__(self, value: Approximator, dt: float, tau_v: float, kappa: float,
+                 eta_v: float | torch.Tensor, integrator: str = "euler") -> None:
+        if integrator not in ("euler", "exact"):
+            raise ValueError(f"integrator must be 'euler' or 'exact', got {integrator!r}")
+        self.value, self.dt, self.tau_v, self.kappa = value, dt, tau_v, kappa
+        self.integrator = integrator
+        self.params = list(value.parameters())
+        ref = self.params[0]
+        self.eta_v = torch.as_tensor(eta_v, dtype=ref.dtype, device=ref.device).expand(
+            value.population).clone()
+        self.traces = [torch.zeros_like(p) for p in self.params]
+        if integrator == "euler":
+            self.discount, self.reward_weight = 1 - dt / tau_v, 1.0
+            self.trace_decay, self.trace_gain = 1 - dt / kappa, dt
+            self.trace_integral = (dt, 0.0)
+        else:
+            a = math.exp(-dt / kappa)
+            self.discount = math.exp(-dt / tau_v)
+            self.reward_weight = tau_v * (1 - self.discount) / dt
+            self.trace_decay, self.trace_gain = a, kappa * (1 - a)
+            # integral over the step of e(s) = a(s) e0 + kappa (1 - a(s)) g, a(s) = exp(-s/kappa)
+            self.trace_integral = (kappa * (1 - a), kappa * dt - kappa ** 2 * (1 - a))
+
+    def evaluate(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
+        """``V`` at ``x(t - dt)`` and ``x(t)``, ``dV/dw`` at ``x(t - dt)`` (trace input, eq. 3.29)
+        and ``dV/dx`` at ``x(t)`` (value gradient for the policy, eq. 3.20), all by autograd."""
+        x = x.detach().requires_grad_(True)
+        v = self.value(torch.stack([x_prev.detach(), x], dim=1))[..., 0]   # (P, 2)
+        grad_w = torch.autograd.grad(v[:, 0].sum(), self.params, retain_graph=True)
+        (grad_x,) = torch.autograd.grad(v[:, 1].sum(), x)
+        return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), list(grad_w), grad_x)
+
+    def td_error(self, reward: torch.Tensor, est: ValueEstimate) -> torch.Tensor:
+        """Continuous TD error (eq. 3.27, or its exact-discount form): ``(P,)``."""
+        return (self.reward_weight * reward
+                + (self.discount * est.value - est.value_prev) / self.dt)
+
+    def update(self, delta: torch.Tensor, est: ValueEstimate, mask: torch.Tensor) -> None:
+        """Advance traces and weights of the learners in ``mask`` by one step (eq. 3.28-3.31)."""
+        m = mask.to(delta.dtype)
+        step = self.eta_v * delta * m
+        c_old, c_new = self.trace_integral
+        with torch.no_grad():
+            for p, e, g in zip(self.params, self.traces, est.grad_w_prev):
+                shape = (-1,) + (1,) * (p.dim() - 1)
+                e_new = self.trace_decay * e + self.trace_gain * g
+                if self.integrator == "euler":
+                    dw = self.dt * e_new          # w += dt eta delta e(t), eq. 3.31
+                else:
+                    dw = c_old * e + c_new * g    # exact integral of e over the step
+                mm = m.view(shape)
+                e.copy_(mm * e_new + (1 - mm) * e)
+                p.add_(step.view(shape) * dw)
+
+    def reset_traces(self, mask: torch.Tensor) -> None:
+        """Zero the eligibility traces of the learners in ``mask`` (start of a trial)."""
+        for e in self.traces:
+            e[mask] = 0

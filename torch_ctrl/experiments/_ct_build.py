@@ -1,0 +1,106 @@
+"""Build the continuous-time learner's parts from a config (shared by the CT experiments).
+
+Sizes the system decides (input and output dimensions, state ranges, periodic dimensions) are
+filled in here from the system, not typed twice in the config (DESIGN 4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+
+from torch_ctrl.approximators import Approximator
+from torch_ctrl.config import require, require_choice, require_positive, require_positive_list
+from torch_ctrl.ct.exploration import FilteredNoise
+from torch_ctrl.ct.model import KnownModel
+from torch_ctrl.ct.policy import ValueGradientPolicy
+from torch_ctrl.ct.value import ValueLearner
+from torch_ctrl.errors import ConfigError
+
+APPROXIMATORS = ("torch_ctrl.approximators.NRBF", "torch_ctrl.approximators.MLP")
+
+
+def generators(seed: int, population: int) -> list[torch.Generator]:
+    """One generator per learner, seeded ``seed + i`` (DESIGN 2.1)."""
+    return [torch.Generator().manual_seed(seed + i) for i in range(population)]
+
+
+def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
+    """Checks of an approximator group at ``key`` for an input of ``in_dim`` dimensions."""
+    target = require(cfg, f"{key}._target_", lambda v: v in APPROXIMATORS,
+                     f"one of {list(APPROXIMATORS)}")
+    if target.endswith("NRBF"):
+        require_positive_list(cfg, f"{key}.counts", length=in_dim, integer=True)
+        w = require(cfg, f"{key}.width", lambda v: v is not None, "a number or a list")
+        if isinstance(w, (int, float)):
+            require_positive(cfg, f"{key}.width")
+        else:
+            require_positive_list(cfg, f"{key}.width", length=in_dim)
+        require(cfg, f"{key}.init_scale", lambda v: v >= 0, "a number >= 0")
+    else:
+        require_positive_list(cfg, f"{key}.hidden", integer=True)
+        require_choice(cfg, f"{key}.output_init", ("zero", "uniform"))
+        require_positive(cfg, f"{key}.output_scale")
+
+
+def validate_learner(cfg: DictConfig) -> None:
+    """Checks of ``learner`` and ``policy`` (thesis: 0 < kappa <= tau_v)."""
+    tau_v = require_positive(cfg, "learner.tau_v")
+    kappa = require_positive(cfg, "learner.kappa")
+    if kappa > tau_v:
+        raise ConfigError(f"learner.kappa={kappa} is invalid: the thesis requires "
+                          f"0 < kappa <= learner.tau_v={tau_v}")
+    eta = require(cfg, "learner.eta_v", lambda v: v is not None, "a number or a list")
+    if isinstance(eta, (int, float)):
+        require(cfg, "learner.eta_v", lambda v: v >= 0, "a number >= 0")
+    else:
+        values = require(cfg, "learner.eta_v",
+                         lambda v: all(isinstance(e, (int, float)) and e >= 0 for e in v),
+                         "a list of numbers >= 0")
+        if len(values) != cfg.population:
+            raise ConfigError(f"learner.eta_v has {len(values)} entries but population="
+                              f"{cfg.population}: give one per learner or a single number")
+    require_choice(cfg, "learner.integrator", ("euler", "exact"))
+    require_positive(cfg, "policy.c")
+    ex = "policy.exploration"
+    require_positive(cfg, f"{ex}.tau_n")
+    require(cfg, f"{ex}.sigma_0", lambda v: v >= 0, "a number >= 0")
+    v0 = require(cfg, f"{ex}.v0", lambda v: isinstance(v, (int, float)), "a number")
+    require(cfg, f"{ex}.v1", lambda v: v > v0, f"a number > {ex}.v0={v0}")
+    require_choice(cfg, f"{ex}.schedule", ("value", "linear_decay"))
+
+
+def build_approximator(node: DictConfig, population: int, low: Sequence[float],
+                       high: Sequence[float], periodic: Sequence[bool], out_dim: int,
+                       gens: Sequence[torch.Generator], dtype: torch.dtype,
+                       device: torch.device) -> Approximator:
+    """Instantiate an approximator group, initialise it per learner and move it."""
+    approx = instantiate(node, population=population, low=list(low), high=list(high),
+                         periodic=list(periodic), out_dim=out_dim)
+    approx.reset_parameters(gens)
+    return approx.to(dtype=dtype, device=device)
+
+
+def build_value_learner(cfg: DictConfig, value: Approximator, dt: float) -> ValueLearner:
+    eta = cfg.learner.eta_v
+    eta_v = float(eta) if isinstance(eta, (int, float)) else torch.tensor(list(eta))
+    return ValueLearner(value, dt=dt, tau_v=cfg.learner.tau_v, kappa=cfg.learner.kappa,
+                        eta_v=eta_v, integrator=cfg.learner.integrator)
+
+
+def build_policy(cfg: DictConfig, system, model=None) -> ValueGradientPolicy:
+    return ValueGradientPolicy(model or KnownModel(system), u_max=system.u_max, c=cfg.policy.c)
+
+
+def build_noise(cfg: DictConfig, population: int, action_dim: int, dt: float,
+                steps_per_trial: int, gens: Sequence[torch.Generator], dtype: torch.dtype,
+                device: torch.device) -> FilteredNoise | None:
+    ex = cfg.policy.exploration
+    if not ex.enabled:
+        return None
+    return FilteredNoise(population, action_dim, dt, ex.tau_n, ex.sigma_0, ex.v0, ex.v1,
+                         steps_per_trial, gens, dtype, device, schedule=ex.schedule,
+                         trials=cfg.trials)

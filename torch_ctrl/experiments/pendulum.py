@@ -1,0 +1,220 @@
+"""Pendulum swing-up experiment (thesis chapter 5): build, train a population, test, report.
+
+Outputs in the run directory: ``summary.json``, TensorBoard events in ``tb/`` (tags in
+docs/pendulum.md), figures in ``figures/``, checkpoints ``checkpoint.pt`` (every
+``logger.checkpoint_every`` trials and at the end, written atomically).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+
+from torch_ctrl.config import (flatten, require, require_choice, require_nonnegative,
+                               require_positive, require_positive_int, torch_dtype)
+from torch_ctrl.errors import ConfigError
+from torch_ctrl.experiments import _ct_build as build
+from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
+from torch_ctrl.logging import RunLogger
+from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
+from torch_ctrl.trainers.ct_trainer import CTTrainer
+from torch_ctrl.viz import pendulum as viz
+
+# config keys that may differ between a checkpoint and the run that resumes it
+RESUMABLE = ("trials", "resume", "logger.")
+
+
+def validate(cfg: DictConfig) -> None:
+    """Range checks of every pendulum key; each failure names its key."""
+    for key in ("mass", "length", "gravity", "u_max", "omega_max", "dt", "trial_time",
+                "over_rotation", "up_angle", "success_time"):
+        require_positive(cfg, f"env.{key}")
+    require_nonnegative(cfg, "env.friction")
+    require_nonnegative(cfg, "env.penalty_time")
+    require(cfg, "env.penalty_reward", lambda v: isinstance(v, (int, float)), "a number")
+    require_positive_int(cfg, "env.substeps")
+    require_choice(cfg, "env.start", ("fixed", "random"))
+    if cfg.env.success_time > cfg.env.trial_time:
+        raise ConfigError(f"env.success_time={cfg.env.success_time} is invalid: must not exceed "
+                          f"env.trial_time={cfg.env.trial_time}")
+    build.validate_approximator(cfg, "approximator", in_dim=2)
+    require_choice(cfg, "model.kind", ("known",))
+    require_choice(cfg, "init.kind", ("zero",))
+    build.validate_learner(cfg)
+    for key in ("checkpoint_every", "progress_every"):
+        require(cfg, f"logger.{key}", lambda v: isinstance(v, int) and v >= 0, "an integer >= 0")
+    if cfg.get("resume") is not None and not Path(cfg.resume).is_file():
+        raise ConfigError(f"resume={cfg.resume!r}: no such checkpoint file")
+
+
+def system_from(cfg: DictConfig) -> tuple[Pendulum, TrialSpec]:
+    e = cfg.env
+    system = Pendulum(mass=e.mass, length=e.length, gravity=e.gravity, friction=e.friction,
+                      u_max=e.u_max, omega_max=e.omega_max)
+    spec = TrialSpec(dt=e.dt, substeps=e.substeps, trial_time=e.trial_time, start=e.start,
+                     over_rotation=e.over_rotation, penalty_time=e.penalty_time,
+                     penalty_reward=e.penalty_reward, up_angle=e.up_angle,
+                     success_time=e.success_time)
+    return system, spec
+
+
+def build_run(cfg: DictConfig, callbacks=None) -> tuple[CTTrainer, list[torch.Generator]]:
+    """Every object of a training run, wired into a trainer (nothing runs yet)."""
+    dtype, device = torch_dtype(cfg), torch.device(cfg.device)
+    P = cfg.population
+    system, spec = system_from(cfg)
+    gens = build.generators(cfg.seed, P)
+    value = build.build_approximator(cfg.approximator, P, system.state_low, system.state_high,
+                                     system.periodic, 1, gens, dtype, device)
+    learner = build.build_value_learner(cfg, value, spec.dt)
+    policy = build.build_policy(cfg, system)
+    env = PendulumTrials(system, spec, P, gens, dtype, device)
+    noise = build.build_noise(cfg, P, system.action_dim, spec.dt,
+                              spec.trial_steps + spec.penalty_steps, gens, dtype, device)
+    trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
+                        early_stop=cfg.learner.early_stop, callbacks=callbacks)
+    return trainer, gens
+
+
+def test_trial(cfg: DictConfig, trainer: CTTrainer) -> CTTrainer:
+    """One trial per learner from ``(pi, 0)`` with learning and exploration off (figure 5.4)."""
+    system, spec = system_from(cfg)
+    spec = TrialSpec(**{**spec.__dict__, "start": "fixed"})
+    env = PendulumTrials(system, spec, trainer.P, [], trainer.env.dtype, trainer.env.x.device)
+    test = CTTrainer(env, trainer.learner, trainer.policy, None, trials=1, learn=False,
+                     record_trajectory=True)
+    test.run()
+    return test
+
+
+def first_success(success: torch.Tensor) -> list[int | None]:
+    """1-based index of each learner's first successful trial (``None``: never)."""
+    out = []
+    for row in success:
+        hits = (row == 1).nonzero()
+        out.append(int(hits[0]) + 1 if len(hits) else None)
+    return out
+
+
+def median_first_success(first: list[int | None]) -> float | None:
+    """Median first-success trial; learners that never succeeded count as infinitely late."""
+    med = statistics.median([math.inf if f is None else f for f in first])
+    return None if math.isinf(med) else float(med)
+
+
+def _checkpoint_config(cfg: DictConfig) -> dict:
+    return {k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)}
+
+
+def _save(path: Path, trainer: CTTrainer, gens: list[torch.Generator], cfg: DictConfig) -> None:
+    state = {"trainer": trainer.state_dict(), "generators": [g.get_state() for g in gens]}
+    save_checkpoint(path, state, _checkpoint_config(cfg))
+
+
+class TrialReporter:
+    """Trainer callback: per-trial TensorBoard scalars, progress lines and checkpoints."""
+
+    def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path) -> None:
+        self.cfg, self.logger, self.run_dir = cfg, logger, run_dir
+        self.start = time.perf_counter()
+        self.gens: list[torch.Generator] = []
+
+    def __call__(self, trainer: CTTrainer, k: int) -> None:
+        h = trainer.history
+        col = {name: h[name][:, k] for name in h.data}
+        ever = (h["success"][:, : k + 1] == 1).any(1).double().mean().item()
+        elapsed = time.perf_counter() - self.start
+        rate = trainer.learner_steps / max(elapsed, 1e-9)
+        step = k + 1
+        self.logger.scalars({
+            "charts/t_up": col["t_up"].mean().item(),
+            "charts/duration": col["duration"].mean().item(),
+            "charts/success_rate": col["success"].mean().item(),
+            "charts/ever_success_rate": ever,
+            "charts/return": col["return"].mean().item(),
+            "losses/td_rms": col["td_rms"].mean().item(),
+            "values/v_mean": col["value_mean"].mean().item(),
+            "perf/learner_steps_per_s": rate,
+        }, step)
+        every = self.cfg.logger.progress_every
+        if every and (step % every == 0 or step == trainer.trials):
+            print(f"trial {step:4d}/{trainer.trials} | success {col['success'].mean():.2f} "
+                  f"(ever {ever:.2f}) | t_up {col['t_up'].mean():5.2f} s | TD rms "
+                  f"{col['td_rms'].mean():.3f} | {rate:,.0f} learner-steps/s", flush=True)
+        ck = self.cfg.logger.checkpoint_every
+        if ck and step % ck == 0:
+            _save(self.run_dir / "checkpoint.pt", trainer, self.gens, self.cfg)
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    logger = RunLogger(run_dir, tensorboard=cfg.logger.tensorboard, save_png=cfg.logger.figures)
+    reporter = TrialReporter(cfg, logger, run_dir)
+    trainer, gens = build_run(cfg, callbacks=[reporter])
+    reporter.gens = gens
+    if cfg.get("resume"):
+        state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg))["state"]
+        trainer.load_state_dict(state["trainer"])
+        for g, s in zip(gens, state["generators"]):
+            g.set_state(s)
+        print(f"resumed from {cfg.resume} at trial {trainer.reported}", flush=True)
+    P = cfg.population
+    print(f"pendulum swing-up: population {P}, {cfg.trials} trials, "
+          f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
+    try:
+        trainer.run()
+    finally:
+        logger.flush()
+    _save(run_dir / "checkpoint.pt", trainer, gens, cfg)
+
+    h = trainer.history
+    first = first_success(h["success"])
+    summary = {
+        "task": "pendulum",
+        "population": P,
+        "trials": cfg.trials,
+        "trials_run": int(trainer.completed.max()),
+        "success_rate": sum(f is not None for f in first) / P,
+        "first_success_trial": first,
+        "first_success_trial_median": median_first_success(first),
+        "t_up": [[None if math.isnan(v) else round(v, 4) for v in row] for row in
+                 h["t_up"].tolist()],
+        "learner_steps_per_s": trainer.learner_steps / max(trainer.wall_s, 1e-9),
+        "wall_s": trainer.wall_s,
+    }
+    if cfg.learner.test_trial:
+        test = test_trial(cfg, trainer)
+        summary["test_t_up"] = test.history["t_up"][:, 0].tolist()
+        summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
+        logger.scalar("eval/test_t_up", float(test.history["t_up"][:, 0].mean()), cfg.trials)
+        logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
+        if cfg.logger.figures:
+            _figures(cfg, logger, trainer, test)
+    summary["objective"] = summary["success_rate"]
+    logger.hparams(flatten(cfg), {"success_rate": summary["success_rate"]})
+    logger.close()
+    write_json(run_dir / "summary.json", summary)
+    med = summary["first_success_trial_median"]
+    print(f"success_rate {summary['success_rate']:.2f} | median first success trial "
+          f"{'none' if med is None else f'{med:g}'} | {summary['learner_steps_per_s']:,.0f} "
+          f"learner-steps/s | {summary['wall_s']:.1f} s", flush=True)
+    return summary
+
+
+def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer, test: CTTrainer) -> None:
+    states = torch.stack([x[0] for x, _ in test.trajectory])
+    actions = torch.stack([u[0] for _, u in test.trajectory])
+    step = cfg.trials
+    logger.figure("figures/value_function",
+                  viz.value_function(trainer.learner.value, 0, cfg.env.omega_max, states), step)
+    logger.figure("figures/t_up", viz.time_up(trainer.history["t_up"], cfg.env.success_time),
+                  step)
+    logger.figure("figures/test_trial", viz.test_trial(states, cfg.env.dt), step)
+    logger.figure("figures/test_torque", viz.torque(actions, cfg.env.dt, cfg.env.u_max), step)
+
+
+

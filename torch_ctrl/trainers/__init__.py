@@ -1,0 +1,1 @@
+"""Trial loops: run a population of learners through trials, with callbacks."""
