@@ -1,0 +1,213 @@
+"""Task ``random_walk``: thesis section 2.6, tabular TD(0), Q-learning and Watkins' Q(lambda) on the
+random walk (and Sarsa(lambda), Peng's Q(lambda)).
+
+The learner of ``cfg.learner`` and every learner under ``cfg.compare`` (each a ``learner`` group
+option, placed with ``- /learner@compare.NAME: OPTION``) run as populations of ``cfg.population``
+learners on the same seeds for ``cfg.trials`` episodes. Prediction learners are scored against
+``V^pi`` of the equiprobable policy, control learners against ``Q*``, both by dynamic programming.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from torch_ctrl.config import flatten, require, torch_dtype
+from torch_ctrl.errors import ConfigError
+from torch_ctrl.io import write_json
+from torch_ctrl.logging import RunLogger
+from torch_ctrl.systems.finite_mdp import FiniteMDP
+from torch_ctrl.systems.random_walk import random_walk_mdp, state_names
+from torch_ctrl.tabular import dp
+from torch_ctrl.tabular.episodes import EpisodeRecord, episodes_to_optimal, run_episodes
+from torch_ctrl.tabular.learners import ALGORITHMS, TabularLearner, make_learner
+from torch_ctrl.tabular.policy import uniform_policy
+from torch_ctrl.tabular.uniforms import PerLearnerUniforms
+from torch_ctrl.viz.tabular import greedy_optimal_figure, rms_error_figure
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _unit(v) -> bool:
+    return _number(v) and 0.0 <= v <= 1.0
+
+
+def learner_specs(cfg: DictConfig) -> dict[str, DictConfig]:
+    """``{config path: learner config}`` for ``cfg.learner`` and each ``cfg.compare`` entry."""
+    specs = {"learner": cfg.learner}
+    compare = cfg.get("compare") or {}
+    specs.update({f"compare.{key}": spec for key, spec in compare.items()})
+    return specs
+
+
+def validate(cfg: DictConfig) -> None:
+    """Range checks on ``env``, ``learner`` and ``compare.*``, each error naming its key."""
+    n = require(cfg, "env.n_states", lambda v: isinstance(v, int) and not isinstance(v, bool)
+                and v >= 1, "an integer >= 1")
+    inner = state_names(n)[1:-1]
+    require(cfg, "env.start", lambda v: v in inner, f"a non-terminal state, one of {list(inner)}")
+    for key in ("env.left_reward", "env.right_reward"):
+        require(cfg, key, _number, "a finite number")
+    names: dict[str, str] = {}
+    for path, _spec in learner_specs(cfg).items():
+        name = require(cfg, f"{path}.name", lambda v: isinstance(v, str) and v != "",
+                       "a non-empty label")
+        if name in names:
+            raise ConfigError(f"{path}.name={name!r} is invalid: {names[name]} has the same name")
+        names[name] = path
+        algorithm = require(cfg, f"{path}.algorithm", lambda v: v in ALGORITHMS,
+                            f"one of {list(ALGORITHMS)}")
+        require(cfg, f"{path}.alpha", lambda v: _number(v) and 0.0 < v <= 1.0,
+                "a number in (0, 1]")
+        require(cfg, f"{path}.gamma", _unit, "a number in [0, 1]")
+        require(cfg, f"{path}.lam", _unit, "a number in [0, 1]")
+        if algorithm != "td_lambda":
+            require(cfg, f"{path}.epsilon", _unit, "a number in [0, 1]")
+
+
+def exact_table(mdp: FiniteMDP, spec: DictConfig) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """The exact table a learner is scored against and, for control, its optimal-action mask:
+    ``V^pi`` of the equiprobable policy (2.12) or ``Q*`` (2.23-2.24)."""
+    if spec.algorithm == "td_lambda":
+        return dp.policy_evaluation(mdp, uniform_policy(mdp), float(spec.gamma)), None
+    q_star = dp.q_value_iteration(mdp, float(spec.gamma))
+    return q_star, dp.optimal_actions(q_star)
+
+
+def build_learner(mdp: FiniteMDP, spec: DictConfig, population: int) -> TabularLearner:
+    """The population of learners described by one ``learner`` group config."""
+    return make_learner(spec.algorithm, mdp, population, float(spec.alpha), float(spec.gamma),
+                        float(spec.lam), epsilon=spec.get("epsilon"), pi=uniform_policy(mdp))
+
+
+def _stats(values: torch.Tensor) -> dict:
+    values = values.double()
+    return {"mean": float(values.mean()), "std": float(values.std(unbiased=False)),
+            "median": float(values.median()), "min": float(values.min()),
+            "max": float(values.max())}
+
+
+def learner_summary(mdp: FiniteMDP, learner: TabularLearner, record: EpisodeRecord,
+                    truth: torch.Tensor) -> dict:
+    """Mean and spread of the final tables over the population, their error to the exact values,
+    and (control) the episodes until the greedy policy is optimal and stays so."""
+    inner = ~mdp.terminal
+    values = learner.values()[:, inner]
+    out = {"value_mean": values.mean(0).tolist(), "value_std": values.std(0, unbiased=False).tolist(),
+           "final_rms_error": _stats(record.rms_error[:, -1]),
+           "return_last_100": float(record.returns[:, -100:].mean()),
+           "episode_length_last_100": float(record.length[:, -100:].double().mean())}
+    table_mean = learner.table.mean(0)
+    out["max_abs_error_of_mean"] = float((table_mean - truth)[inner].abs().max())
+    if record.greedy_optimal is None:
+        out["true_value"] = truth[inner].tolist()
+        return out
+    q = learner.table[:, inner].transpose(1, 2)  # (P, A, S): rows Q(1, x), Q(2, x) as in 2.6
+    out.update(q_mean=q.mean(0).tolist(), q_std=q.std(0, unbiased=False).tolist(),
+               q_star=truth[inner].T.tolist(), true_value=truth.max(-1).values[inner].tolist())
+    settled = episodes_to_optimal(record.greedy_optimal)
+    ok = settled >= 0
+    out["episodes_to_optimal"] = {
+        **(_stats(settled[ok]) if bool(ok.any()) else {}),
+        "not_optimal_at_end": int((~ok).sum()), "per_learner": settled.tolist()}
+    out["greedy_optimal_fraction_at_end"] = float(record.greedy_optimal[:, -1].double().mean())
+    return out
+
+
+def format_tables(mdp: FiniteMDP, name: str, summary: dict, population: int) -> str:
+    """The value / state-action table of thesis section 2.6, as population mean +- std."""
+    states = [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t]
+    rows = [("V(x)", summary["value_mean"], summary["value_std"])]
+    if "q_mean" in summary:
+        rows = [(f"Q({a + 1},x)", m, s)
+                for a, (m, s) in enumerate(zip(summary["q_mean"], summary["q_std"]))]
+        rows += [(f"Q*({a + 1},x)", q, None) for a, q in enumerate(summary["q_star"])]
+    else:
+        rows.append(("true V", summary["true_value"], None))
+    width = 18
+    lines = [f"{name}: mean +- std over {population} learners",
+             " " * 8 + "".join(f"{s:>{width}}" for s in states)]
+    for label, mean, std in rows:
+        cells = [f"{m:.4f}" + (f" +- {s:.4f}" if std is not None else "")
+                 for m, s in zip(mean, std if std is not None else mean)]
+        lines.append(f"{label:<8}" + "".join(f"{c:>{width}}" for c in cells))
+    if "episodes_to_optimal" in summary:
+        e = summary["episodes_to_optimal"]
+        if "median" in e:
+            lines.append(f"episodes until the greedy policy is optimal and stays so: mean "
+                         f"{e['mean']:.1f}, median {e['median']:.0f}, max {e['max']:.0f}; "
+                         f"{e['not_optimal_at_end']} learners not optimal at the end")
+        else:
+            lines.append("no learner's greedy policy is optimal at the end")
+    return "\n".join(lines)
+
+
+def log_episodes(logger: RunLogger, name: str, record: EpisodeRecord) -> None:
+    """Per-episode TensorBoard scalars (x-axis: episode), population means."""
+    curves = {f"losses/rms_error/{name}": record.rms_error.mean(0),
+              f"charts/episode_length/{name}": record.length.double().mean(0),
+              f"charts/return/{name}": record.returns.mean(0)}
+    if record.greedy_optimal is not None:
+        curves[f"charts/greedy_optimal_fraction/{name}"] = record.greedy_optimal.double().mean(0)
+    for tag, curve in curves.items():
+        for episode, value in enumerate(curve.tolist(), start=1):
+            logger.scalar(tag, value, episode)
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    torch.set_num_threads(1)
+    env = cfg.env
+    mdp = random_walk_mdp(env.n_states, env.start, float(env.left_reward),
+                          float(env.right_reward)).to(torch_dtype(cfg), cfg.device)
+    episodes, population = int(cfg.trials), int(cfg.population)
+    progress_every = int(cfg.logger.get("progress_every", 0))
+    logger = RunLogger(run_dir, tensorboard=bool(cfg.logger.tensorboard),
+                       save_png=bool(cfg.logger.figures))
+    learners: dict[str, dict] = {}
+    records: dict[str, EpisodeRecord] = {}
+    for spec in learner_specs(cfg).values():
+        name = spec.name
+        start = time.perf_counter()
+
+        def progress(n: int, name: str = name, start: float = start) -> None:
+            if progress_every and (n % progress_every == 0 or n == episodes):
+                print(f"[{name}] {n}/{episodes} episodes done by all {population} learners "
+                      f"({time.perf_counter() - start:.1f} s)", flush=True)
+
+        truth, optimal = exact_table(mdp, spec)
+        learner = build_learner(mdp, spec, population)
+        record = run_episodes(mdp, learner, episodes,
+                              PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device),
+                              truth, optimal, progress)
+        summary = learner_summary(mdp, learner, record, truth)
+        summary["algorithm"] = spec.algorithm
+        summary["steps"] = record.steps
+        summary["seconds"] = time.perf_counter() - start
+        print(format_tables(mdp, name, summary, population), flush=True)
+        learners[name], records[name] = summary, record
+        log_episodes(logger, name, record)
+    if cfg.logger.figures:
+        logger.figure("figures/rms_error", rms_error_figure(
+            {n: r.rms_error for n, r in records.items()}), episodes)
+        control = {n: r.greedy_optimal for n, r in records.items() if r.greedy_optimal is not None}
+        if control:
+            logger.figure("figures/greedy_optimal_fraction", greedy_optimal_figure(control),
+                          episodes)
+    main = learners[cfg.learner.name]
+    result = {"task": "random_walk", "learner": cfg.learner.name, "population": population,
+              "episodes": episodes,
+              "states": [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t],
+              "actions": list(mdp.action_names),
+              **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
+                                      "episodes_to_optimal") if k in main},
+              "objective": main["final_rms_error"]["mean"], "learners": learners}
+    write_json(run_dir / "summary.json", result)
+    logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),
+                   {"objective": result["objective"]})
+    logger.close()
+    return result
