@@ -1,0 +1,1 @@
+"""Classic controllers: the PD law of the docking loops (thesis 6.5, 7.1)."""

@@ -1,0 +1,133 @@
+"""The docking simulator's numbers (``conf/env/docking.yaml``) and their compose-time checks.
+
+Every number lives in config; ``docs/docking.md`` gives each one's source or marks it an
+assumption. Units: m, s, kg, N, N m, rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from omegaconf import DictConfig
+
+from torch_ctrl.config import (require, require_choice, require_nonnegative, require_positive,
+                               require_positive_int, require_positive_list)
+from torch_ctrl.errors import ConfigError
+
+REWARDS = ("linear", "saddle", "sqrt")
+LOOPS = ("range", "attitude", "lateral")
+
+
+@dataclass(frozen=True)
+class Loop:
+    """Design of one PD loop: closed-loop bandwidth (rad/s) and damping ratio."""
+
+    bandwidth: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class DockingParams:
+    """Physical, sensor, timing and trial parameters of the ATV-ISS docking simulator."""
+
+    orbit_rate: float                 # n, rad/s
+    mass: float                       # chaser mass, kg
+    inertia: tuple[float, float, float]  # chaser (roll, pitch, yaw) inertia, kg m^2
+    port_arm: float                   # chaser CoM to chaser docking port, m
+    target_arm: float                 # ISS CoM to ISS docking port, m
+    hold_distance: float              # port-to-port hold distance, m
+    thrust_max: float                 # per translation axis, N
+    torque_max: float                 # per attitude axis, N m
+    amplitude: tuple[float, float]    # port lateral saw-tooth amplitude (y, z), m
+    period: tuple[float, float]       # saw-tooth period (y, z), s
+    rise_fraction: tuple[float, float]  # fraction of the period spent rising (y, z)
+    harmonics: int                    # Fourier terms of the saw-tooth
+    random_phase: bool                # draw each learner's disturbance phases from its seed
+    position_noise: float             # sensor 1-sigma, m
+    angle_noise: float                # sensor 1-sigma, rad
+    filter_alpha: float               # alpha-beta filter position gain
+    filter_beta: float                # alpha-beta filter velocity gain
+    plant_dt: float                   # plant integration step, s
+    sensor_period: float              # sensor (navigation) period, s
+    controller_dt: float              # controller step, s
+    error_bound: float                # |e_rtrans|, |e_p2p| bound, m
+    rate_bound: float                 # |d e_rtrans/dt|, |d e_p2p/dt| bound, m/s
+    success_time: float               # a trial succeeds after this long inside the bounds, s
+    duration: float                   # length of the run, s
+    reward: str                       # linear (7.4), saddle (7.5) or sqrt (7.6)
+    loops: dict[str, Loop]            # PD designs of the range, attitude and lateral loops
+
+    @property
+    def plant_every(self) -> int:
+        """Controller steps per plant step."""
+        return round(self.plant_dt / self.controller_dt)
+
+    @property
+    def sensor_every(self) -> int:
+        """Plant steps per sensor instant."""
+        return round(self.sensor_period / self.plant_dt)
+
+    @property
+    def hold_x(self) -> float:
+        """V-bar coordinate of the chaser's CoM at the hold point (ISS CoM at the origin)."""
+        return -(self.target_arm + self.hold_distance + self.port_arm)
+
+
+def _multiple(value: float, step: float) -> bool:
+    ratio = value / step
+    return abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio) and round(ratio) >= 1
+
+
+def validate(cfg: DictConfig) -> None:
+    """Range checks of ``cfg.env`` (a docking env); each ``ConfigError`` names its key."""
+    for key in ("orbit_rate", "mass", "port_arm", "target_arm", "hold_distance", "thrust_max",
+                "torque_max", "plant_dt", "sensor_period", "controller_dt", "success_time",
+                "duration", "bounds.error", "bounds.rate"):
+        require_positive(cfg, f"env.{key}")
+    require_positive_list(cfg, "env.inertia", length=3)
+    for key in ("amplitude", "period"):
+        require_positive_list(cfg, f"env.disturbance.{key}", length=2)
+    require(cfg, "env.disturbance.rise_fraction",
+            lambda v: len(v) == 2 and all(0 < float(x) < 1 for x in v),
+            "a list of 2 numbers strictly between 0 and 1")
+    require_positive_int(cfg, "env.disturbance.harmonics")
+    require(cfg, "env.disturbance.random_phase", lambda v: isinstance(v, bool), "true or false")
+    require_nonnegative(cfg, "env.sensor.position_noise")
+    require_nonnegative(cfg, "env.sensor.angle_noise")
+    require(cfg, "env.sensor.alpha", lambda v: 0 < v <= 1, "a number in (0, 1]")
+    require(cfg, "env.sensor.beta", lambda v: 0 <= v < 2, "a number in [0, 2)")
+    require_choice(cfg, "env.reward", REWARDS)
+    for loop in LOOPS:
+        require_positive(cfg, f"env.loops.{loop}.bandwidth")
+        require_positive(cfg, f"env.loops.{loop}.damping")
+    env = cfg.env
+    if not _multiple(env.plant_dt, env.controller_dt):
+        raise ConfigError(f"env.plant_dt={env.plant_dt} is invalid: must be a whole multiple of "
+                          f"env.controller_dt={env.controller_dt}")
+    if not _multiple(env.sensor_period, env.plant_dt):
+        raise ConfigError(f"env.sensor_period={env.sensor_period} is invalid: must be a whole "
+                          f"multiple of env.plant_dt={env.plant_dt}")
+    if env.success_time > env.duration:
+        raise ConfigError(f"env.success_time={env.success_time} is invalid: must not exceed "
+                          f"env.duration={env.duration}")
+
+
+def from_config(env: DictConfig) -> DockingParams:
+    """Build ``DockingParams`` from a validated ``cfg.env``."""
+    d, s = env.disturbance, env.sensor
+    return DockingParams(
+        orbit_rate=float(env.orbit_rate), mass=float(env.mass),
+        inertia=tuple(float(v) for v in env.inertia), port_arm=float(env.port_arm),
+        target_arm=float(env.target_arm), hold_distance=float(env.hold_distance),
+        thrust_max=float(env.thrust_max), torque_max=float(env.torque_max),
+        amplitude=tuple(float(v) for v in d.amplitude), period=tuple(float(v) for v in d.period),
+        rise_fraction=tuple(float(v) for v in d.rise_fraction), harmonics=int(d.harmonics),
+        random_phase=bool(d.random_phase), position_noise=float(s.position_noise),
+        angle_noise=float(s.angle_noise), filter_alpha=float(s.alpha), filter_beta=float(s.beta),
+        plant_dt=float(env.plant_dt), sensor_period=float(env.sensor_period),
+        controller_dt=float(env.controller_dt), error_bound=float(env.bounds.error),
+        rate_bound=float(env.bounds.rate), success_time=float(env.success_time),
+        duration=float(env.duration), reward=str(env.reward),
+        loops={k: Loop(float(env.loops[k].bandwidth), float(env.loops[k].damping))
+               for k in LOOPS})
+

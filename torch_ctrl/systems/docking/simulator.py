@@ -1,0 +1,173 @@
+"""The batched ATV-ISS docking simulator: rates, thrust limits, bounds, trials, auto-reset.
+
+One ``step(u)`` advances one controller step of ``controller_dt`` for all P learners in lockstep.
+The commands of the six loops (``geometry.LOOPS``) saturate at their limits; the plant integrates
+exactly every ``plant_dt`` with the mean of the saturated commands issued during that plant step
+(the thruster management delivers the commanded impulse); the sensor samples every
+``sensor_period`` and the navigation output is held in between (the thesis's setting is a 0.02 s
+controller with the rest of the system at 1 s, section 7.3; the uniform setting uses one step).
+
+A trial ends when, at a sensor instant, ``|e_rtrans|`` or ``|e_p2p|`` of either lateral axis
+exceeds ``error_bound`` or their rates exceed ``rate_bound`` (thesis 7.2); that learner then
+restarts on its own in perfect alignment at the current time (the ISS keeps moving). A trial
+succeeds when it has stayed inside the bounds for ``success_time``; it is then closed and the next
+trial continues from the same state. Randomness (disturbance phases, sensor noise) comes from one
+``torch.Generator`` per learner seeded ``seed + i``, so learner ``i`` of a population run equals a
+population-1 run with seed ``seed + i``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+
+from torch_ctrl.systems.docking import dynamics, geometry
+from torch_ctrl.systems.docking.disturbance import PortMotion
+from torch_ctrl.systems.docking.navigation import AlphaBetaNavigation, input_gain
+from torch_ctrl.systems.docking.params import DockingParams
+from torch_ctrl.systems.docking.rewards import REWARDS
+
+NOISE_BLOCK = 512  # sensor instants of noise drawn per learner at a time
+
+
+class Step(NamedTuple):
+    """Result of one controller step."""
+
+    reward: torch.Tensor      # (P, 2) reward of each lateral loop (penalty when failed)
+    failed: torch.Tensor      # (P,) bool: a bound was crossed, the learner restarted
+    succeeded: torch.Tensor   # (P,) bool: the trial reached success_time
+    plant_step: bool          # the plant advanced during this controller step
+
+
+class DockingSim:
+    """P independent docking simulations (float64 on CPU reproduces runs exactly)."""
+
+    def __init__(self, p: DockingParams, population: int, seed: int,
+                 dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> None:
+        self.p, self.population = p, population
+        self.dtype, self.device = dtype, torch.device(device)
+        self._gens = [torch.Generator().manual_seed(seed + i) for i in range(population)]
+        phase = (torch.stack([2 * math.pi * torch.rand(2, generator=g, dtype=torch.float64)
+                              for g in self._gens]) if p.random_phase
+                 else torch.zeros(population, 2, dtype=torch.float64))
+        self.motion = PortMotion(p.amplitude, p.period, p.rise_fraction, p.harmonics,
+                                 phase.to(dtype=dtype, device=self.device))
+        a, b = dynamics.continuous_matrices(p, dtype)
+        self.a, self.b = a.to(self.device), b.to(self.device)
+        ad, bd = dynamics.discretize(self.a, self.b, p.plant_dt)
+        self._ad_t, self._bd_t = ad.T.contiguous(), bd.T.contiguous()
+        self._loop_t = geometry.loop_matrix(p, dtype).to(self.device).T.contiguous()
+        self._loop_offset = torch.zeros(6, dtype=dtype, device=self.device)
+        self._loop_offset[0] = -p.hold_distance
+        self.u_max = torch.tensor([p.thrust_max] * 3 + [p.torque_max] * 3, dtype=dtype,
+                                  device=self.device)
+        self._noise_scale = torch.tensor([p.position_noise] * 3 + [p.angle_noise] * 3,
+                                         dtype=dtype, device=self.device)
+        self._noise = torch.empty(0)
+        self._noise_at = 0
+        self.reward_fn, self.penalty = REWARDS[p.reward]
+        self.tick = 0            # controller steps done
+        self.plant_tick = 0      # plant steps done
+        self.time = 0.0          # simulated time, s (plant_tick * plant_dt)
+        self._u_sum = torch.zeros(population, 6, dtype=dtype, device=self.device)
+        self._f_sum = torch.zeros_like(self._u_sum)
+        self.force = torch.zeros_like(self._u_sum)        # applied input of the last plant step
+        self.trial_start = torch.zeros(population, dtype=torch.float64)
+        w, w_d = self.motion(0.0)
+        self.x = geometry.aligned_state(w, w_d, p)
+        self._refresh_truth(w, w_d)
+        self.nav = AlphaBetaNavigation(p, input_gain(self.b, p), self.z + self._draw_noise())
+        self._observe()
+
+    # ------------------------------------------------------------------ model
+    def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """Continuous-time dynamics ``X_d = f(X, F)`` of the 12-state plant (differentiable)."""
+        return dynamics.f(x, u, self.a, self.b)
+
+    def saturate(self, u: torch.Tensor) -> torch.Tensor:
+        """Commands (P, 6) clipped to the thrust and torque limits."""
+        return torch.clamp(u, -self.u_max, self.u_max)
+
+    # ------------------------------------------------------------------ step
+    def step(self, u: torch.Tensor) -> Step:
+        """Apply the six loop commands ``u`` (P, 6) for one controller step."""
+        p = self.p
+        self._u_sum += self.saturate(u)
+        self.tick += 1
+        no = torch.zeros(self.population, dtype=torch.bool, device=self.device)
+        if self.tick % p.plant_every:
+            return Step(self.reward, no, no, False)
+        self.force = self._u_sum / p.plant_every
+        self._u_sum.zero_()
+        self.x = torch.addmm(self.force @ self._bd_t, self.x, self._ad_t)
+        self.plant_tick += 1
+        self.time = self.plant_tick * p.plant_dt
+        self._f_sum += self.force
+        w, w_d = self.motion(self.time)
+        self._refresh_truth(w, w_d)
+        failed = no
+        if self.plant_tick % p.sensor_every == 0:
+            noise = self._draw_noise()
+            self.nav.update(self.z + noise, self._f_sum / p.sensor_every)
+            self._f_sum.zero_()
+            self._observe()
+            failed = self.out_of_bounds()
+            if bool(failed.any()):
+                self._restart(failed, w, w_d, noise)
+        age = self.time - self.trial_start
+        succeeded = (age >= p.success_time - 1e-9 * p.success_time).to(self.device) & ~failed
+        restart = (failed | succeeded).cpu()
+        self.trial_start = torch.where(restart, torch.full_like(self.trial_start, self.time),
+                                       self.trial_start)
+        reward = (torch.where(failed[:, None], torch.full_like(self.reward, self.penalty),
+                              self.reward) if bool(failed.any()) else self.reward)
+        return Step(reward, failed, succeeded, True)
+
+    def out_of_bounds(self) -> torch.Tensor:
+        """(P,) bool: a navigated lateral error or rate (e_rtrans, e_p2p) is outside its bound."""
+        p = self.p
+        e = torch.cat([self.e[:, geometry.LATERAL], self.e_p2p], 1).abs().amax(1)
+        e_d = torch.cat([self.e_d[:, geometry.LATERAL], self.e_p2p_d], 1).abs().amax(1)
+        return (e > p.error_bound) | (e_d > p.rate_bound)
+
+    # ------------------------------------------------------------------ internals
+    def _refresh_truth(self, w: torch.Tensor, w_d: torch.Tensor) -> None:
+        self.z, self.z_d = geometry.measured(self.x, w, w_d, self.p)
+
+    def _observe(self) -> None:
+        """Loop errors from the (held) navigation output, and the reward they give."""
+        self.e = self.nav.z @ self._loop_t + self._loop_offset
+        self.e_d = self.nav.z_d @ self._loop_t
+        self.e_p2p, self.e_p2p_d = -self.nav.z[:, geometry.LATERAL], -self.nav.z_d[:, geometry.LATERAL]
+        self.reward = self.reward_fn(self.e_p2p, self.e_p2p_d)
+
+    def _restart(self, mask: torch.Tensor, w: torch.Tensor, w_d: torch.Tensor,
+                 noise: torch.Tensor) -> None:
+        """Put the learners in ``mask`` back in perfect alignment and restart their navigation."""
+        self.x = torch.where(mask[:, None], geometry.aligned_state(w, w_d, self.p), self.x)
+        self._refresh_truth(w, w_d)
+        self.nav.reset(mask, self.z + noise)
+        self._observe()
+
+    def _draw_noise(self) -> torch.Tensor:
+        """Sensor noise (P, 6) of the next sensor instant, from each learner's own generator."""
+        if self._noise_at >= self._noise.shape[0]:
+            self._noise = torch.stack([torch.randn(NOISE_BLOCK, 6, generator=g,
+                                                   dtype=torch.float64) for g in self._gens], 1)
+            self._noise = (self._noise.to(self.dtype) * self._noise_scale.cpu()).to(self.device)
+            self._noise_at = 0
+        self._noise_at += 1
+        return self._noise[self._noise_at - 1]
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def e_real(self) -> torch.Tensor:
+        """True port-to-port error (P, 2) (y, z)."""
+        return -self.z[:, geometry.LATERAL]
+
+    @property
+    def e_real_d(self) -> torch.Tensor:
+        """True port-to-port error rate (P, 2)."""
+        return -self.z_d[:, geometry.LATERAL]
