@@ -1,0 +1,25 @@
+# @package _global_
+# Thesis chapter 4, figures 4.1-4.5: maps and their principal-component projections.
+defaults:
+  - /som: batch
+  - override /env: null
+  - override /approximator: null
+  - override /model: null
+  - override /policy: null
+  - override /learner: null
+  - override /init: null
+
+task: som_figures
+population: 1
+trials: 1            # unused: a figure run has no trials
+dtype: float64
+
+som_figures:
+  source: synthetic  # where visited states and values come from (synthetic swing-up stand-in)
+  samples: 2000      # visited states drawn from the source
+  cluster_samples: 400
+  resolution: 60     # grid of the value function on the projection plane
+  clusters: {rows: 2, cols: 2}      # figure 4.1: four nodes, four clusters in R^10
+  state_value: {rows: 1, cols: 2}   # figures 4.2-4.3: two nodes in (theta, omega, V)
+  state: {rows: 2, cols: 4}         # figure 4.4: eight nodes in (theta, omega)
+  state_action: {rows: 3, cols: 4}  # figure 4.5: (theta, omega, u)

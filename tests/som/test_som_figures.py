@@ -1,0 +1,58 @@
+import json
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+import train
+from torch_ctrl import experiments
+from torch_ctrl.errors import ConfigError
+
+CONF = str(Path(__file__).resolve().parents[2] / "conf")
+
+
+def config(*overrides: str):
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("config", overrides=["experiment=som_figures", *overrides])
+
+
+@pytest.mark.parametrize("som", ["batch", "online"])
+def test_presets_compose_and_validate(som):
+    cfg = config(f"som={som}")
+    assert cfg.som.rule == som
+    experiments.validate(cfg)
+
+
+@pytest.mark.parametrize("override,message", [
+    ("som.kernel=cone", "som.kernel='cone' is invalid"),
+    ("som.alpha.start=2", "som.alpha.start=2.0 is invalid"),
+    ("som.alpha.schedule=exponential", "som.alpha: schedule 'exponential' needs end > 0"),
+    ("som.width.end=0.1", None),
+    ("som.epochs=0", "som.epochs=0 is invalid"),
+    ("som_figures.state.rows=0", "som_figures.state.rows=0 is invalid"),
+    ("som_figures.source=pendulum", "som_figures.source='pendulum' is invalid"),
+])
+def test_bad_values_fail_naming_the_key(override, message):
+    cfg = config(override)
+    if message is None:
+        experiments.validate(cfg)
+        return
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(")):
+        experiments.validate(cfg)
+
+
+def test_run_writes_all_figures_and_summary(tmp_path):
+    cfg = config("som_figures.samples=300", "som_figures.cluster_samples=80",
+                 "som_figures.resolution=10", "som.epochs=5", "population=2",
+                 "logger.tensorboard=false")
+    summary = train.train(cfg, tmp_path)
+    names = {p.name for p in (tmp_path / "figures").glob("*.png")}
+    assert names == {"som_clusters.png", "som_state_value.png", "som_state_value_projected.png",
+                     "som_state.png", "som_state_action.png"}
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["objective"] == pytest.approx(summary["objective"])
+    figures = saved["figures"]
+    assert len(figures["clusters"]["quantization_error"]) == 2
+    assert figures["state"]["variance_kept"] == pytest.approx(1.0)  # data in R^2
+    # four nodes on four well separated clusters: each node near a cluster (spread 0.5 in R^10)
+    assert max(figures["clusters"]["quantization_error"]) < 2.0

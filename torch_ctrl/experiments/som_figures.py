@@ -1,0 +1,97 @@
+"""Task ``som_figures``: the maps and projections of thesis chapter 4 (figures 4.1-4.5).
+
+    python train.py experiment=som_figures
+    python train.py experiment=som_figures som=online population=4
+
+Each figure trains ``population`` maps (map ``i`` with seed ``seed + i``) and draws map 0. The
+visited states come from ``som_figures.source`` through ``make_figures``' ``visited`` argument.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+
+from torch_ctrl.config import check_common, require_choice, require_positive_int
+from torch_ctrl.io import write_json
+from torch_ctrl.logging import RunLogger
+from torch_ctrl.som import settings as som_settings
+from torch_ctrl.som.projection import state_action_vectors
+from torch_ctrl.som.sources import VisitedStates, four_clusters, synthetic_swing_up
+from torch_ctrl.som.views import project_map
+from torch_ctrl.viz.som import projection_figure
+
+FIGURES = ("clusters", "state_value", "state", "state_action")
+SOURCES = ("synthetic",)
+
+
+def validate(cfg: DictConfig) -> None:
+    check_common(cfg)
+    som_settings.validate(cfg, "som")
+    require_choice(cfg, "som_figures.source", SOURCES)
+    for key in ("samples", "cluster_samples", "resolution"):
+        require_positive_int(cfg, f"som_figures.{key}")
+    for name in FIGURES:
+        som_settings.require_lattice(cfg, f"som_figures.{name}")
+
+
+def make_figures(clusters: torch.Tensor, visited: VisitedStates, cfg: DictConfig,
+                 logger: RunLogger | None) -> dict:
+    """Train the maps of figures 4.1-4.5 on ``clusters (N, 10)`` and ``visited``; draw them into
+    ``logger`` (when given); return per-figure quantization/topographic errors and variance kept."""
+    settings = som_settings.validate(cfg, "som")
+    fc = cfg.som_figures
+    states, dim = visited.states, visited.states.shape[1]
+    state_value = state_action_vectors(states, values=visited.values)
+    # name: (vectors, view options, title)
+    plans = {
+        "clusters": (clusters, {}, "Fig. 4.1: data and reference vectors in R^10"),
+        "state_value": (state_value, {"value_column": dim, "quantised": True},
+                        "Fig. 4.2: quantised state-value space in R^3"),
+        "state": (states, {"value": visited.value, "state_dim": dim,
+                           "point_values": visited.values},
+                  "Fig. 4.4: state space in R^2, value function behind"),
+        "state_action": (state_action_vectors(states, visited.actions),
+                         {"value": visited.value, "state_dim": dim, "point_values": visited.values},
+                         "Fig. 4.5: state-action space in R^3"),
+    }
+    summary = {}
+    dtype = torch.float64 if cfg.dtype == "float64" else torch.float32
+    for name, (vectors, options, title) in plans.items():
+        vectors = vectors.to(device=cfg.device, dtype=dtype)
+        som = som_settings.fit(vectors, fc[name].rows, fc[name].cols, settings, cfg.seed,
+                               cfg.population)
+        view = project_map(som, vectors, resolution=fc.resolution, **options)
+        summary[name] = {
+            "quantization_error": som.quantization_error(vectors).tolist(),
+            "topographic_error": (som.topographic_error(vectors).tolist()
+                                  if som.lattice.size > 1 else None),
+            "variance_kept": view.projection.variance_kept,
+        }
+        if logger is not None:
+            logger.figure(f"figures/som_{name}", projection_figure(view, title))
+            if name == "state_value":
+                full = project_map(som, vectors, value=visited.value, state_dim=dim,
+                                   value_column=dim, point_values=visited.values,
+                                   resolution=fc.resolution)
+                logger.figure("figures/som_state_value_projected", projection_figure(
+                    full, "Fig. 4.3: state-value space in R^3, value function behind"))
+    return summary
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    fc = cfg.som_figures
+    clusters, _ = four_clusters(fc.cluster_samples, seed=cfg.seed)
+    visited = synthetic_swing_up(fc.samples, seed=cfg.seed)
+    logger = (RunLogger(run_dir, tensorboard=cfg.logger.tensorboard)
+              if cfg.logger.figures else None)
+    figures = make_figures(clusters, visited, cfg, logger)
+    if logger is not None:
+        logger.close()
+    qe = figures["clusters"]["quantization_error"]
+    summary = {"task": "som_figures", "source": fc.source, "figures": figures,
+               "objective": sum(qe) / len(qe)}
+    write_json(run_dir / "summary.json", summary)
+    return summary
