@@ -1,0 +1,46 @@
+"""Per-learner statistics of an interval (a trial, a 400 s window): DESIGN 5's trial metrics.
+
+Sampled at every plant step from the true port-to-port error ``e_real`` (both lateral axes), its
+rate, and the applied lateral forces: RMS and max of ``e_p2p`` and of its rate, and the fuel
+``integral of |F_y| + |F_z| dt`` (N s), reported per 400 s.
+"""
+
+from __future__ import annotations
+
+import torch
+
+METRICS = ("duration", "rms_e_p2p", "max_e_p2p", "rms_e_p2p_rate", "max_e_p2p_rate",
+           "fuel_per_400s")
+
+
+class IntervalStats:
+    """Running sums for P learners; ``add`` each plant step, ``values`` and ``clear`` per interval."""
+
+    def __init__(self, population: int, dtype: torch.dtype, device: torch.device) -> None:
+        z = torch.zeros(population, dtype=dtype, device=device)
+        self.time, self.sum_e2, self.max_e = z.clone(), z.clone(), z.clone()
+        self.sum_ed2, self.max_ed, self.fuel, self.samples = z.clone(), z.clone(), z.clone(), z.clone()
+
+    def add(self, e: torch.Tensor, e_d: torch.Tensor, force: torch.Tensor, dt: float) -> None:
+        """One plant step: ``e``, ``e_d``, ``force`` each (P, 2)."""
+        self.samples += e.shape[1]
+        self.time += dt
+        self.sum_e2 += (e * e).sum(1)
+        self.sum_ed2 += (e_d * e_d).sum(1)
+        self.max_e = torch.maximum(self.max_e, e.abs().amax(1))
+        self.max_ed = torch.maximum(self.max_ed, e_d.abs().amax(1))
+        self.fuel += force.abs().sum(1) * dt
+
+    def values(self) -> dict[str, torch.Tensor]:
+        """The metrics (each (P,)) of the interval so far."""
+        n = self.samples.clamp_min(1)
+        return {"duration": self.time, "rms_e_p2p": (self.sum_e2 / n).sqrt(),
+                "max_e_p2p": self.max_e, "rms_e_p2p_rate": (self.sum_ed2 / n).sqrt(),
+                "max_e_p2p_rate": self.max_ed,
+                "fuel_per_400s": self.fuel * 400.0 / self.time.clamp_min(1e-12)}
+
+    def clear(self, mask: torch.Tensor) -> None:
+        """Start a new interval for the learners in ``mask`` (P,)."""
+        for t in (self.time, self.sum_e2, self.max_e, self.sum_ed2, self.max_ed, self.fuel,
+                  self.samples):
+            t.masked_fill_(mask, 0.0)

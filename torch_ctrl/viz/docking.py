@@ -1,0 +1,63 @@
+"""Figures of the docking run: the last 400 s like thesis figures 7.1-7.3, and trial durations
+like figure 7.8."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+AXES = ("y", "z")
+
+
+def lateral_figure(t: np.ndarray, series: dict[str, np.ndarray], ylabel: str,
+                   bound: float | None, title: str) -> plt.Figure:
+    """Two panels (y, z axis) of the ``series`` (label -> (T, 2)) against time ``t``."""
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    for a, ax in enumerate(axes):
+        for label, v in series.items():
+            ax.plot(t, v[:, a], lw=0.9, label=label)
+        if bound is not None:
+            for s in (-bound, bound):
+                ax.axhline(s, color="k", ls="--", lw=0.7)
+        ax.set_ylabel(f"{AXES[a]}: {ylabel}")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    return fig
+
+
+def last_window_figures(t: np.ndarray, traces: dict[str, np.ndarray], error_bound: float,
+                        rate_bound: float, learner: int = 0) -> dict[str, plt.Figure]:
+    """Figures 7.1 (errors), 7.2 (error rates) and 7.3 (control forces) of one learner.
+
+    ``traces`` maps ``e_real``, ``e_nav``, ``e_rtrans``, their ``*_rate`` and ``force`` to arrays
+    (T, P, 2)."""
+    pick = {k: v[:, learner] for k, v in traces.items()}
+    return {
+        "errors": lateral_figure(t, {"e_real": pick["e_real"], "e_nav": pick["e_nav"],
+                                     "e_rtrans": pick["e_rtrans"]}, "error (m)", error_bound,
+                                 f"Translational position errors, last 400 s (learner {learner})"),
+        "rates": lateral_figure(t, {"de_real/dt": pick["e_real_rate"],
+                                    "de_nav/dt": pick["e_nav_rate"],
+                                    "de_rtrans/dt": pick["e_rtrans_rate"]}, "rate (m/s)",
+                                rate_bound, f"Translational velocity errors (learner {learner})"),
+        "forces": lateral_figure(t, {"F": pick["force"]}, "force (N)", None,
+                                 f"Control forces (learner {learner})"),
+    }
+
+
+def trial_durations_figure(durations: list[list[float]]) -> plt.Figure:
+    """Duration of each trial against its index, one line per learner (thesis figure 7.8)."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for i, d in enumerate(durations):
+        ax.plot(np.arange(len(d)), d, marker=".", lw=0.8, label=f"learner {i}")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("duration (s)")
+    ax.set_title("Time until trial termination (success at 400 s)")
+    ax.grid(alpha=0.3)
+    if 0 < len(durations) <= 8:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
