@@ -1,0 +1,104 @@
+"""Watching a controller learn through a map (end of thesis section 4.3, section 4.4).
+
+``SOMMonitor`` is a trainer callback ``fn(trainer, k)``: every ``every`` trials it fits a map to
+the states one learner visited in those trials, each with its value ``[x; V(x)]`` (eq. 4.13), and
+logs the projection with the value function behind it, the reference vectors to TensorBoard's
+embedding projector (metadata: each node's value and hit count) and the map's quality. It reads
+the states from ``trainer.trajectory`` (a list of ``(x (P, d), u (P, a))`` per step, kept when the
+trainer is built with ``record_trajectory=True``); ``fit_and_log`` does the work for any states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import torch
+
+from torch_ctrl.logging import RunLogger
+from torch_ctrl.som.projection import state_action_vectors
+from torch_ctrl.som.settings import SOMSettings, fit
+from torch_ctrl.som.views import project_map
+from torch_ctrl.viz.som import projection_figure
+
+ValueFn = Callable[[torch.Tensor], torch.Tensor]
+
+
+def approximator_value(approximator: torch.nn.Module, learner: int) -> ValueFn:
+    """``V`` of population member ``learner`` of a ``(P, B, d) -> (P, B, 1)`` approximator as a
+    function of states ``(N, d)``."""
+    def value(states: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            x = states.to(next(approximator.parameters()))
+            return approximator(x[None].expand(approximator.population, -1, -1))[learner, :, 0]
+    return value
+
+
+def wrap_periodic(states: torch.Tensor, periodic: Sequence[bool]) -> torch.Tensor:
+    """Angles (the ``periodic`` dimensions) into ``[-pi, pi)``; other dimensions unchanged."""
+    mask = torch.tensor(list(periodic), device=states.device)
+    return torch.where(mask, torch.remainder(states + torch.pi, 2 * torch.pi) - torch.pi, states)
+
+
+class SOMMonitor:
+    """Fit and log a map of learner ``learner``'s visited states every ``every`` trials.
+
+    Args:
+        logger: where figures, embeddings and scalars go.
+        settings, rows, cols: the map.
+        every: trials between fits.
+        value: ``V`` as a function of states ``(N, d)`` (see ``approximator_value``).
+        periodic: which state dimensions are angles (wrapped before fitting).
+        include_value: train on ``[x; V(x)]`` (eq. 4.13) instead of ``x``.
+        max_samples: at most this many states per fit (evenly subsampled).
+        seed: seed of the map (random init / order of presentation).
+    """
+
+    def __init__(self, logger: RunLogger, settings: SOMSettings, rows: int, cols: int,
+                 every: int, value: ValueFn, periodic: Sequence[bool], learner: int = 0,
+                 include_value: bool = True, max_samples: int = 2000, seed: int = 0) -> None:
+        if every < 1 or max_samples < 1:
+            raise ValueError(f"every={every} and max_samples={max_samples} must be >= 1")
+        self.logger, self.settings, self.rows, self.cols = logger, settings, rows, cols
+        self.every, self.value, self.periodic = every, value, tuple(periodic)
+        self.learner, self.include_value = learner, include_value
+        self.max_samples, self.seed = max_samples, seed
+        self._cursor = 0
+        self._buffer: list[torch.Tensor] = []
+        self.history: list[dict] = []
+
+    def __call__(self, trainer, k: int) -> None:
+        """Trainer callback after trial ``k`` (0-based) of every learner."""
+        steps = trainer.trajectory[self._cursor:]
+        self._cursor = len(trainer.trajectory)
+        if steps:
+            self._buffer.append(torch.stack([x[self.learner] for x, _ in steps]))
+        if (k + 1) % self.every or not self._buffer:
+            return
+        states = torch.cat(self._buffer)
+        self._buffer = []
+        self.history.append(self.fit_and_log(states, step=k + 1))
+
+    def fit_and_log(self, states: torch.Tensor, step: int) -> dict:
+        """Fit the map to ``states (N, d)`` and log it at x-axis position ``step`` (trials)."""
+        states = wrap_periodic(states.detach().to(torch.float64), self.periodic)
+        stride = max(1, -(-states.shape[0] // self.max_samples))
+        states = states[::stride]
+        values = self.value(states).to(torch.float64)
+        dim = states.shape[1]
+        vectors = state_action_vectors(states, values=values) if self.include_value else states
+        som = fit(vectors, self.rows, self.cols, self.settings, self.seed)
+        view = project_map(som, vectors, value=self.value, state_dim=dim, point_values=values,
+                           value_column=dim if self.include_value else None)
+        title = f"visited states and map after trial {step}"
+        self.logger.figure("figures/som_monitor", projection_figure(view, title), step)
+        hits = torch.bincount(som.winners(vectors)[0], minlength=som.lattice.size)
+        node_values = self.value(som.weights[0, :, :dim])
+        self.logger.embedding(som.weights[0], metadata=[[f"{float(v):.4g}", int(h)] for v, h in
+                                                        zip(node_values, hits)],
+                              metadata_header=["V", "hits"], tag="som_monitor", step=step)
+        metrics = {"quantization_error": float(som.quantization_error(vectors)[0]),
+                   "topographic_error": (float(som.topographic_error(vectors)[0])
+                                         if som.lattice.size > 1 else float("nan")),
+                   "variance_kept": view.projection.variance_kept}
+        self.logger.scalars({f"som/{k}": v for k, v in metrics.items()}, step)
+        return {"trial": step, "samples": states.shape[0], **metrics}
