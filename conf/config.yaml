@@ -16,6 +16,7 @@ population: 1         # independent learners run as one tensor batch
 trials: 20            # trials per learner
 device: cpu
 dtype: float32        # float64 for exact comparisons
+threads: 1            # torch intra-op threads (0: torch's default); small populations run fastest on 1
 
 hydra:
   job:

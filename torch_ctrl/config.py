@@ -84,6 +84,8 @@ def check_common(cfg: DictConfig) -> None:
     require_positive_int(cfg, "population")
     require_positive_int(cfg, "trials")
     require_choice(cfg, "dtype", ("float32", "float64"))
+    require(cfg, "threads", lambda v: isinstance(v, int) and v >= 0,
+            "an integer >= 0 (0: torch's default)")
     device = require(cfg, "device", lambda v: isinstance(v, str), "a torch device string")
     try:
         dev = torch.device(device)

@@ -1,9 +1,14 @@
 """Exploration by low-pass filtered Gaussian noise (thesis section 3.4, eq. 3.37-3.38).
 
-The filter ``tau_n dn/dt = -n + N(t)`` is discretised with forward Euler and one standard normal
-draw ``N`` per learner step: ``n <- n + (dt/tau_n)(-n + N)``. Its stationary standard deviation is
-``sqrt(dt / (2 tau_n - dt))`` (0.142 for the thesis's ``dt = 0.02``, ``tau_n = 0.5``): the noise
-level depends on ``dt``, as the thesis's discretisation does. The amplitude is scaled by the value
+The filter ``tau_n dn/dt = -n + N(t)`` is discretised in one of two ways, with one standard
+normal draw ``N`` per learner step:
+
+- ``discretisation="euler"`` (the thesis, literally): ``n <- n + (dt/tau_n)(-n + N)``. Its
+  stationary standard deviation is ``sqrt(dt / (2 tau_n - dt))`` (0.142 for ``dt = 0.02``,
+  ``tau_n = 0.5``): the noise level depends on ``dt``.
+- ``discretisation="unit"``: the exact Ornstein-Uhlenbeck step scaled to unit stationary variance,
+  ``n <- a n + sqrt(1 - a^2) N`` with ``a = exp(-dt/tau_n)``: the same correlation time, a noise
+  level of 1 whatever ``dt``, so that ``sigma_0`` is the noise amplitude itself. The amplitude is scaled by the value
 (eq. 3.38): ``sigma = sigma_0 clip((V_1 - V) / (V_1 - V_0), 0, 1)``, full exploration in poor
 states and none in good ones. ``schedule="linear_decay"`` (section 7.3) multiplies ``sigma`` by
 ``1 - trial / trials``, reaching zero at the last trial.
@@ -14,6 +19,7 @@ learner sees the same noise whatever population it runs in (DESIGN 2.1).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -27,11 +33,18 @@ class FilteredNoise:
                  sigma_0: float, v0: float, v1: float, steps_per_trial: int,
                  generators: Sequence[torch.Generator], dtype: torch.dtype,
                  device: torch.device | str = "cpu", schedule: str = "value",
-                 trials: int = 1) -> None:
+                 trials: int = 1, discretisation: str = "euler") -> None:
+        if discretisation not in ("euler", "unit"):
+            raise ValueError(f"discretisation must be 'euler' or 'unit', got {discretisation!r}")
         if schedule not in ("value", "linear_decay"):
             raise ValueError(f"schedule must be 'value' or 'linear_decay', got {schedule!r}")
         self.dt, self.tau_n, self.sigma_0, self.v0, self.v1 = dt, tau_n, sigma_0, v0, v1
         self.schedule, self.trials = schedule, trials
+        if discretisation == "euler":
+            self.keep, self.gain = 1 - dt / tau_n, dt / tau_n
+        else:
+            self.keep = math.exp(-dt / tau_n)
+            self.gain = math.sqrt(1 - self.keep ** 2)
         self.generators = generators
         self.steps_per_trial = steps_per_trial
         self.n = torch.zeros(population, action_dim, dtype=dtype, device=device)
@@ -56,10 +69,10 @@ class FilteredNoise:
         return s
 
     def advance(self) -> torch.Tensor:
-        """One Euler step of the filter (eq. 3.37); returns the new ``n``: ``(P, action_dim)``."""
+        """One step of the filter (eq. 3.37); returns the new ``n``: ``(P, action_dim)``."""
         idx = self.cursor.clamp(max=self.steps_per_trial - 1)
         big_n = self.draws[torch.arange(len(idx), device=idx.device), idx]
-        self.n = self.n + (self.dt / self.tau_n) * (big_n - self.n)
+        self.n = self.keep * self.n + self.gain * big_n
         self.cursor += 1
         return self.n
 

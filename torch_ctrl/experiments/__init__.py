@@ -16,6 +16,7 @@ import pkgutil
 from pathlib import Path
 from types import ModuleType
 
+import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.config import check_common
@@ -47,5 +48,7 @@ def validate(cfg: DictConfig) -> ModuleType:
 def run(cfg: DictConfig, run_dir: str | Path) -> dict:
     """Validate ``cfg`` and run its task into ``run_dir``; returns the summary."""
     module = validate(cfg)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
     Path(run_dir).mkdir(parents=True, exist_ok=True)
     return module.run(cfg, Path(run_dir))

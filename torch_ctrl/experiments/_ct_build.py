@@ -71,6 +71,7 @@ def validate_learner(cfg: DictConfig) -> None:
     v0 = require(cfg, f"{ex}.v0", lambda v: isinstance(v, (int, float)), "a number")
     require(cfg, f"{ex}.v1", lambda v: v > v0, f"a number > {ex}.v0={v0}")
     require_choice(cfg, f"{ex}.schedule", ("value", "linear_decay"))
+    require_choice(cfg, f"{ex}.discretisation", ("euler", "unit"))
 
 
 def build_approximator(node: DictConfig, population: int, low: Sequence[float],
@@ -103,4 +104,4 @@ def build_noise(cfg: DictConfig, population: int, action_dim: int, dt: float,
         return None
     return FilteredNoise(population, action_dim, dt, ex.tau_n, ex.sigma_0, ex.v0, ex.v1,
                          steps_per_trial, gens, dtype, device, schedule=ex.schedule,
-                         trials=cfg.trials)
+                         trials=cfg.trials, discretisation=ex.discretisation)

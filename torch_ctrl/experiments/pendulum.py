@@ -39,9 +39,6 @@ def validate(cfg: DictConfig) -> None:
     require(cfg, "env.penalty_reward", lambda v: isinstance(v, (int, float)), "a number")
     require_positive_int(cfg, "env.substeps")
     require_choice(cfg, "env.start", ("fixed", "random"))
-    if cfg.env.success_time > cfg.env.trial_time:
-        raise ConfigError(f"env.success_time={cfg.env.success_time} is invalid: must not exceed "
-                          f"env.trial_time={cfg.env.trial_time}")
     build.validate_approximator(cfg, "approximator", in_dim=2)
     require_choice(cfg, "model.kind", ("known",))
     require_choice(cfg, "init.kind", ("zero",))
@@ -165,6 +162,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     P = cfg.population
     print(f"pendulum swing-up: population {P}, {cfg.trials} trials, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
+    if cfg.logger.checkpoint_every:
+        _save(run_dir / "checkpoint.pt", trainer, gens, cfg)   # a good state to fall back on
     try:
         trainer.run()
     finally:

@@ -197,7 +197,9 @@ class CTTrainer:
         self.env.load_state_dict(state["env"])
         if self.noise is not None:
             self.noise.load_state_dict(state["noise"])
-        self.history.data = state["history"]
+        for name, saved in state["history"].items():     # a resumed run may run more trials
+            k = min(saved.shape[1], self.trials)
+            self.history[name][:, :k] = saved[:, :k]
         for key in ("completed", "reported", "global_step", "learner_steps", "x_prev", "u_prev",
                     "has_prev"):
             setattr(self, key, state[key])

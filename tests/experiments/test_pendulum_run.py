@@ -1,0 +1,84 @@
+"""End-to-end runs into tmp_path: outputs, TensorBoard tags, checkpoints and faults."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from tests.conftest import make_cfg
+from train import train
+from torch_ctrl.errors import CheckpointError, DivergenceError
+from torch_ctrl.io import load_checkpoint
+
+TINY = ["population=2", "trials=2", "env.trial_time=1.0", "logger.progress_every=0"]
+SCALARS = {"charts/t_up", "charts/duration", "charts/success_rate", "charts/ever_success_rate",
+           "charts/return", "losses/td_rms", "values/v_mean", "perf/learner_steps_per_s",
+           "eval/test_t_up", "eval/test_success_rate"}
+FIGURES = {"figures/value_function", "figures/t_up", "figures/test_trial", "figures/test_torque"}
+
+
+def test_run_writes_summary_tensorboard_figures_and_checkpoint(tmp_path):
+    summary = train(make_cfg(*TINY), tmp_path)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk == json.loads(json.dumps(summary))
+    for key in ("population", "trials", "success_rate", "first_success_trial",
+                "first_success_trial_median", "t_up", "learner_steps_per_s", "wall_s"):
+        assert key in on_disk
+    assert len(on_disk["t_up"]) == 2 and len(on_disk["t_up"][0]) == 2
+    assert on_disk["learner_steps_per_s"] > 0
+    acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    tags = acc.Tags()
+    assert SCALARS <= set(tags["scalars"])
+    assert FIGURES <= set(tags["images"])
+    assert [e.step for e in acc.Scalars("charts/t_up")] == [1, 2]
+    for name in FIGURES:
+        assert (tmp_path / "figures" / f"{name.split('/')[1]}.png").stat().st_size > 1000
+    state = load_checkpoint(tmp_path / "checkpoint.pt")["state"]
+    assert "value" in state["trainer"] and len(state["generators"]) == 2
+
+
+def test_resume_continues_exactly(tmp_path):
+    full = train(make_cfg(*TINY, "trials=4", "dtype=float64"), tmp_path / "full")
+    train(make_cfg(*TINY, "trials=2", "dtype=float64"), tmp_path / "half")
+    ck = tmp_path / "half" / "checkpoint.pt"
+    resumed = train(make_cfg(*TINY, "trials=4", "dtype=float64", f"resume={ck}"),
+                    tmp_path / "resumed")
+    assert resumed["t_up"] == full["t_up"]
+
+
+def test_damaged_or_mismatched_checkpoint_is_refused(tmp_path):
+    train(make_cfg(*TINY), tmp_path / "a")
+    ck = tmp_path / "a" / "checkpoint.pt"
+    with pytest.raises(CheckpointError, match="another configuration.*approximator.counts"):
+        train(make_cfg(*TINY, "approximator.counts=[9,9]", f"resume={ck}"), tmp_path / "b")
+    data = bytearray(ck.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    broken = tmp_path / "broken.pt"
+    broken.write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="damaged"):
+        load_checkpoint(broken)
+    broken.write_bytes(bytes(data[:100]))
+    with pytest.raises(CheckpointError, match="damaged"):
+        train(make_cfg(*TINY, f"resume={broken}"), tmp_path / "c")
+
+
+def test_divergence_stops_with_message_and_keeps_last_good_checkpoint(tmp_path):
+    cfg = make_cfg("population=2", "trials=6", "env.trial_time=1.0", "logger.progress_every=0",
+                   "logger.checkpoint_every=1", "learner.eta_v=[50.0,1e30]")
+    with pytest.raises(DivergenceError, match=r"learner 1 diverged in trial \d+ at step \d+"):
+        train(cfg, tmp_path)
+    state = load_checkpoint(tmp_path / "checkpoint.pt")["state"]
+    assert all(torch.isfinite(t).all() for t in state["trainer"]["value"].values())
+
+
+def test_command_line_config_error_exits_with_message(tmp_path):
+    out = subprocess.run([sys.executable, "train.py", "learner.kappa=5",
+                          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[2])
+    assert out.returncode == 2
+    assert "learner.kappa=5" in out.stderr and "tau_v" in out.stderr

@@ -1,0 +1,47 @@
+"""Compose-time validation: a bad value fails before anything runs, naming the key."""
+
+import pytest
+
+from tests.conftest import make_cfg
+from torch_ctrl import experiments
+from torch_ctrl.errors import ConfigError
+
+
+def test_default_config_is_the_thesis_pendulum():
+    cfg = make_cfg()
+    experiments.validate(cfg)
+    assert cfg.task == "pendulum"
+    assert cfg.approximator.counts == [15, 15]
+    assert (cfg.learner.tau_v, cfg.learner.kappa, cfg.policy.c, cfg.learner.eta_v) == \
+        (1.0, 0.1, 0.1, 50.0)
+    assert (cfg.env.dt, cfg.policy.exploration.tau_n, cfg.policy.exploration.sigma_0) == \
+        (0.02, 0.5, 0.5)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("learner.kappa=2.0", "learner.kappa"),
+    ("learner.kappa=0", "learner.kappa"),
+    ("env.dt=0", "env.dt"),
+    ("env.dt=-0.02", "env.dt"),
+    ("approximator.width=-1.0", "approximator.width"),
+    ("approximator.counts=[15,0]", "approximator.counts"),
+    ("approximator.counts=[15]", "approximator.counts"),
+    ("population=0", "population"),
+    ("trials=-3", "trials"),
+    ("dtype=float16", "dtype"),
+    ("env.start=sideways", "env.start"),
+    ("policy.exploration.v1=-5", "policy.exploration.v1"),
+    ("learner.integrator=rk45", "learner.integrator"),
+    ("learner.eta_v=[1.0,2.0]", "learner.eta_v"),
+    ("env.substeps=0", "env.substeps"),
+    ("task=nonsense", "task"),
+    ("device=cuda:7", "device"),
+])
+def test_bad_values_name_their_key(override, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        experiments.validate(make_cfg(override))
+
+
+def test_every_approximator_option_composes_and_validates():
+    for name in ("nrbf", "mlp"):
+        experiments.validate(make_cfg(f"approximator={name}"))
