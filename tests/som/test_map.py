@@ -10,10 +10,11 @@ from torch_ctrl.som.settings import SOMSettings, fit
 
 
 def clusters(n_per: int = 50, dim: int = 10, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
-    """Four separable clusters at the corners of an 16 x 8 rectangle in a random plane of R^dim."""
+    """Four separable clusters at the corners of a 16 x 8 rectangle in a random plane."""
     g = torch.Generator().manual_seed(seed)
     basis = torch.linalg.qr(torch.randn(dim, 2, generator=g, dtype=torch.float64))[0].T
-    corners = torch.tensor([[-8.0, -4.0], [8.0, -4.0], [-8.0, 4.0], [8.0, 4.0]], dtype=torch.float64)
+    corners = torch.tensor([[-8.0, -4.0], [8.0, -4.0], [-8.0, 4.0], [8.0, 4.0]],
+                           dtype=torch.float64)
     centres = corners @ basis
     noise = 0.2 * torch.randn(4, n_per, dim, generator=g, dtype=torch.float64)
     return (centres[:, None, :] + noise).reshape(-1, dim), centres

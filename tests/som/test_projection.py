@@ -58,5 +58,6 @@ def test_state_action_vectors_follow_eq_4_13():
 
 def test_projecting_points_of_the_wrong_dimension_is_an_error():
     proj = fit_projection(planar_data(dim=4))
-    with pytest.raises(ValueError, match="dimension 3 but the projection was fitted in dimension 4"):
+    with pytest.raises(ValueError, match="dimension 3 but the projection was fitted in "
+                                         "dimension 4"):
         proj.project(torch.zeros(2, 3))

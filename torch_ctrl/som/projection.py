@@ -51,14 +51,14 @@ class Projection:
         return 1.0 if total == 0.0 else float(s2[:2].sum()) / total
 
     def project(self, points: torch.Tensor) -> torch.Tensor:
-        """Eqs. 4.10-4.11: coordinates of ``points (N, n)`` on the visualisation plane, ``(N, 2)``."""
+        """Eqs. 4.10-4.11: ``points (N, n)`` on the visualisation plane, ``(N, 2)``."""
         if points.shape[-1] != self.mean.shape[-1]:
             raise ValueError(f"points have dimension {points.shape[-1]} but the projection was "
                              f"fitted in dimension {self.mean.shape[-1]}")
         return (points.to(self.mean.dtype) - self.mean) @ self.components.T
 
     def lift(self, plane_points: torch.Tensor) -> torch.Tensor:
-        """Section 4.4: the point ``x_hp`` of the hyperplane for each ``x_vp (N, 2)``, ``(N, n)``."""
+        """Section 4.4: the hyperplane point ``x_hp`` of each ``x_vp (N, 2)``, ``(N, n)``."""
         return self.mean + plane_points.to(self.mean.dtype) @ self.components
 
 
@@ -77,8 +77,9 @@ def fit_projection(reference_vectors: torch.Tensor) -> Projection:
 
 def plane_grid(plane_points: torch.Tensor, resolution: int = 60,
                margin: float = 0.1) -> tuple[torch.Tensor, torch.Tensor]:
-    """A ``resolution x resolution`` grid over the bounding box of ``plane_points (N, 2)`` widened by
-    ``margin`` (share of each side); returns ``gx, gy`` of shape ``(resolution, resolution)``."""
+    """A ``resolution x resolution`` grid over the bounding box of ``plane_points (N, 2)``,
+    widened by ``margin`` (share of each side); returns ``gx, gy``, each
+    ``(resolution, resolution)``."""
     low, high = plane_points.min(0).values, plane_points.max(0).values
     pad = (high - low).clamp_min(1e-9) * margin
     low, high = low - pad, high + pad
@@ -89,7 +90,8 @@ def plane_grid(plane_points: torch.Tensor, resolution: int = 60,
 
 
 def value_on_plane(projection: Projection, value: Callable[[torch.Tensor], torch.Tensor],
-                   gx: torch.Tensor, gy: torch.Tensor, state_dim: int | None = None) -> torch.Tensor:
+                   gx: torch.Tensor, gy: torch.Tensor,
+                   state_dim: int | None = None) -> torch.Tensor:
     """Section 4.4: ``V_hp(x_vp) = V(x_hp)`` on the grid ``gx, gy``.
 
     ``value`` takes states ``(N, state_dim)``; when the map lives in a larger space (state-value

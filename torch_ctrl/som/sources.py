@@ -51,7 +51,7 @@ def synthetic_swing_up(samples: int, u_max: float = 5.0, seed: int = 0) -> Visit
     amplitude = 0.3 + (math.pi - 0.3) * (t / 0.7).clamp(max=1.0)
     phase = 2 * math.pi * 6 * t
     from_bottom = torch.where(swing, amplitude * torch.sin(phase), math.pi + 0.2 * torch.sin(phase))
-    peak_rate = 2 * math.sqrt(9.8) * torch.sin(amplitude / 2)  # a free pendulum's swing of that size
+    peak_rate = 2 * math.sqrt(9.8) * torch.sin(amplitude / 2)  # a free swing of that size
     omega = torch.where(swing, peak_rate * torch.cos(phase), 0.5 * torch.cos(phase))
     theta = torch.remainder(math.pi + from_bottom + math.pi, 2 * math.pi) - math.pi
     states = torch.stack((theta, omega), 1)
