@@ -13,6 +13,7 @@ task: random_walk
 population: 100
 trials: 1000
 dtype: float64
+rms_tolerance: 0.01  # "converged": RMS error to the exact table below this, for good
 logger:
   progress_every: 250
   checkpoint_every: 0

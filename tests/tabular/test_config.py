@@ -54,6 +54,7 @@ def test_presets_carry_the_thesis_parameters():
     ("env.start=A", "env.start"),
     ("env.n_states=0", "env.n_states"),
     ("env.right_reward=abc", "env.right_reward"),
+    ("rms_tolerance=0", "rms_tolerance"),
 ])
 def test_bad_values_name_the_key(override, key):
     cfg = _compose("experiment=random_walk_watkins", override)
@@ -93,6 +94,7 @@ def test_td0_run_has_values_but_no_q_table(tmp_path):
                                    "logger=none"), tmp_path)
     assert "q_mean" not in summary and len(summary["value_mean"]) == 5
     assert "episodes_to_optimal" not in summary
+    assert len(summary["episodes_to_rms_tolerance"]["per_learner"]) == 3
     assert not (tmp_path / "tb").exists()
 
 

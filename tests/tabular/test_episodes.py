@@ -3,14 +3,14 @@ import torch
 
 from torch_ctrl.systems.random_walk import random_walk_mdp
 from torch_ctrl.tabular import dp
-from torch_ctrl.tabular.episodes import episodes_to_optimal, greedy_is_optimal, rms_error
+from torch_ctrl.tabular.episodes import settled_after, greedy_is_optimal, rms_error
 
 
 def test_episodes_to_optimal_counts_from_the_last_failure():
     flags = torch.tensor([[False, True, False, True, True],
                           [True, True, True, True, True],
                           [True, True, True, True, False]])
-    assert episodes_to_optimal(flags).tolist() == [4, 1, -1]
+    assert settled_after(flags).tolist() == [4, 1, -1]
 
 
 def test_greedy_is_optimal_rejects_ties_with_a_wrong_action():

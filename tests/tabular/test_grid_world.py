@@ -5,7 +5,7 @@ import torch
 
 from torch_ctrl.systems.grid_world import grid_world_mdp
 from torch_ctrl.tabular import dp
-from torch_ctrl.tabular.episodes import episodes_to_optimal, run_episodes
+from torch_ctrl.tabular.episodes import settled_after, run_episodes
 from torch_ctrl.tabular.learners import make_learner
 from torch_ctrl.tabular.policy import uniform_policy
 from torch_ctrl.tabular.uniforms import PerLearnerUniforms
@@ -47,7 +47,7 @@ def _control(algorithm, mdp, episodes):
 def test_q_lambda_finds_the_shortest_paths(algorithm):
     """Deterministic 4x4 grid: the greedy policy becomes optimal in all 14 cells (ties included)."""
     record = _control(algorithm, grid_world_mdp(), 400)
-    assert (episodes_to_optimal(record.greedy_optimal) > 0).double().mean() >= 0.8
+    assert (settled_after(record.greedy_optimal) > 0).double().mean() >= 0.8
 
 
 @pytest.mark.learning

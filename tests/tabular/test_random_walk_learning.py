@@ -5,7 +5,7 @@ import torch
 
 from torch_ctrl.systems.random_walk import random_walk_mdp
 from torch_ctrl.tabular import dp
-from torch_ctrl.tabular.episodes import episodes_to_optimal, run_episodes
+from torch_ctrl.tabular.episodes import settled_after, run_episodes
 from torch_ctrl.tabular.learners import make_learner
 from torch_ctrl.tabular.policy import uniform_policy
 from torch_ctrl.tabular.uniforms import PerLearnerUniforms
@@ -38,7 +38,7 @@ def _control(algorithm, alpha, lam):
     learner = make_learner(algorithm, mdp, POPULATION, alpha, 0.9, lam, epsilon=0.1)
     record = run_episodes(mdp, learner, EPISODES, PerLearnerUniforms(0, POPULATION, 4), q_star,
                           dp.optimal_actions(q_star))
-    return learner.table.mean(0), episodes_to_optimal(record.greedy_optimal)
+    return learner.table.mean(0), settled_after(record.greedy_optimal)
 
 
 @pytest.mark.learning

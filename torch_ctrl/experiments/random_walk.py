@@ -22,7 +22,7 @@ from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.finite_mdp import FiniteMDP
 from torch_ctrl.systems.random_walk import random_walk_mdp, state_names
 from torch_ctrl.tabular import dp
-from torch_ctrl.tabular.episodes import EpisodeRecord, episodes_to_optimal, run_episodes
+from torch_ctrl.tabular.episodes import EpisodeRecord, run_episodes, settled_after
 from torch_ctrl.tabular.learners import ALGORITHMS, TabularLearner, make_learner
 from torch_ctrl.tabular.policy import uniform_policy
 from torch_ctrl.tabular.uniforms import PerLearnerUniforms
@@ -51,6 +51,7 @@ def validate(cfg: DictConfig) -> None:
                 and v >= 1, "an integer >= 1")
     inner = state_names(n)[1:-1]
     require(cfg, "env.start", lambda v: v in inner, f"a non-terminal state, one of {list(inner)}")
+    require(cfg, "rms_tolerance", lambda v: _number(v) and v > 0, "a number > 0")
     for key in ("env.left_reward", "env.right_reward"):
         require(cfg, key, _number, "a finite number")
     names: dict[str, str] = {}
@@ -92,10 +93,18 @@ def _stats(values: torch.Tensor) -> dict:
             "max": float(values.max())}
 
 
+def _settle_stats(settled: torch.Tensor) -> dict:
+    """Statistics of ``settled_after`` over the learners that settled, and how many did not."""
+    ok = settled >= 0
+    return {**(_stats(settled[ok]) if bool(ok.any()) else {}),
+            "not_settled": int((~ok).sum()), "per_learner": settled.tolist()}
+
+
 def learner_summary(mdp: FiniteMDP, learner: TabularLearner, record: EpisodeRecord,
-                    truth: torch.Tensor) -> dict:
+                    truth: torch.Tensor, tolerance: float) -> dict:
     """Mean and spread of the final tables over the population, their error to the exact values,
-    and (control) the episodes until the greedy policy is optimal and stays so."""
+    the episodes until the RMS error is below ``tolerance`` and stays so, and (control) until the
+    greedy policy is optimal and stays so."""
     inner = ~mdp.terminal
     values = learner.values()[:, inner]
     out = {"value_mean": values.mean(0).tolist(), "value_std": values.std(0, unbiased=False).tolist(),
@@ -104,22 +113,20 @@ def learner_summary(mdp: FiniteMDP, learner: TabularLearner, record: EpisodeReco
            "episode_length_last_100": float(record.length[:, -100:].double().mean())}
     table_mean = learner.table.mean(0)
     out["max_abs_error_of_mean"] = float((table_mean - truth)[inner].abs().max())
+    out["episodes_to_rms_tolerance"] = _settle_stats(settled_after(record.rms_error < tolerance))
     if record.greedy_optimal is None:
         out["true_value"] = truth[inner].tolist()
         return out
     q = learner.table[:, inner].transpose(1, 2)  # (P, A, S): rows Q(1, x), Q(2, x) as in 2.6
     out.update(q_mean=q.mean(0).tolist(), q_std=q.std(0, unbiased=False).tolist(),
                q_star=truth[inner].T.tolist(), true_value=truth.max(-1).values[inner].tolist())
-    settled = episodes_to_optimal(record.greedy_optimal)
-    ok = settled >= 0
-    out["episodes_to_optimal"] = {
-        **(_stats(settled[ok]) if bool(ok.any()) else {}),
-        "not_optimal_at_end": int((~ok).sum()), "per_learner": settled.tolist()}
+    out["episodes_to_optimal"] = _settle_stats(settled_after(record.greedy_optimal))
     out["greedy_optimal_fraction_at_end"] = float(record.greedy_optimal[:, -1].double().mean())
     return out
 
 
-def format_tables(mdp: FiniteMDP, name: str, summary: dict, population: int) -> str:
+def format_tables(mdp: FiniteMDP, name: str, summary: dict, population: int,
+                  tolerance: float) -> str:
     """The value / state-action table of thesis section 2.6, as population mean +- std."""
     states = [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t]
     rows = [("V(x)", summary["value_mean"], summary["value_std"])]
@@ -136,14 +143,15 @@ def format_tables(mdp: FiniteMDP, name: str, summary: dict, population: int) -> 
         cells = [f"{m:.4f}" + (f" +- {s:.4f}" if std is not None else "")
                  for m, s in zip(mean, std if std is not None else mean)]
         lines.append(f"{label:<8}" + "".join(f"{c:>{width}}" for c in cells))
-    if "episodes_to_optimal" in summary:
-        e = summary["episodes_to_optimal"]
-        if "median" in e:
-            lines.append(f"episodes until the greedy policy is optimal and stays so: mean "
-                         f"{e['mean']:.1f}, median {e['median']:.0f}, max {e['max']:.0f}; "
-                         f"{e['not_optimal_at_end']} learners not optimal at the end")
-        else:
-            lines.append("no learner's greedy policy is optimal at the end")
+    events = {"episodes_to_optimal": "the greedy policy is optimal",
+              "episodes_to_rms_tolerance": f"the RMS error is below {tolerance}"}
+    for key, what in events.items():
+        if key in summary:
+            e = summary[key]
+            stats = (f"mean {e['mean']:.1f}, median {e['median']:.0f}, max {e['max']:.0f}"
+                     if "median" in e else "never")
+            lines.append(f"episodes until {what} and stays so: {stats}; "
+                         f"{e['not_settled']} learners never settled")
     return "\n".join(lines)
 
 
@@ -184,11 +192,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         record = run_episodes(mdp, learner, episodes,
                               PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device),
                               truth, optimal, progress)
-        summary = learner_summary(mdp, learner, record, truth)
+        summary = learner_summary(mdp, learner, record, truth, float(cfg.rms_tolerance))
         summary["algorithm"] = spec.algorithm
         summary["steps"] = record.steps
         summary["seconds"] = time.perf_counter() - start
-        print(format_tables(mdp, name, summary, population), flush=True)
+        print(format_tables(mdp, name, summary, population, float(cfg.rms_tolerance)), flush=True)
         learners[name], records[name] = summary, record
         log_episodes(logger, name, record)
     if cfg.logger.figures:
@@ -204,7 +212,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
               "states": [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t],
               "actions": list(mdp.action_names),
               **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
-                                      "episodes_to_optimal") if k in main},
+                                      "episodes_to_optimal", "episodes_to_rms_tolerance") if k in main},
               "objective": main["final_rms_error"]["mean"], "learners": learners}
     write_json(run_dir / "summary.json", result)
     logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),

@@ -118,9 +118,10 @@ def run_episodes(mdp: FiniteMDP, learner: TabularLearner, episodes: int,
     return EpisodeRecord(rms, greedy_ok, lengths, returns, steps)
 
 
-def episodes_to_optimal(greedy_optimal: torch.Tensor) -> torch.Tensor:
-    """Per learner, the number of episodes after which its greedy policy is optimal and stays so
-    until the end, ``(P,)`` long; -1 where it is not optimal after the last episode."""
-    stays = greedy_optimal.flip(-1).cumprod(-1).flip(-1).bool()  # optimal from this episode on
+def settled_after(flags: torch.Tensor) -> torch.Tensor:
+    """Per learner, the number of episodes after which ``flags`` (``(P, episodes)`` bool, for
+    example "the greedy policy is optimal") holds and stays so until the end, ``(P,)`` long;
+    -1 where it does not hold after the last episode."""
+    stays = flags.flip(-1).cumprod(-1).flip(-1).bool()  # holds from this episode on
     first = stays.int().argmax(-1) + 1
     return torch.where(stays[:, -1], first, torch.full_like(first, -1))
