@@ -94,7 +94,7 @@ class FuzzyQController:
         self._valid = torch.cat([self._valid[:, 1:], torch.ones_like(self._valid[:, :1])], 1)
         idx_n, w_n = self._fired = self.grid(x_next)
         v_next = (w_n * self._qualities(idx_n).amax(-1)).sum(-1)                     # (P, A)
-        target = self._r @ self._returns + (~done)[:, None, None] * v_next[..., None] * self._boot
+        target = (self._r[..., None] * self._returns).sum(-2) + (~done)[:, None, None] * v_next[..., None] * self._boot
         q_taken = (self._w * self.q.gather(2, self._flat.flatten(2)).view_as(self._w)).sum(-1)
         update = self._valid & (done[:, None] | self._oldest)                         # (P, n)
         delta = (target - q_taken) * update[:, None, :]

@@ -44,13 +44,19 @@ def continuous_matrices(p: DockingParams, dtype: torch.dtype = torch.float64
     return a.to(dtype), b.to(dtype)
 
 
+def rowwise(x: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
+    """``x m^T`` for a batch of rows ``x`` (..., k), ``m`` (j, k), computed row by row so that a
+    learner's numbers do not depend on the batch size (a BLAS matmul may round differently)."""
+    return (x[..., None, :] * m).sum(-1)
+
+
 def f(x: torch.Tensor, u: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Continuous-time dynamics ``X_d = f(X, F)`` (batched, differentiable in ``x`` and ``u``)."""
-    return x @ a.T + u @ b.T
+    return rowwise(x, a) + rowwise(u, b)
 
 
 def discretize(a: torch.Tensor, b: torch.Tensor, dt: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Exact zero-order-hold discretisation: ``X_{k+1} = X_k A_d^T + F_k B_d^T``.
+    """Exact zero-order-hold discretisation: ``X_{k+1} = A_d X_k + B_d F_k``.
 
     ``expm([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, I]]`` (Van Loan), computed in float64.
     """

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import torch
 
+from torch_ctrl.systems.docking.dynamics import rowwise
 from torch_ctrl.systems.docking.params import DockingParams
 
 
@@ -41,7 +42,7 @@ class AlphaBetaNavigation:
     def update(self, z_meas: torch.Tensor, force_mean: torch.Tensor) -> None:
         """One sensor instant: propagate with the known input, correct with the measurement."""
         t = self.period
-        a = force_mean @ self.gain.T
+        a = rowwise(force_mean, self.gain)
         z_pred = self.z + self.z_d * t + a * (0.5 * t * t)
         resid = z_meas - z_pred
         self.z = z_pred + self.alpha * resid

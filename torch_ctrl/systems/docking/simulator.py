@@ -57,8 +57,8 @@ class DockingSim:
         a, b = dynamics.continuous_matrices(p, dtype)
         self.a, self.b = a.to(self.device), b.to(self.device)
         ad, bd = dynamics.discretize(self.a, self.b, p.plant_dt)
-        self._ad_t, self._bd_t = ad.T.contiguous(), bd.T.contiguous()
-        self._loop_t = geometry.loop_matrix(p, dtype).to(self.device).T.contiguous()
+        self._ad, self._bd = ad, bd
+        self._loop = geometry.loop_matrix(p, dtype).to(self.device)
         self._loop_offset = torch.zeros(6, dtype=dtype, device=self.device)
         self._loop_offset[0] = -p.hold_distance
         self.u_max = torch.tensor([p.thrust_max] * 3 + [p.torque_max] * 3, dtype=dtype,
@@ -101,7 +101,7 @@ class DockingSim:
             return Step(self.reward, no, no, False)
         self.force = self._u_sum / p.plant_every
         self._u_sum.zero_()
-        self.x = torch.addmm(self.force @ self._bd_t, self.x, self._ad_t)
+        self.x = dynamics.rowwise(self.x, self._ad) + dynamics.rowwise(self.force, self._bd)
         self.plant_tick += 1
         self.time = self.plant_tick * p.plant_dt
         self._f_sum += self.force
@@ -138,8 +138,8 @@ class DockingSim:
 
     def _observe(self) -> None:
         """Loop errors from the (held) navigation output, and the reward they give."""
-        self.e = self.nav.z @ self._loop_t + self._loop_offset
-        self.e_d = self.nav.z_d @ self._loop_t
+        self.e = dynamics.rowwise(self.nav.z, self._loop) + self._loop_offset
+        self.e_d = dynamics.rowwise(self.nav.z_d, self._loop)
         self.e_p2p, self.e_p2p_d = -self.nav.z[:, geometry.LATERAL], -self.nav.z_d[:, geometry.LATERAL]
         self.reward = self.reward_fn(self.e_p2p, self.e_p2p_d)
 
