@@ -51,7 +51,8 @@ def test_sarsa_uses_the_next_action():
 
 
 def test_peng_update():
-    """Traced pairs learn from r + gamma V(x') - V(x); the current pair from the Q-learning error."""
+    """Traced pairs learn from r + gamma V(x') - V(x), the current pair from the Q-learning
+    error."""
     mdp = _mdp()
     p = PengQ(mdp, 1, alpha=0.5, gamma=0.9, lam=1.0, epsilon=0.1)
     p.table[0, 2] = torch.tensor([0.3, 0.1], dtype=torch.float64)

@@ -9,6 +9,7 @@ learners on the same seeds for ``cfg.trials`` episodes. Prediction learners are 
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from torch_ctrl.viz.tabular import greedy_optimal_figure, rms_error_figure
 
 
 def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _unit(v) -> bool:
@@ -55,7 +56,7 @@ def validate(cfg: DictConfig) -> None:
     for key in ("env.left_reward", "env.right_reward"):
         require(cfg, key, _number, "a finite number")
     names: dict[str, str] = {}
-    for path, _spec in learner_specs(cfg).items():
+    for path in learner_specs(cfg):
         name = require(cfg, f"{path}.name", lambda v: isinstance(v, str) and v != "",
                        "a non-empty label")
         if name in names:
@@ -107,7 +108,8 @@ def learner_summary(mdp: FiniteMDP, learner: TabularLearner, record: EpisodeReco
     greedy policy is optimal and stays so."""
     inner = ~mdp.terminal
     values = learner.values()[:, inner]
-    out = {"value_mean": values.mean(0).tolist(), "value_std": values.std(0, unbiased=False).tolist(),
+    out = {"value_mean": values.mean(0).tolist(),
+           "value_std": values.std(0, unbiased=False).tolist(),
            "final_rms_error": _stats(record.rms_error[:, -1]),
            "return_last_100": float(record.returns[:, -100:].mean()),
            "episode_length_last_100": float(record.length[:, -100:].double().mean())}
@@ -212,7 +214,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
               "states": [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t],
               "actions": list(mdp.action_names),
               **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
-                                      "episodes_to_optimal", "episodes_to_rms_tolerance") if k in main},
+                                      "episodes_to_optimal", "episodes_to_rms_tolerance")
+                 if k in main},
               "objective": main["final_rms_error"]["mean"], "learners": learners}
     write_json(run_dir / "summary.json", result)
     logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),

@@ -3,9 +3,9 @@
 Cells of a ``rows x cols`` grid, numbered row by row; the corner cells ``(0, 0)`` and
 ``(rows-1, cols-1)`` are terminal. Actions up, right, down, left move one cell; a move off the grid
 leaves the state unchanged. With ``slip > 0`` the move goes in a uniformly random direction with
-probability ``slip`` (a stochastic MDP). Every transition gives ``step_reward``; episodes start in a
-uniformly random non-terminal cell. Under the equiprobable policy with gamma = 1 and the 4x4 grid the
-values are the integers of Sutton and Barto's Figure 4.1 (0, -14, -20, -22, ...).
+probability ``slip`` (a stochastic MDP). Every transition gives ``step_reward``; episodes start
+in a uniformly random non-terminal cell. Under the equiprobable policy with gamma = 1 and the 4x4
+grid the values are the integers of Sutton and Barto's Figure 4.1 (0, -14, -20, -22, ...).
 """
 
 from __future__ import annotations

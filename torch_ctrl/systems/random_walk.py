@@ -1,10 +1,10 @@
 """The random walk of thesis section 2.6 (after Sutton and Barto).
 
-``A <- B <-> C <-> D <-> E <-> F -> G``: non-terminal states B..F between terminals A and G. Entering
-G gives reward +1, every other transition 0; episodes start at C. For control, action ``1 (left)``
-moves one state left and ``2 (right)`` one state right, deterministically; the policy evaluated by
-TD(0) picks each with probability 1/2 (``torch_ctrl.tabular.policy.uniform_policy``), which gives the
-true values ``k / (n + 1)`` for the k-th non-terminal state (1/6 .. 5/6).
+``A <- B <-> C <-> D <-> E <-> F -> G``: non-terminal states B..F between terminals A and G.
+Entering G gives reward +1, every other transition 0; episodes start at C. For control, action
+``1 (left)`` moves one state left and ``2 (right)`` one state right, deterministically; the policy
+evaluated by TD(0) picks each with probability 1/2 (``torch_ctrl.tabular.policy.uniform_policy``),
+which gives the true values ``k / (n + 1)`` for the k-th non-terminal state (1/6 .. 5/6).
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ def _iterate(update, start: torch.Tensor, tol: float, max_sweeps: int, what: str
 
 def policy_evaluation(mdp: FiniteMDP, pi: torch.Tensor, gamma: float, tol: float = 1e-12,
                       max_sweeps: int = 100_000) -> torch.Tensor:
-    """``V^pi`` (``(S,)``) by iterating the Bellman equation (2.12) for the policy ``pi`` (``(S, A)``)."""
+    """``V^pi`` (``(S,)``) by iterating the Bellman equation (2.12) for the policy ``pi``
+    (``(S, A)``)."""
     return _iterate(lambda v: (pi * backup(mdp, v, gamma)).sum(-1),
                     torch.zeros(mdp.n_states, dtype=mdp.transitions.dtype), tol, max_sweeps,
                     "policy evaluation")

@@ -7,7 +7,8 @@ the batch, ``update`` applies one step of experience ``(x, u, r, x', u')`` to ev
 ``active`` flag is 1. Terminal rows of the tables stay 0 (they are never traced), so
 ``max_u Q(x', u) = V(x') = 0`` when ``x'`` ends the episode; traces are cleared there.
 
-- ``TDLambda``: TD(lambda) evaluation of a fixed policy, eq. (2.35)-(2.37); TD(0) (2.28) at lambda=0.
+- ``TDLambda``: TD(lambda) evaluation of a fixed policy, eq. (2.35)-(2.37); TD(0) (2.28) at
+  lambda = 0.
 - ``WatkinsQ``: Watkins' Q(lambda), eq. (2.38)-(2.40): traces cut to 0 after an exploratory action;
   one-step Q-learning at lambda = 0.
 - ``SarsaLambda``: on-policy Sarsa(lambda) (Sutton and Barto 1998, section 7.5).
