@@ -72,8 +72,9 @@ class FuzzyQController:
         return (w * self.cons.gather(2, self._flatten(idx, j).flatten(2)).view_as(w)).sum(-1)
 
     def act(self, x: torch.Tensor, time: float) -> torch.Tensor:
-        """Action (P, A) at normalised state ``x`` (P, A, 2), exploring with ``epsilon_at(time)``."""
+        """Action (P, A) at normalised state ``x`` (P, A, 2); explores with ``epsilon_at(time)``."""
         idx, w = self._fired if self._fired is not None else self.grid(x)
+        self._fired = None              # the rules of x_next, computed once in learn
         j = self._qualities(idx).argmax(-1)
         eps = self.epsilon_at(time)
         if eps > 0:
@@ -94,7 +95,8 @@ class FuzzyQController:
         self._valid = torch.cat([self._valid[:, 1:], torch.ones_like(self._valid[:, :1])], 1)
         idx_n, w_n = self._fired = self.grid(x_next)
         v_next = (w_n * self._qualities(idx_n).amax(-1)).sum(-1)                     # (P, A)
-        target = (self._r[..., None] * self._returns).sum(-2) + (~done)[:, None, None] * v_next[..., None] * self._boot
+        target = ((self._r[..., None] * self._returns).sum(-2)
+                  + (~done)[:, None, None] * v_next[..., None] * self._boot)
         q_taken = (self._w * self.q.gather(2, self._flat.flatten(2)).view_as(self._w)).sum(-1)
         update = self._valid & (done[:, None] | self._oldest)                         # (P, n)
         delta = (target - q_taken) * update[:, None, :]

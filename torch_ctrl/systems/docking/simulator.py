@@ -140,7 +140,8 @@ class DockingSim:
         """Loop errors from the (held) navigation output, and the reward they give."""
         self.e = dynamics.rowwise(self.nav.z, self._loop) + self._loop_offset
         self.e_d = dynamics.rowwise(self.nav.z_d, self._loop)
-        self.e_p2p, self.e_p2p_d = -self.nav.z[:, geometry.LATERAL], -self.nav.z_d[:, geometry.LATERAL]
+        self.e_p2p = -self.nav.z[:, geometry.LATERAL]
+        self.e_p2p_d = -self.nav.z_d[:, geometry.LATERAL]
         self.reward = self.reward_fn(self.e_p2p, self.e_p2p_d)
 
     def _restart(self, mask: torch.Tensor, w: torch.Tensor, w_d: torch.Tensor,

@@ -14,12 +14,13 @@ METRICS = ("duration", "rms_e_p2p", "max_e_p2p", "rms_e_p2p_rate", "max_e_p2p_ra
 
 
 class IntervalStats:
-    """Running sums for P learners; ``add`` each plant step, ``values`` and ``clear`` per interval."""
+    """Running sums for P learners: ``add`` each plant step, ``values``/``clear`` per interval."""
 
     def __init__(self, population: int, dtype: torch.dtype, device: torch.device) -> None:
         z = torch.zeros(population, dtype=dtype, device=device)
         self.time, self.sum_e2, self.max_e = z.clone(), z.clone(), z.clone()
-        self.sum_ed2, self.max_ed, self.fuel, self.samples = z.clone(), z.clone(), z.clone(), z.clone()
+        self.sum_ed2, self.max_ed, self.fuel = z.clone(), z.clone(), z.clone()
+        self.samples = z.clone()
 
     def add(self, e: torch.Tensor, e_d: torch.Tensor, force: torch.Tensor, dt: float) -> None:
         """One plant step: ``e``, ``e_d``, ``force`` each (P, 2)."""
