@@ -25,6 +25,7 @@ class KnownModel:
 
     def __init__(self, system: DynamicsSystem) -> None:
         self.system = system
+        self.action_dim = system.action_dim
 
     def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``f(x, u)``."""

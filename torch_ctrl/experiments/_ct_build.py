@@ -15,6 +15,7 @@ from omegaconf import DictConfig
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.config import require, require_choice, require_positive, require_positive_list
 from torch_ctrl.ct.exploration import FilteredNoise
+from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.value import ValueLearner
@@ -44,6 +45,16 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
         require_positive_list(cfg, f"{key}.hidden", integer=True)
         require_choice(cfg, f"{key}.output_init", ("zero", "uniform"))
         require_positive(cfg, f"{key}.output_scale")
+
+
+def validate_model(cfg: DictConfig, state_dim: int, action_dim: int) -> None:
+    """Checks of the ``model`` group: ``known``, ``full`` (over (x, u)) or ``affine``."""
+    kind = require_choice(cfg, "model.kind", ("known", "full", "affine"))
+    if kind == "known":
+        return
+    require(cfg, "model.eta_m", lambda v: v >= 0, "a number >= 0")
+    validate_approximator(cfg, "model.network",
+                          in_dim=state_dim + action_dim if kind == "full" else state_dim)
 
 
 def validate_learner(cfg: DictConfig) -> None:
@@ -92,8 +103,28 @@ def build_value_learner(cfg: DictConfig, value: Approximator, dt: float) -> Valu
                         eta_v=eta_v, integrator=cfg.learner.integrator)
 
 
-def build_policy(cfg: DictConfig, system, model=None) -> ValueGradientPolicy:
-    return ValueGradientPolicy(model or KnownModel(system), u_max=system.u_max, c=cfg.policy.c)
+def build_model(cfg: DictConfig, system, population: int, gens: Sequence[torch.Generator],
+                dtype: torch.dtype, device: torch.device):
+    """The dynamics model named by ``model.kind``; learned networks get their sizes from the
+    system (a full model spans ``(x, u)`` with ``u`` in ``[-u_max, u_max]``)."""
+    kind = cfg.model.kind
+    if kind == "known":
+        return KnownModel(system)
+    n, m = system.state_dim, system.action_dim
+    if kind == "full":
+        net = build_approximator(cfg.model.network, population,
+                                 [*system.state_low, *[-system.u_max] * m],
+                                 [*system.state_high, *[system.u_max] * m],
+                                 [*system.periodic, *[False] * m], n, gens, dtype, device)
+        return FullModel(net, n, m, cfg.model.eta_m)
+    drift, gain = (build_approximator(cfg.model.network, population, system.state_low,
+                                      system.state_high, system.periodic, out, gens, dtype,
+                                      device) for out in (n, n * m))
+    return ControlAffineModel(drift, gain, n, m, cfg.model.eta_m)
+
+
+def build_policy(cfg: DictConfig, system, model) -> ValueGradientPolicy:
+    return ValueGradientPolicy(model, u_max=system.u_max, c=cfg.policy.c)
 
 
 def build_noise(cfg: DictConfig, population: int, action_dim: int, dt: float,

@@ -40,7 +40,7 @@ def validate(cfg: DictConfig) -> None:
     require_positive_int(cfg, "env.substeps")
     require_choice(cfg, "env.start", ("fixed", "random"))
     build.validate_approximator(cfg, "approximator", in_dim=2)
-    require_choice(cfg, "model.kind", ("known",))
+    build.validate_model(cfg, state_dim=2, action_dim=1)
     require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
     for key in ("checkpoint_every", "progress_every"):
@@ -66,10 +66,11 @@ def build_run(cfg: DictConfig, callbacks=None) -> tuple[CTTrainer, list[torch.Ge
     P = cfg.population
     system, spec = system_from(cfg)
     gens = build.generators(cfg.seed, P)
+    model = build.build_model(cfg, system, P, gens, dtype, device)
     value = build.build_approximator(cfg.approximator, P, system.state_low, system.state_high,
                                      system.periodic, 1, gens, dtype, device)
     learner = build.build_value_learner(cfg, value, spec.dt)
-    policy = build.build_policy(cfg, system)
+    policy = build.build_policy(cfg, system, model)
     env = PendulumTrials(system, spec, P, gens, dtype, device)
     noise = build.build_noise(cfg, P, system.action_dim, spec.dt,
                               spec.trial_steps + spec.penalty_steps, gens, dtype, device)

@@ -86,7 +86,7 @@ class CTTrainer:
         self._acc = {k: torch.zeros(self.P, dtype=dtype, device=device)
                      for k in ("td_sq", "value", "model_sq", "n")}
         self.x_prev = env.x.clone()
-        self.u_prev = torch.zeros(self.P, self.policy.model.system.action_dim, dtype=dtype,
+        self.u_prev = torch.zeros(self.P, self.model.action_dim, dtype=dtype,
                                   device=device)
         self.has_prev = torch.zeros(self.P, dtype=torch.bool, device=device)
         self._reward = torch.zeros(self.P, dtype=dtype, device=device)

@@ -1,0 +1,8 @@
+# Learned model f^(x, u): NRBF 15x15x2 over (theta, omega, u), random start (sections 3.3.2, 5.1).
+kind: full            # one network over (x, u)
+eta_m: 500.0          # model learning rate (eq. 3.35)
+network:
+  _target_: torch_ctrl.approximators.NRBF
+  counts: [15, 15, 2]
+  width: [1.0, 1.0, 1.0]   # per dimension, in grid spacings; along u see docs/pendulum.md
+  init_scale: 1.0          # weights start uniform in [-1, 1] ("randomly initialised")

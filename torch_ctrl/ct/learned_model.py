@@ -1,0 +1,106 @@
+"""Learned dynamics models (thesis sections 3.2.3 and 3.3.2) and their model gain.
+
+A model predicts the state derivative ``f^(x, u)`` and learns from the finite-difference
+derivative of the observed states, updating the past estimate (eq. 3.33-3.36):
+
+    delta_m = (x(t) - x(t - dt)) / dt - f^(x(t - dt), u(t - dt))
+    w_m    += dt eta_m delta_m . df^/dw_m
+
+The gradient ``delta_m . df^/dw_m`` is one backward pass through the network (autograd), and so is
+the model gain the policy needs, ``(df^/du)^T dV/dx`` at ``u = 0`` (DESIGN 2.2).
+
+- ``FullModel``: one approximator over ``(x, u)`` (the thesis's 15x15x2 NRBF over
+  ``(theta, omega, u)``, or an MLP). Along ``u`` an NRBF with two centres at ``+-u_max`` and width
+  ``w`` times their spacing ``2 u_max`` mixes the two weight planes with the logistic function
+  ``sigmoid(u / (2 w^2 u_max))``; its slope at ``u = 0`` is ``1 / (8 w^2 u_max)``, so expressing a
+  gain ``b`` needs a weight difference of ``8 w^2 u_max b`` between the planes. ``w = 1`` keeps the
+  mixture within 2% of linear over ``[-u_max, u_max]`` (the thesis's linear-in-``u`` assumption)
+  at the cost of weight differences of ``8 u_max b`` (40 for the pendulum), which the update
+  reaches only slowly; ``w = 0.5`` needs 10 but falls 24% below linear at ``+-u_max``
+  (``2 sigmoid(2) - 1 = 0.76`` against 1, a saturating, not a wrong, gain).
+- ``ControlAffineModel``: ``f^(x, u) = a(x) + b(x) u`` with two approximators over ``x``; the
+  gain is ``b(x)`` itself, learned by the same rule.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from torch_ctrl.approximators import Approximator
+
+
+class LearnedModel:
+    """Shared learning rule of the learned models (eq. 3.35-3.36)."""
+
+    learns = True
+
+    def __init__(self, networks: list[Approximator], state_dim: int, action_dim: int,
+                 eta_m: float) -> None:
+        self.networks, self.state_dim, self.action_dim = networks, state_dim, action_dim
+        self.eta_m = eta_m
+        self.params = [p for net in networks for p in net.parameters()]
+
+    def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``f^(x, u)`` for ``(P, n)``, ``(P, m)`` inputs: ``(P, n)``."""
+        raise NotImplementedError
+
+    def update(self, x_prev: torch.Tensor, u_prev: torch.Tensor, x: torch.Tensor, dt: float,
+               mask: torch.Tensor) -> torch.Tensor:
+        """One step of eq. 3.35-3.36 for learners in ``mask``; returns ``|delta_m|^2``: ``(P,)``."""
+        target = (x - x_prev) / dt
+        with torch.enable_grad():
+            pred = self.predict(x_prev, u_prev)
+            err = (target - pred).detach()
+            grads = torch.autograd.grad((pred * err).sum(), self.params)
+        scale = (dt * self.eta_m) * mask.to(err.dtype)
+        with torch.no_grad():
+            for p, g in zip(self.params, grads):
+                p.add_(scale.view((-1,) + (1,) * (p.dim() - 1)) * g)
+        return (err ** 2).sum(-1)
+
+    def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """``(df^/du)^T a`` at ``u = 0`` (eq. 3.20): ``(P, m)``."""
+        u = torch.zeros(x.shape[0], self.action_dim, dtype=x.dtype, device=x.device,
+                        requires_grad=True)
+        with torch.enable_grad():
+            y = self.predict(x.detach(), u)
+            (g,) = torch.autograd.grad((y * a.detach()).sum(), u)
+        return g
+
+    def gain(self, x: torch.Tensor) -> torch.Tensor:
+        """The full model gain ``df^/du`` at ``u = 0``: ``(P, n, m)`` (for figures and tests)."""
+        rows = [self.gain_vjp(x, torch.nn.functional.one_hot(
+            torch.full((x.shape[0],), j, device=x.device), self.state_dim).to(x.dtype))
+            for j in range(self.state_dim)]
+        return torch.stack(rows, dim=1)
+
+    def state_dict(self) -> list[dict]:
+        return [net.state_dict() for net in self.networks]
+
+    def load_state_dict(self, state: list[dict]) -> None:
+        for net, s in zip(self.networks, state):
+            net.load_state_dict(s)
+
+
+class FullModel(LearnedModel):
+    """``f^(x, u)`` from one approximator over the concatenated ``(x, u)``."""
+
+    def __init__(self, network: Approximator, state_dim: int, action_dim: int,
+                 eta_m: float) -> None:
+        super().__init__([network], state_dim, action_dim, eta_m)
+
+    def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return self.networks[0](torch.cat([x, u], -1)[:, None])[:, 0]
+
+
+class ControlAffineModel(LearnedModel):
+    """``f^(x, u) = a(x) + b(x) u``: drift ``a`` (``n`` outputs) and gain ``b`` (``n m``)."""
+
+    def __init__(self, drift: Approximator, gain: Approximator, state_dim: int,
+                 action_dim: int, eta_m: float) -> None:
+        super().__init__([drift, gain], state_dim, action_dim, eta_m)
+
+    def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        a = self.networks[0](x[:, None])[:, 0]
+        b = self.networks[1](x[:, None])[:, 0].view(-1, self.state_dim, self.action_dim)
+        return a + (b @ u[..., None])[..., 0]
