@@ -72,13 +72,19 @@ def _number(v: object) -> bool:
 
 
 def fit(data: torch.Tensor, rows: int, cols: int, settings: SOMSettings, seed: int = 0,
-        population: int = 1) -> SelfOrganisingMap:
+        population: int = 1, initial: torch.Tensor | None = None) -> SelfOrganisingMap:
     """Train ``population`` maps of ``rows x cols`` nodes on ``data`` (``(N, n)`` shared or
-    ``(P, N, n)`` one set per map), map ``i`` with seed ``seed + i``."""
+    ``(P, N, n)`` one set per map), map ``i`` with seed ``seed + i``. ``initial (P, m, n)``: start
+    from these reference vectors instead of ``settings.init`` (a warm start)."""
     lattice = Lattice(rows, cols, settings.lattice)
     data = check_data(data, population)
     gens = generators(seed, population)
-    som = init_pca(lattice, data) if settings.init == "pca" else init_random(lattice, data, gens)
+    if initial is not None:
+        som = SelfOrganisingMap(lattice, check_data(initial, population, data.shape[2]).clone())
+    elif settings.init == "pca":
+        som = init_pca(lattice, data)
+    else:
+        som = init_random(lattice, data, gens)
     kernel = kernels.get(settings.kernel)
     if settings.rule == "batch":
         return train_batch(som, data, kernel, settings.width, settings.epochs)

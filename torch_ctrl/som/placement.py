@@ -1,0 +1,161 @@
+"""Dynamic clustering: a self-organising map places the centres of an NRBF value function over the
+states the learner visits (end of thesis section 4.3; ``approximator=nrbf_som``).
+
+``SOMPlacement`` is a trainer callback ``fn(trainer, k)``. Every ``every`` trials it takes the
+states each learner visited since the last placement (``trainer.trajectory``, kept when the
+trainer records it), fits that learner's map to them starting from the current centres (the
+map's nodes *are* the centres, node ``i`` = basis ``i``), moves the centres there with
+``ScatteredNRBF.place`` (which re-fits the weights to keep the value function) and zeroes the
+learners' eligibility traces, which belong to the old centres.
+
+The map works in a box-normalised space: a non-periodic dimension ``x`` becomes
+``(x - low) / (high - low)``, an angle ``theta`` the point ``(cos phi, sin phi) / (2 pi)`` on a
+circle of circumference 1 (``phi = 2 pi (theta - low) / period``), so that states either side of
+the wrap are neighbours for the map as they are for the network; a node's angle is
+``atan2`` of its two coordinates. ``floor`` mixes in copies of the initial lattice (a uniform
+cover of the box) as a share of the samples, so some centres stay where the learner has not been.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from omegaconf import DictConfig
+
+from torch_ctrl.approximators.scattered_nrbf import WIDTH_RULES, ScatteredNRBF
+from torch_ctrl.config import require, require_choice, require_positive, require_positive_int
+from torch_ctrl.som.settings import SOMSettings, fit
+from torch_ctrl.som.settings import validate as validate_som
+
+
+def embed(value: ScatteredNRBF, x: torch.Tensor) -> torch.Tensor:
+    """States ``(..., 2)`` in the map's box-normalised space ``(..., 2 + #periodic)``."""
+    cols = []
+    for j, per in enumerate(value.periodic):
+        z = (x[..., j] - value.low[j]) / (value.high[j] - value.low[j])
+        if per:
+            cols += [torch.cos(2 * math.pi * z) / (2 * math.pi),
+                     torch.sin(2 * math.pi * z) / (2 * math.pi)]
+        else:
+            cols.append(z)
+    return torch.stack(cols, dim=-1)
+
+
+def unembed(value: ScatteredNRBF, z: torch.Tensor) -> torch.Tensor:
+    """Inverse of ``embed`` (angles by ``atan2``, so points inside the circle map to its angle)."""
+    cols, c = [], 0
+    for j, per in enumerate(value.periodic):
+        span = value.high[j] - value.low[j]
+        if per:
+            phi = torch.atan2(z[..., c + 1], z[..., c])
+            cols.append(torch.remainder(phi / (2 * math.pi), 1.0) * span + value.low[j])
+            c += 2
+        else:
+            cols.append(z[..., c] * span + value.low[j])
+            c += 1
+    return torch.stack(cols, dim=-1)
+
+
+class SOMPlacement:
+    """Place learner ``i``'s NRBF centres with a map fitted to its visited states.
+
+    Args:
+        settings: the map's training (``torch_ctrl.som.SOMSettings``); the lattice is the
+            network's ``rows x cols``.
+        every: trials between placements (none after the last trial: nothing would use it).
+        max_samples: at most this many visited states per learner and placement (evenly
+            subsampled); they are also the re-fit points of ``ScatteredNRBF.place``.
+        floor: share of the map's samples that are copies of the initial lattice, in ``[0, 1)``.
+        warm_start: start the map from the current centres (otherwise from ``settings.init``).
+        seed: learner ``i``'s map uses seed ``seed + i`` (random init, online order).
+    """
+
+    def __init__(self, settings: SOMSettings, every: int = 1, max_samples: int = 1000,
+                 floor: float = 0.0, warm_start: bool = True, seed: int = 0) -> None:
+        if every < 1 or max_samples < 1 or not 0 <= floor < 1:
+            raise ValueError(f"need every >= 1, max_samples >= 1 and 0 <= floor < 1; got "
+                             f"every={every}, max_samples={max_samples}, floor={floor}")
+        self.settings, self.every, self.max_samples = settings, every, max_samples
+        self.floor, self.warm_start, self.seed = floor, warm_start, seed
+        self._cursor = 0
+        self._buffer: list[torch.Tensor] = []
+        self.history: list[dict] = []
+
+    def __call__(self, trainer, k: int) -> None:
+        """Trainer callback after trial ``k`` (0-based) of every learner."""
+        steps = trainer.trajectory[self._cursor:]
+        self._cursor = len(trainer.trajectory)
+        if steps:
+            self._buffer.append(torch.stack([x for x, _ in steps], dim=1))    # (P, T, 2)
+        if (k + 1) % self.every or k + 1 >= trainer.trials or not self._buffer:
+            return
+        states = torch.cat(self._buffer, dim=1)
+        self._buffer = []
+        record = self.place(trainer.learner.value, states)
+        for e in trainer.learner.traces:
+            e.zero_()
+        self.history.append({"trial": k + 1, **record})
+
+    def place(self, value: ScatteredNRBF, states: torch.Tensor) -> dict:
+        """Fit the maps to ``states (P, N, 2)`` and move ``value``'s centres to their nodes.
+
+        Returns the number of samples per learner, the mean distance the centres moved (in
+        initial spacings), the mean RMS change of ``V`` on the re-fit points and the mean
+        quantization error (eq. 4.7, box-normalised units)."""
+        if not isinstance(value, ScatteredNRBF):
+            raise TypeError(f"SOMPlacement needs a ScatteredNRBF value function, got "
+                            f"{type(value).__name__}")
+        stride = max(1, -(-states.shape[1] // self.max_samples))
+        states = states[:, ::stride].detach().to(value.centres)
+        data = embed(value, states)
+        if self.floor > 0:
+            copies = math.ceil(self.floor / (1 - self.floor) * data.shape[1] / value.num_basis)
+            cover = embed(value, value.lattice_points()).repeat(copies, 1)
+            data = torch.cat([data, cover.expand(data.shape[0], -1, -1)], dim=1)
+        initial = embed(value, value.centres) if self.warm_start else None
+        som = fit(data, value.rows, value.cols, self.settings, self.seed, value.population,
+                  initial=initial)
+        old = value.centres.clone()
+        refit = value.place(unembed(value, som.weights), states)
+        return {"samples": states.shape[1],
+                "moved": float(value.distance(value.centres, old).mean()),
+                "refit_rms": float(refit.mean()),
+                "quantization_error": float(som.quantization_error(data).mean())}
+
+
+def validate(cfg: DictConfig, key: str = "approximator") -> SOMSettings:
+    """Checks of an ``nrbf_som`` group at ``key`` (the network's keys and ``placement``); returns
+    the map's settings. Each failure names its key."""
+    for name in ("rows", "cols"):
+        require(cfg, f"{key}.{name}", lambda v: isinstance(v, int) and not isinstance(v, bool)
+                and v >= 2, "an integer >= 2")
+    w = require(cfg, f"{key}.width", lambda v: v is not None, "a number or a list")
+    if isinstance(w, (int, float)):
+        require_positive(cfg, f"{key}.width")
+    else:
+        require(cfg, f"{key}.width", lambda v: len(v) == 2 and all(
+            isinstance(e, (int, float)) and e > 0 for e in v), "a list of 2 numbers > 0")
+    require_choice(cfg, f"{key}.width_rule", WIDTH_RULES)
+    require(cfg, f"{key}.init_scale", lambda v: isinstance(v, (int, float)) and v >= 0,
+            "a number >= 0")
+    require_positive(cfg, f"{key}.ridge")
+    p = f"{key}.placement"
+    require_positive_int(cfg, f"{p}.every")
+    require_positive_int(cfg, f"{p}.max_samples")
+    require(cfg, f"{p}.floor", lambda v: isinstance(v, (int, float)) and 0 <= v < 1,
+            "a number in [0, 1)")
+    require(cfg, f"{p}.warm_start", lambda v: isinstance(v, bool), "true or false")
+    return validate_som(cfg, f"{p}.som")
+
+
+def callbacks_for(cfg: DictConfig, trainer) -> list[SOMPlacement]:
+    """The placement callback of a run whose value function is a ``ScatteredNRBF`` (switching on
+    the trainer's trajectory recording), or ``[]`` for any other value function."""
+    if not isinstance(trainer.learner.value, ScatteredNRBF):
+        return []
+    settings = validate(cfg)
+    node = cfg.approximator.placement
+    trainer.record_trajectory = True
+    return [SOMPlacement(settings, every=node.every, max_samples=node.max_samples,
+                         floor=float(node.floor), warm_start=node.warm_start, seed=cfg.seed)]
