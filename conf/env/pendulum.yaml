@@ -5,7 +5,7 @@ length: 1.0           # l, m
 gravity: 9.8          # g, m/s^2
 friction: 0.01        # mu, N m s
 u_max: 5.0            # torque bound, N m
-omega_max: 3.9269908169872414   # 5 pi / 4: omega range of the approximators (assumption)
+omega_max: 3.5       # omega range of the approximators, rad/s (assumption; docs/pendulum.md)
 dt: 0.02              # learner/controller step, s
 substeps: 1           # Runge-Kutta 4 substeps of the plant per controller step
 trial_time: 20.0      # s

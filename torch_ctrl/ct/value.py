@@ -18,6 +18,11 @@ decays exactly, ``e(t) = a e(t-dt) + kappa (1 - a) g`` with ``a = exp(-dt/kappa)
 weight ODE ``dw/dt = eta_v delta e(t)`` is integrated with the exact integral of the trace over
 the step (second order in ``dt`` where Euler is first). As ``dt -> 0`` both integrators agree.
 
+``normalise="vario_eta"`` divides each parameter's step by the running RMS of its gradient
+``dV/dw_i`` (Coulom's vario-eta, section 7.3's MLP proposal): parameters of very different
+sensitivity, as in an MLP's layers, then learn at comparable speeds. ``eta_v`` is then the step
+in units of gradient RMS.
+
 Gradients come from autograd through the approximator (DESIGN 2.2), so the learner does not know
 whether it holds an NRBF or an MLP. Per-learner hyperparameters may be tensors of shape ``(P,)``.
 """
@@ -55,9 +60,13 @@ class ValueLearner:
     """
 
     def __init__(self, value: Approximator, dt: float, tau_v: float, kappa: float,
-                 eta_v: float | torch.Tensor, integrator: str = "euler") -> None:
+                 eta_v: float | torch.Tensor, integrator: str = "euler",
+                 normalise: str = "none", vario_decay: float = 0.999,
+                 vario_eps: float = 1e-8) -> None:
         if integrator not in ("euler", "exact"):
             raise ValueError(f"integrator must be 'euler' or 'exact', got {integrator!r}")
+        if normalise not in ("none", "vario_eta"):
+            raise ValueError(f"normalise must be 'none' or 'vario_eta', got {normalise!r}")
         self.value, self.dt, self.tau_v, self.kappa = value, dt, tau_v, kappa
         self.integrator = integrator
         self.params = list(value.parameters())
@@ -65,6 +74,9 @@ class ValueLearner:
         self.eta_v = torch.as_tensor(eta_v, dtype=ref.dtype, device=ref.device).expand(
             value.population).clone()
         self.traces = [torch.zeros_like(p) for p in self.params]
+        self.normalise, self.vario_decay, self.vario_eps = normalise, vario_decay, vario_eps
+        self.grad_sq = [torch.zeros_like(p) for p in self.params] if normalise != "none" else []
+        self.vario_steps = torch.zeros(value.population, dtype=ref.dtype, device=ref.device)
         if integrator == "euler":
             self.discount, self.reward_weight = 1 - dt / tau_v, 1.0
             self.trace_decay, self.trace_gain = 1 - dt / kappa, dt
@@ -96,15 +108,23 @@ class ValueLearner:
         m = mask.to(delta.dtype)
         step = self.eta_v * delta * m
         c_old, c_new = self.trace_integral
+        if self.normalise == "vario_eta":       # bias-corrected running mean of g^2 (as Adam)
+            self.vario_steps += mask.to(self.vario_steps.dtype)
+            debias = 1 - self.vario_decay ** self.vario_steps.clamp(min=1)
         with torch.no_grad():
-            for p, e, g in zip(self.params, self.traces, est.grad_w_prev):
+            for k, (p, e, g) in enumerate(zip(self.params, self.traces, est.grad_w_prev)):
                 shape = (-1,) + (1,) * (p.dim() - 1)
+                mm = m.view(shape)
                 e_new = self.trace_decay * e + self.trace_gain * g
                 if self.integrator == "euler":
                     dw = self.dt * e_new          # w += dt eta delta e(t), eq. 3.31
                 else:
                     dw = c_old * e + c_new * g    # exact integral of e over the step
-                mm = m.view(shape)
+                if self.normalise == "vario_eta":
+                    v = self.grad_sq[k]
+                    v.copy_(mm * (self.vario_decay * v + (1 - self.vario_decay) * g * g)
+                            + (1 - mm) * v)
+                    dw = dw / ((v / debias.view(shape)).sqrt() + self.vario_eps)
                 e.copy_(mm * e_new + (1 - mm) * e)
                 p.add_(step.view(shape) * dw)
 

@@ -75,6 +75,8 @@ def validate_learner(cfg: DictConfig) -> None:
             raise ConfigError(f"learner.eta_v has {len(values)} entries but population="
                               f"{cfg.population}: give one per learner or a single number")
     require_choice(cfg, "learner.integrator", ("euler", "exact"))
+    require_choice(cfg, "learner.normalise", ("none", "vario_eta"))
+    require(cfg, "learner.vario_decay", lambda v: 0 < v < 1, "a number in (0, 1)")
     require_positive(cfg, "policy.c")
     ex = "policy.exploration"
     require_positive(cfg, f"{ex}.tau_n")
@@ -100,7 +102,8 @@ def build_value_learner(cfg: DictConfig, value: Approximator, dt: float) -> Valu
     eta = cfg.learner.eta_v
     eta_v = float(eta) if isinstance(eta, (int, float)) else torch.tensor(list(eta))
     return ValueLearner(value, dt=dt, tau_v=cfg.learner.tau_v, kappa=cfg.learner.kappa,
-                        eta_v=eta_v, integrator=cfg.learner.integrator)
+                        eta_v=eta_v, integrator=cfg.learner.integrator,
+                        normalise=cfg.learner.normalise, vario_decay=cfg.learner.vario_decay)
 
 
 def build_model(cfg: DictConfig, system, population: int, gens: Sequence[torch.Generator],

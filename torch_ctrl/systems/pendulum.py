@@ -24,7 +24,7 @@ class Pendulum:
     gravity: float = 9.8
     friction: float = 0.01
     u_max: float = 5.0
-    omega_max: float = 5 * math.pi / 4
+    omega_max: float = 3.5
 
     state_dim = 2
     action_dim = 1
