@@ -7,6 +7,7 @@ defaults:
   - learner: ct_td
   - init: zero
   - logger: tensorboard
+  - monitor: null       # monitor=som: watch a learner through a self-organising map
   - _self_
   - experiment: pendulum_thesis
 

@@ -3,3 +3,6 @@ _target_: torch_ctrl.approximators.NRBF
 counts: [15, 15]      # centres per state dimension
 width: 1.0            # sigma_j as a multiple of the grid spacing (scalar or per dimension)
 init_scale: 0.0       # weights start uniform in [-init_scale, init_scale]; 0: zero (thesis)
+learning:             # learner settings this approximator works with (learner.* defaults)
+  eta_v: 50.0
+  normalise: none

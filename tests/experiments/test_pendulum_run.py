@@ -82,3 +82,19 @@ def test_command_line_config_error_exits_with_message(tmp_path):
                          cwd=Path(__file__).resolve().parents[2])
     assert out.returncode == 2
     assert "learner.kappa=5" in out.stderr and "tau_v" in out.stderr
+
+
+def test_som_monitor_switch_logs_projection(tmp_path):
+    train(make_cfg(*TINY, "monitor=som", "monitor.every=1", "monitor.rows=2",
+                   "monitor.cols=3"), tmp_path)
+    acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    assert "figures/som_monitor" in acc.Tags()["images"]
+    assert len(acc.Scalars("som/quantization_error")) == 2
+
+
+def test_som_monitor_learner_out_of_range_is_a_config_error():
+    from torch_ctrl import experiments
+    from torch_ctrl.errors import ConfigError
+    with pytest.raises(ConfigError, match="monitor.learner"):
+        experiments.validate(make_cfg("population=2", "monitor=som", "monitor.learner=5"))

@@ -92,6 +92,7 @@ def build_approximator(node: DictConfig, population: int, low: Sequence[float],
                        gens: Sequence[torch.Generator], dtype: torch.dtype,
                        device: torch.device) -> Approximator:
     """Instantiate an approximator group, initialise it per learner and move it."""
+    node = {k: v for k, v in node.items() if k != "learning"}   # learner defaults, not kwargs
     approx = instantiate(node, population=population, low=list(low), high=list(high),
                          periodic=list(periodic), out_dim=out_dim)
     approx.reset_parameters(gens)

@@ -21,6 +21,8 @@ from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
+from torch_ctrl.som import settings as som_settings
+from torch_ctrl.som.monitor import SOMMonitor, approximator_value
 from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz import pendulum as viz
@@ -45,8 +47,30 @@ def validate(cfg: DictConfig) -> None:
     build.validate_learner(cfg)
     for key in ("checkpoint_every", "progress_every"):
         require(cfg, f"logger.{key}", lambda v: isinstance(v, int) and v >= 0, "an integer >= 0")
+    if cfg.get("monitor") is not None:
+        validate_monitor(cfg)
     if cfg.get("resume") is not None and not Path(cfg.resume).is_file():
         raise ConfigError(f"resume={cfg.resume!r}: no such checkpoint file")
+
+
+def validate_monitor(cfg: DictConfig) -> None:
+    """Checks of ``monitor`` (``monitor=som``)."""
+    require_choice(cfg, "monitor.kind", ("som",))
+    som_settings.validate(cfg, "monitor.map")
+    for key in ("rows", "cols", "every", "max_samples"):
+        require_positive_int(cfg, f"monitor.{key}")
+    require(cfg, "monitor.learner", lambda v: isinstance(v, int) and 0 <= v < cfg.population,
+            f"a learner index in [0, population={cfg.population})")
+
+
+def build_monitor(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer) -> SOMMonitor:
+    """The SOM monitor callback of ``monitor=som`` (thesis section 4.3-4.4)."""
+    m = cfg.monitor
+    value = approximator_value(trainer.learner.value, m.learner)
+    return SOMMonitor(logger, som_settings.validate(cfg, "monitor.map"), m.rows, m.cols,
+                      m.every, value, periodic=Pendulum.periodic, learner=m.learner,
+                      include_value=m.include_value, max_samples=m.max_samples,
+                      seed=cfg.seed + m.learner)
 
 
 def system_from(cfg: DictConfig) -> tuple[Pendulum, TrialSpec]:
@@ -60,7 +84,8 @@ def system_from(cfg: DictConfig) -> tuple[Pendulum, TrialSpec]:
     return system, spec
 
 
-def build_run(cfg: DictConfig, callbacks=None) -> tuple[CTTrainer, list[torch.Generator]]:
+def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
+              ) -> tuple[CTTrainer, list[torch.Generator]]:
     """Every object of a training run, wired into a trainer (nothing runs yet)."""
     dtype, device = torch_dtype(cfg), torch.device(cfg.device)
     P = cfg.population
@@ -75,7 +100,8 @@ def build_run(cfg: DictConfig, callbacks=None) -> tuple[CTTrainer, list[torch.Ge
     noise = build.build_noise(cfg, P, system.action_dim, spec.dt,
                               spec.trial_steps + spec.penalty_steps, gens, dtype, device)
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
-                        early_stop=cfg.learner.early_stop, callbacks=callbacks)
+                        early_stop=cfg.learner.early_stop, callbacks=callbacks,
+                        record_trajectory=record_trajectory)
     return trainer, gens
 
 
@@ -152,8 +178,11 @@ class TrialReporter:
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     logger = RunLogger(run_dir, tensorboard=cfg.logger.tensorboard, save_png=cfg.logger.figures)
     reporter = TrialReporter(cfg, logger, run_dir)
-    trainer, gens = build_run(cfg, callbacks=[reporter])
+    monitored = cfg.get("monitor") is not None
+    trainer, gens = build_run(cfg, callbacks=[reporter], record_trajectory=monitored)
     reporter.gens = gens
+    if monitored:
+        trainer.callbacks.append(build_monitor(cfg, logger, trainer))
     if cfg.get("resume"):
         state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg))["state"]
         trainer.load_state_dict(state["trainer"])
