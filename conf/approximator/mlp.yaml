@@ -3,3 +3,6 @@ _target_: torch_ctrl.approximators.MLP
 hidden: [64, 64]      # widths of the tanh hidden layers
 output_init: zero     # zero: V starts at 0 like the thesis NRBF; uniform: like hidden layers
 output_scale: 1.0     # output multiplier
+learning:             # learner settings this approximator works with (learner.* defaults)
+  eta_v: 1.0
+  normalise: vario_eta
