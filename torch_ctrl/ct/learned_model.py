@@ -19,7 +19,10 @@ the model gain the policy needs, ``(df^/du)^T dV/dx`` at ``u = 0`` (DESIGN 2.2).
   reaches only slowly; ``w = 0.5`` needs 10 but falls 24% below linear at ``+-u_max``
   (``2 sigmoid(2) - 1 = 0.76`` against 1, a saturating, not a wrong, gain).
 - ``ControlAffineModel``: ``f^(x, u) = a(x) + b(x) u`` with two approximators over ``x``; the
-  gain is ``b(x)`` itself, learned by the same rule.
+  gain is ``b(x)`` itself, learned by the same rule. The gain network outputs ``u_max b(x)`` and
+  sees the normalised action ``u / u_max``, so its update is no larger than the drift's (with the
+  raw action it would be ``u_max^2 = 25`` times larger, and unstable at the thesis's
+  ``eta_m = 500``).
 """
 
 from __future__ import annotations
@@ -41,7 +44,15 @@ class LearnedModel:
         self.params = [p for net in networks for p in net.parameters()]
 
     def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """``f^(x, u)`` for ``(P, n)``, ``(P, m)`` inputs: ``(P, n)``."""
+        """``f^(x, u)`` for ``(P, n)``, ``(P, m)`` inputs (``(P, n)``), or for ``B`` points per
+        learner, ``(P, B, n)``, ``(P, B, m)`` (``(P, B, n)``)."""
+        single = x.dim() == 2
+        if single:
+            x, u = x[:, None], u[:, None]
+        y = self._predict(x, u)
+        return y[:, 0] if single else y
+
+    def _predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
     def update(self, x_prev: torch.Tensor, u_prev: torch.Tensor, x: torch.Tensor, dt: float,
@@ -60,7 +71,7 @@ class LearnedModel:
 
     def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """``(df^/du)^T a`` at ``u = 0`` (eq. 3.20): ``(P, m)``."""
-        u = torch.zeros(x.shape[0], self.action_dim, dtype=x.dtype, device=x.device,
+        u = torch.zeros(*x.shape[:-1], self.action_dim, dtype=x.dtype, device=x.device,
                         requires_grad=True)
         with torch.enable_grad():
             y = self.predict(x.detach(), u)
@@ -68,11 +79,11 @@ class LearnedModel:
         return g
 
     def gain(self, x: torch.Tensor) -> torch.Tensor:
-        """The full model gain ``df^/du`` at ``u = 0``: ``(P, n, m)`` (for figures and tests)."""
-        rows = [self.gain_vjp(x, torch.nn.functional.one_hot(
-            torch.full((x.shape[0],), j, device=x.device), self.state_dim).to(x.dtype))
-            for j in range(self.state_dim)]
-        return torch.stack(rows, dim=1)
+        """The model gain ``df^/du`` at ``u = 0``: ``(..., n, m)`` for ``x`` of shape
+        ``(..., n)`` (for figures and tests)."""
+        eye = torch.eye(self.state_dim, dtype=x.dtype, device=x.device)
+        rows = [self.gain_vjp(x, eye[j].expand_as(x)) for j in range(self.state_dim)]
+        return torch.stack(rows, dim=-2)
 
     def state_dict(self) -> list[dict]:
         return [net.state_dict() for net in self.networks]
@@ -89,18 +100,19 @@ class FullModel(LearnedModel):
                  eta_m: float) -> None:
         super().__init__([network], state_dim, action_dim, eta_m)
 
-    def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        return self.networks[0](torch.cat([x, u], -1)[:, None])[:, 0]
+    def _predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return self.networks[0](torch.cat([x, u], -1))
 
 
 class ControlAffineModel(LearnedModel):
     """``f^(x, u) = a(x) + b(x) u``: drift ``a`` (``n`` outputs) and gain ``b`` (``n m``)."""
 
     def __init__(self, drift: Approximator, gain: Approximator, state_dim: int,
-                 action_dim: int, eta_m: float) -> None:
+                 action_dim: int, eta_m: float, u_max: float) -> None:
         super().__init__([drift, gain], state_dim, action_dim, eta_m)
+        self.u_max = u_max
 
-    def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        a = self.networks[0](x[:, None])[:, 0]
-        b = self.networks[1](x[:, None])[:, 0].view(-1, self.state_dim, self.action_dim)
-        return a + (b @ u[..., None])[..., 0]
+    def _predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        a = self.networks[0](x)
+        b = self.networks[1](x).unflatten(-1, (self.state_dim, self.action_dim))
+        return a + (b @ (u / self.u_max)[..., None])[..., 0]

@@ -124,7 +124,7 @@ def build_model(cfg: DictConfig, system, population: int, gens: Sequence[torch.G
     drift, gain = (build_approximator(cfg.model.network, population, system.state_low,
                                       system.state_high, system.periodic, out, gens, dtype,
                                       device) for out in (n, n * m))
-    return ControlAffineModel(drift, gain, n, m, cfg.model.eta_m)
+    return ControlAffineModel(drift, gain, n, m, cfg.model.eta_m, system.u_max)
 
 
 def build_policy(cfg: DictConfig, system, model) -> ValueGradientPolicy:

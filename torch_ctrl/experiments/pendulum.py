@@ -244,6 +244,13 @@ def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer, test: CTTra
                   step)
     logger.figure("figures/test_trial", viz.test_trial(states, cfg.env.dt), step)
     logger.figure("figures/test_torque", viz.torque(actions, cfg.env.dt, cfg.env.u_max), step)
+    model = trainer.model
+    if model.learns:
+        def gain(states: torch.Tensor) -> torch.Tensor:               # learner 0's gain
+            x = states.to(trainer.env.x)[None].expand(trainer.P, -1, -1)
+            return model.gain(x)[0, :, 1, 0]
+        true = 1.0 / (cfg.env.mass * cfg.env.length ** 2)
+        logger.figure("figures/model_gain", viz.model_gain(gain, cfg.env.omega_max, true), step)
 
 
 

@@ -74,3 +74,25 @@ def torque(actions: torch.Tensor, dt: float, u_max: float) -> plt.Figure:
     ax.axhline(-u_max, color="k", ls=":", lw=1)
     ax.set(xlabel="time [s]", ylabel="u [N m]", title="control torque (test trial)")
     return fig
+
+
+def model_gain(gain_fn, omega_max: float, true_gain: float, resolution: int = 40) -> plt.Figure:
+    """Learned model gain ``d omega_dot / du`` over the state space beside the true one.
+
+    ``gain_fn(states (N, 2)) -> (N,)`` evaluates one learner's learned gain at ``u = 0``.
+    """
+    th = torch.linspace(-math.pi, math.pi, resolution, dtype=torch.float64)
+    om = torch.linspace(-omega_max, omega_max, resolution, dtype=torch.float64)
+    grid = torch.stack(torch.meshgrid(th, om, indexing="ij"), -1).reshape(-1, 2)
+    g = gain_fn(grid).double().cpu().reshape(resolution, resolution)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    vmax = max(float(g.abs().max()), abs(true_gain)) * 1.05
+    cs = ax[0].contourf(th.numpy(), om.numpy(), g.T.numpy(), levels=30, cmap="RdBu_r",
+                        vmin=-vmax, vmax=vmax)
+    fig.colorbar(cs, ax=ax[0], label="learned d omega_dot / du")
+    ax[0].set(xlabel="theta [rad]", ylabel="omega [rad/s]", title="learned model gain")
+    cs = ax[1].contourf(th.numpy(), om.numpy(), (g - true_gain).T.numpy(), levels=30,
+                        cmap="RdBu_r")
+    fig.colorbar(cs, ax=ax[1], label="learned - true")
+    ax[1].set(xlabel="theta [rad]", title=f"error against the true gain {true_gain:g}")
+    return fig

@@ -1,0 +1,59 @@
+"""Shared helpers of the pendulum benchmarks: compose a config, train a population, summarise."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from torch_ctrl.experiments.pendulum import (build_run, first_success,  # noqa: E402
+                                             median_first_success)
+
+
+def compose_cfg(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def train_population(overrides: list[str]) -> dict:
+    """Train with ``python train.py <overrides>``'s config (no logging); return its metrics."""
+    cfg = compose_cfg(overrides)
+    trainer, _ = build_run(cfg)
+    start = time.perf_counter()
+    error = None
+    try:
+        trainer.run()
+    except Exception as exc:  # a diverged configuration is a result, not a crash of the table
+        error = f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - start
+    h = trainer.history
+    first = first_success(h["success"])
+    t_up = h["t_up"]
+    done = int(trainer.completed.min())
+    last = t_up[:, max(0, done - 10):done]
+    return {"success_rate": sum(f is not None for f in first) / cfg.population,
+            "first_success_median": median_first_success(first),
+            "success_per_trial": (h["success"] == 1).double().mean(0).tolist(),
+            "ever_per_trial": (h["success"] == 1).cummax(1).values.double().mean(0).tolist(),
+            "t_up_last10": float(last.nanmean()) if done else math.nan,
+            "wall_s": wall, "steps_per_s": trainer.learner_steps / max(wall, 1e-9),
+            "error": error}
+
+
+def fmt(v: float | None, digits: int = 2) -> str:
+    if v is None:
+        return "never"
+    if isinstance(v, float) and math.isnan(v):
+        return "-"
+    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
+
+
+def setup(threads: int = 1) -> None:
+    torch.set_num_threads(threads)
