@@ -65,6 +65,15 @@ def test_partition_of_unity_far_from_every_centre():
     assert torch.allclose(phi.sum(-1), torch.ones(2, 50, dtype=torch.float64))
 
 
+def test_coinciding_centres_keep_a_width():
+    net = scattered(P=1, rows=3, cols=3)
+    net.place(torch.zeros(1, 9, 2, dtype=torch.float64))
+    assert (net.sigmas > 0).all()
+    phi = net.features(uniform_states(1, 20))
+    assert torch.isfinite(phi).all()
+    assert torch.allclose(phi.sum(-1), torch.ones(1, 20, dtype=torch.float64))
+
+
 @pytest.mark.parametrize("theta", [math.pi - 0.01, -math.pi + 0.01, 3 * math.pi - 0.02])
 def test_gradcheck_across_the_periodic_wrap(theta):
     net = scattered(P=1)

@@ -69,7 +69,7 @@ def test_centres_move_to_the_visited_states_and_traces_are_zeroed():
     assert inside() >= 30                                      # of 36
     assert all(bool((e == 0).all()) for e in trainer.learner.traces)
     h = placement.history[0]
-    assert h["trial"] == 1 and h["samples"] == 800 and h["moved"] > 1
+    assert h["trial"] == 1 and h["samples"] == 400 and h["moved"] > 1   # 800 states, stride 2
     assert h["refit_rms"] < 0.1
 
 

@@ -33,6 +33,7 @@ from torch import nn
 from torch_ctrl.approximators.base import Approximator, as_per_dim, wrap_angle
 
 WIDTH_RULES = ("local", "shared")
+MIN_SPACING = 1e-3   # floor of d_i (in spacings), so that coinciding centres keep a width
 
 
 class ScatteredNRBF(Approximator):
@@ -131,11 +132,11 @@ class ScatteredNRBF(Approximator):
         """Widths ``sigma_ij = width_j s_j d_i`` of learner centres ``(P, I, n)``: ``(P, I, n)``.
 
         ``d_i``: mean distance (in spacings ``s``) from centre ``i`` to its two nearest centres, or
-        its mean over ``i`` for ``width_rule == "shared"``."""
+        its mean over ``i`` for ``width_rule == "shared"``; at least ``MIN_SPACING``."""
         dist = self.distance(centres[:, :, None, :], centres[:, None, :, :])   # (P, I, I)
         dist = dist + torch.diag(torch.full((dist.shape[-1],), math.inf, dtype=dist.dtype,
                                             device=dist.device))
-        d = dist.topk(2, dim=-1, largest=False).values.mean(-1)          # (P, I)
+        d = dist.topk(2, dim=-1, largest=False).values.mean(-1).clamp_min(MIN_SPACING)
         if self.width_rule == "shared":
             d = d.mean(-1, keepdim=True).expand_as(d)
         return d[..., None] * (self.width * self.spacing)
@@ -164,8 +165,8 @@ class ScatteredNRBF(Approximator):
         ``lambda = ridge * trace(Phi^T Phi) / I`` and the prior ``w0_i = w_i + f(c_i') - f(c_i)``:
         basis ``i``'s old weight carried along the change of ``f`` from its old centre ``c_i`` to
         its new one ``c_i'``. The ridge settles the directions the fit points do not determine;
-        centres that do not move keep their weights exactly. Widths follow
-        the new centres (see the module docstring). Parameters are updated in place
+        centres that do not move keep their weights exactly. Widths follow the new centres (see
+        the module docstring). Parameters are updated in place
         (``.data.copy_``), so learners holding them keep working; their eligibility traces belong
         to the old centres, and the caller decides what to do with them (``SOMPlacement`` zeroes
         them).

@@ -71,7 +71,7 @@ class SOMPlacement:
         seed: learner ``i``'s map uses seed ``seed + i`` (random init, online order).
     """
 
-    def __init__(self, settings: SOMSettings, every: int = 1, max_samples: int = 1000,
+    def __init__(self, settings: SOMSettings, every: int = 1, max_samples: int = 500,
                  floor: float = 0.0, warm_start: bool = True, seed: int = 0) -> None:
         if every < 1 or max_samples < 1 or not 0 <= floor < 1:
             raise ValueError(f"need every >= 1, max_samples >= 1 and 0 <= floor < 1; got "
