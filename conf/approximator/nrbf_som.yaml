@@ -20,3 +20,6 @@ placement:            # read by torch_ctrl.som.placement.callbacks_for
     epochs: 10
     alpha: {schedule: linear, start: 0.5, end: 0.0}   # online rule only
     width: {schedule: linear, start: 1.0, end: 0.1}   # in lattice spacings
+learning:             # learner settings this approximator works with (learner.* defaults)
+  eta_v: 50.0
+  normalise: none
