@@ -45,3 +45,45 @@ def test_gradcheck_across_wrap():
 def test_bad_input_shape():
     with pytest.raises(ValueError, match="in_dim=2"):
         make()(torch.zeros(3, 1, 3, dtype=torch.float64))
+
+
+def make_skip(P=3):
+    net = MLP(P, low=[-math.pi, -4.0], high=[math.pi, 4.0], hidden=[8], periodic=[True, False],
+              output_init="zero", output_scale=2.0, skip=True).double()
+    net.reset_parameters([torch.Generator().manual_seed(i) for i in range(P)])
+    return net
+
+
+def test_skip_starts_at_zero_and_adds_a_linear_map_of_the_encoding():
+    net = make_skip()
+    x = torch.randn(3, 5, 2, dtype=torch.float64)
+    assert net(x).abs().max() == 0
+    with torch.no_grad():
+        net.skip.copy_(torch.tensor([[1.0], [-2.0], [0.5]], dtype=torch.float64))
+    expected = 2.0 * (torch.cos(x[..., 0]) - 2 * torch.sin(x[..., 0]) + 0.5 * x[..., 1] / 4.0)
+    assert torch.allclose(net(x)[..., 0], expected, atol=1e-12)
+
+
+def test_skip_is_a_parameter_with_its_own_gradient():
+    net = make_skip(P=1)
+    assert any(p is net.skip for p in net.parameters())
+    x = torch.tensor([[[0.3, 1.0]]], dtype=torch.float64)
+    (g,) = torch.autograd.grad(net(x).sum(), net.skip)
+    assert torch.allclose(g[0, :, 0], 2.0 * torch.tensor([math.cos(0.3), math.sin(0.3), 0.25],
+                                                           dtype=torch.float64))
+
+
+def test_skip_learners_match_single_runs():
+    net = make_skip()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(torch.randn(p.shape, generator=torch.Generator().manual_seed(7),
+                               dtype=torch.float64))
+    x = torch.randn(3, 4, 2, dtype=torch.float64)
+    y = net(x)
+    for i in range(3):
+        single = make_skip(P=1)
+        with torch.no_grad():
+            for mine, theirs in zip(single.parameters(), net.parameters()):
+                mine.copy_(theirs[i:i + 1])
+        assert torch.allclose(single(x[i:i + 1]), y[i:i + 1], atol=1e-14)
