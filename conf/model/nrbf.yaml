@@ -1,6 +1,8 @@
 # Learned model f^(x, u): NRBF 15x15x2 over (theta, omega, u), random start (sections 3.3.2, 5.1).
 kind: full            # one network over (x, u)
 eta_m: 500.0          # model learning rate (eq. 3.35)
+rule: lms             # lms: eq. 3.35 with eta_m; nlms: normalised LMS with nlms_step
+nlms_step: 0.5        # fraction of the error removed per sample with rule=nlms, in (0, 2)
 network:
   _target_: torch_ctrl.approximators.NRBF
   counts: [15, 15, 2]

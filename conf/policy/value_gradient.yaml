@@ -6,5 +6,7 @@ exploration:
   sigma_0: 0.5        # maximal noise amplitude
   v0: -1.0            # value at (and below) which sigma = sigma_0
   v1: 1.0             # value at (and above) which sigma = 0
-  discretisation: euler  # euler: thesis (stationary std 0.14 at dt 0.02); unit: unit-variance OU
+  # euler: thesis (stationary std 0.14 at dt 0.02); unit: unit-variance OU. Default: what the
+  # model's config asks for (model.exploration.discretisation: learned models need excitation)
+  discretisation: ${oc.select:model.exploration.discretisation,euler}
   schedule: value     # value: eq. 3.38; linear_decay: also times (1 - trial/trials) (sec. 7.3)

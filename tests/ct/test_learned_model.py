@@ -2,9 +2,12 @@
 
 import math
 
+import pytest
 import torch
 
 from tests.conftest import make_cfg
+from train import train
+from torch_ctrl.errors import DivergenceError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments.pendulum import build_run
 from torch_ctrl.systems.pendulum import Pendulum
@@ -59,11 +62,22 @@ def test_learned_gain_converges_to_true_gain_on_visited_states():
 
 
 def test_too_large_model_rate_is_caught_as_divergence(tmp_path):
-    import pytest
-
-    from train import train
-    from torch_ctrl.errors import DivergenceError
     with pytest.raises(DivergenceError, match="model error"):
-        train(make_cfg("model=affine", "model.eta_m=1e5", "population=1", "trials=2",
-                       "logger.progress_every=0"), tmp_path)
+        train(make_cfg("model=affine", "model.rule=lms", "model.eta_m=1e5", "population=1",
+                       "trials=2", "logger.progress_every=0"), tmp_path)
     assert (tmp_path / "checkpoint.pt").is_file()
+
+
+def test_nlms_removes_the_chosen_fraction_of_the_error():
+    """With an NRBF model NLMS is exact: one update removes nlms_step of the sample's error."""
+    cfg = make_cfg("model=nrbf", "model.rule=nlms", "model.nlms_step=0.5", "dtype=float64")
+    model = build.build_model(cfg, PEND, 1, build.generators(0, 1), torch.float64,
+                              torch.device("cpu"))
+    x = torch.tensor([[0.4, -1.0]], dtype=torch.float64)
+    u = torch.tensor([[2.0]], dtype=torch.float64)
+    x_next = PEND.step(x, u, 0.02)
+    target = (x_next - x) / 0.02
+    before = target - model.predict(x, u)
+    model.update(x, u, x_next, 0.02, torch.tensor([True]))
+    after = target - model.predict(x, u)
+    assert torch.allclose(after, 0.5 * before, atol=1e-9)

@@ -9,6 +9,15 @@ derivative of the observed states, updating the past estimate (eq. 3.33-3.36):
 The gradient ``delta_m . df^/dw_m`` is one backward pass through the network (autograd), and so is
 the model gain the policy needs, ``(df^/du)^T dV/dx`` at ``u = 0`` (DESIGN 2.2).
 
+``rule="nlms"`` replaces the fixed rate by normalised least mean squares, the adaptive-filter
+standard: ``w_m += mu delta_m . df^/dw_m / |df^/dw_m|^2``, which removes a fraction ``mu`` of the
+error at the current sample whatever the features look like. With the thesis's fixed rate the
+effective step ``dt eta_m |df^/dw_m|^2`` grows when the NRBF features concentrate (outside the
+grid, where the nearest edge centre takes all the weight) and can pass the stability limit of 2;
+NLMS is stable for ``0 < mu < 2``. ``|df^/dw_m|^2`` is taken as ``|g|^2 / |delta_m|^2`` with
+``g = delta_m . df^/dw_m``, exact when every output has its own weights over shared features (an
+NRBF) and an approximation for an MLP.
+
 - ``FullModel``: one approximator over ``(x, u)`` (the thesis's 15x15x2 NRBF over
   ``(theta, omega, u)``, or an MLP). Along ``u`` an NRBF with two centres at ``+-u_max`` and width
   ``w`` times their spacing ``2 u_max`` mixes the two weight planes with the logistic function
@@ -38,9 +47,11 @@ class LearnedModel:
     learns = True
 
     def __init__(self, networks: list[Approximator], state_dim: int, action_dim: int,
-                 eta_m: float) -> None:
+                 eta_m: float, rule: str = "lms", nlms_step: float = 0.5) -> None:
+        if rule not in ("lms", "nlms"):
+            raise ValueError(f"rule must be 'lms' or 'nlms', got {rule!r}")
         self.networks, self.state_dim, self.action_dim = networks, state_dim, action_dim
-        self.eta_m = eta_m
+        self.eta_m, self.rule, self.nlms_step = eta_m, rule, nlms_step
         self.params = [p for net in networks for p in net.parameters()]
 
     def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -63,11 +74,17 @@ class LearnedModel:
             pred = self.predict(x_prev, u_prev)
             err = (target - pred).detach()
             grads = torch.autograd.grad((pred * err).sum(), self.params)
-        scale = (dt * self.eta_m) * mask.to(err.dtype)
+        err_sq = (err ** 2).sum(-1)
+        if self.rule == "lms":
+            scale = (dt * self.eta_m) * mask.to(err.dtype)
+        else:
+            g_sq = sum(g.flatten(1).pow(2).sum(1) for g in grads)
+            feature_sq = g_sq / (err_sq + 1e-12)
+            scale = self.nlms_step * mask.to(err.dtype) / (feature_sq + 1e-8)
         with torch.no_grad():
             for p, g in zip(self.params, grads):
                 p.add_(scale.view((-1,) + (1,) * (p.dim() - 1)) * g)
-        return (err ** 2).sum(-1)
+        return err_sq
 
     def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """``(df^/du)^T a`` at ``u = 0`` (eq. 3.20): ``(P, m)``."""
@@ -97,8 +114,8 @@ class FullModel(LearnedModel):
     """``f^(x, u)`` from one approximator over the concatenated ``(x, u)``."""
 
     def __init__(self, network: Approximator, state_dim: int, action_dim: int,
-                 eta_m: float) -> None:
-        super().__init__([network], state_dim, action_dim, eta_m)
+                 eta_m: float, **rule) -> None:
+        super().__init__([network], state_dim, action_dim, eta_m, **rule)
 
     def _predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         return self.networks[0](torch.cat([x, u], -1))
@@ -108,8 +125,8 @@ class ControlAffineModel(LearnedModel):
     """``f^(x, u) = a(x) + b(x) u``: drift ``a`` (``n`` outputs) and gain ``b`` (``n m``)."""
 
     def __init__(self, drift: Approximator, gain: Approximator, state_dim: int,
-                 action_dim: int, eta_m: float, u_max: float) -> None:
-        super().__init__([drift, gain], state_dim, action_dim, eta_m)
+                 action_dim: int, eta_m: float, u_max: float, **rule) -> None:
+        super().__init__([drift, gain], state_dim, action_dim, eta_m, **rule)
         self.u_max = u_max
 
     def _predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:

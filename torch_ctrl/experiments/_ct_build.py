@@ -20,8 +20,10 @@ from torch_ctrl.ct.model import KnownModel
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.errors import ConfigError
+from torch_ctrl.som import placement
 
-APPROXIMATORS = ("torch_ctrl.approximators.NRBF", "torch_ctrl.approximators.MLP")
+APPROXIMATORS = ("torch_ctrl.approximators.NRBF", "torch_ctrl.approximators.MLP",
+                 "torch_ctrl.approximators.scattered_nrbf.ScatteredNRBF")
 
 
 def generators(seed: int, population: int) -> list[torch.Generator]:
@@ -33,7 +35,11 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
     """Checks of an approximator group at ``key`` for an input of ``in_dim`` dimensions."""
     target = require(cfg, f"{key}._target_", lambda v: v in APPROXIMATORS,
                      f"one of {list(APPROXIMATORS)}")
-    if target.endswith("NRBF"):
+    if target.endswith("ScatteredNRBF"):
+        if in_dim != 2:
+            raise ConfigError(f"{key}._target_={target}: SOM-placed NRBF supports 2-D inputs only")
+        placement.validate(cfg, key)
+    elif target.endswith("NRBF"):
         require_positive_list(cfg, f"{key}.counts", length=in_dim, integer=True)
         w = require(cfg, f"{key}.width", lambda v: v is not None, "a number or a list")
         if isinstance(w, (int, float)):
@@ -53,6 +59,8 @@ def validate_model(cfg: DictConfig, state_dim: int, action_dim: int) -> None:
     if kind == "known":
         return
     require(cfg, "model.eta_m", lambda v: v >= 0, "a number >= 0")
+    require_choice(cfg, "model.rule", ("lms", "nlms"))
+    require(cfg, "model.nlms_step", lambda v: 0 < v < 2, "a number in (0, 2) (NLMS stability)")
     validate_approximator(cfg, "model.network",
                           in_dim=state_dim + action_dim if kind == "full" else state_dim)
 
@@ -115,16 +123,17 @@ def build_model(cfg: DictConfig, system, population: int, gens: Sequence[torch.G
     if kind == "known":
         return KnownModel(system)
     n, m = system.state_dim, system.action_dim
+    rule = {"rule": cfg.model.rule, "nlms_step": cfg.model.nlms_step}
     if kind == "full":
         net = build_approximator(cfg.model.network, population,
                                  [*system.state_low, *[-system.u_max] * m],
                                  [*system.state_high, *[system.u_max] * m],
                                  [*system.periodic, *[False] * m], n, gens, dtype, device)
-        return FullModel(net, n, m, cfg.model.eta_m)
+        return FullModel(net, n, m, cfg.model.eta_m, **rule)
     drift, gain = (build_approximator(cfg.model.network, population, system.state_low,
                                       system.state_high, system.periodic, out, gens, dtype,
                                       device) for out in (n, n * m))
-    return ControlAffineModel(drift, gain, n, m, cfg.model.eta_m, system.u_max)
+    return ControlAffineModel(drift, gain, n, m, cfg.model.eta_m, system.u_max, **rule)
 
 
 def build_policy(cfg: DictConfig, system, model) -> ValueGradientPolicy:

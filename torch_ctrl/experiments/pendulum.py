@@ -21,6 +21,7 @@ from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
+from torch_ctrl.som import placement
 from torch_ctrl.som import settings as som_settings
 from torch_ctrl.som.monitor import SOMMonitor, approximator_value
 from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
@@ -102,6 +103,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
                         early_stop=cfg.learner.early_stop, callbacks=callbacks,
                         record_trajectory=record_trajectory)
+    trainer.callbacks += placement.callbacks_for(cfg, trainer)   # approximator=nrbf_som only
     return trainer, gens
 
 
