@@ -8,3 +8,5 @@ network:
   counts: [15, 15, 2]
   width: [1.0, 1.0, 1.0]   # per dimension, in grid spacings; along u see docs/pendulum.md
   init_scale: 1.0          # weights start uniform in [-1, 1] ("randomly initialised")
+exploration:          # policy.exploration defaults this model needs
+  discretisation: unit   # the thesis's Euler noise (std 0.14) leaves the gain unlearned: 0/8 in 30 trials
