@@ -107,7 +107,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     return trainer, gens
 
 
-def test_trial(cfg: DictConfig, trainer: CTTrainer) -> CTTrainer:
+def run_test_trial(cfg: DictConfig, trainer: CTTrainer) -> CTTrainer:
     """One trial per learner from ``(pi, 0)`` with learning and exploration off (figure 5.4)."""
     system, spec = system_from(cfg)
     spec = TrialSpec(**{**spec.__dict__, "start": "fixed"})
@@ -218,7 +218,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         "wall_s": trainer.wall_s,
     }
     if cfg.learner.test_trial:
-        test = test_trial(cfg, trainer)
+        test = run_test_trial(cfg, trainer)
         summary["test_t_up"] = test.history["t_up"][:, 0].tolist()
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
         logger.scalar("eval/test_t_up", float(test.history["t_up"][:, 0].mean()), cfg.trials)
