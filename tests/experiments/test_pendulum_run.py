@@ -42,6 +42,14 @@ def test_run_writes_summary_tensorboard_figures_and_checkpoint(tmp_path):
     assert "value" in state["trainer"] and len(state["generators"]) == 2
 
 
+def test_learned_model_run_logs_model_error_and_gain_figure(tmp_path):
+    train(make_cfg(*TINY, "model=affine"), tmp_path)
+    acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    assert len(acc.Scalars("losses/model_rms")) == 2
+    assert "figures/model_gain" in acc.Tags()["images"]
+
+
 def test_resume_continues_exactly(tmp_path):
     full = train(make_cfg(*TINY, "trials=4", "dtype=float64"), tmp_path / "full")
     train(make_cfg(*TINY, "trials=2", "dtype=float64"), tmp_path / "half")

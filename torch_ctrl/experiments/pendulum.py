@@ -167,6 +167,8 @@ class TrialReporter:
             "values/v_mean": col["value_mean"].mean().item(),
             "perf/learner_steps_per_s": rate,
         }, step)
+        if trainer.model.learns:
+            self.logger.scalar("losses/model_rms", col["model_rms"].mean().item(), step)
         every = self.cfg.logger.progress_every
         if every and (step % every == 0 or step == trainer.trials):
             print(f"trial {step:4d}/{trainer.trials} | success {col['success'].mean():.2f} "
