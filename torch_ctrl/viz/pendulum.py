@@ -19,7 +19,10 @@ def _wrap(theta: torch.Tensor) -> torch.Tensor:
 
 def value_function(value: Approximator, learner: int, omega_max: float,
                    trajectory: torch.Tensor | None = None, resolution: int = 80) -> plt.Figure:
-    """Figure 5.2: ``V(theta, omega)`` of one learner with a trajectory ``(T, 2)`` on top."""
+    """Figure 5.2: ``V(theta, omega)`` of one learner with a trajectory ``(T, 2)`` on top (the
+    plot widens past ``omega_max`` to hold the trajectory; the NRBF extends its edge values)."""
+    if trajectory is not None:
+        omega_max = max(omega_max, float(trajectory[:, 1].abs().max()) * 1.05)
     th = torch.linspace(-math.pi, math.pi, resolution, dtype=torch.float64)
     om = torch.linspace(-omega_max, omega_max, resolution, dtype=torch.float64)
     grid = torch.stack(torch.meshgrid(th, om, indexing="ij"), -1).reshape(-1, 2)
