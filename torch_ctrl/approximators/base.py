@@ -39,6 +39,16 @@ class Approximator(nn.Module):
                              f"B, in_dim={self.in_dim}), got {tuple(x.shape)}")
 
 
+def uniform_per_learner_(param: torch.Tensor, generators: Sequence[torch.Generator],
+                         bound: float) -> None:
+    """Fill row ``i`` of ``param`` uniformly in ``[-bound, bound]`` from ``generators[i]``
+    (drawn in float64, so a learner's start does not depend on the dtype or the population)."""
+    with torch.no_grad():
+        for i, gen in enumerate(generators):
+            u = torch.rand(param.shape[1:], generator=gen, dtype=torch.float64)
+            param[i] = ((2 * u - 1) * bound).to(param.dtype)
+
+
 def wrap_angle(d: torch.Tensor) -> torch.Tensor:
     """Shortest signed angular difference in ``[-pi, pi)`` (thesis section 5.4).
 

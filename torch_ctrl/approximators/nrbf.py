@@ -18,7 +18,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from torch_ctrl.approximators.base import Approximator, as_per_dim, wrap_angle
+from torch_ctrl.approximators.base import (Approximator, as_per_dim, uniform_per_learner_,
+                                          wrap_angle)
 
 
 class NRBF(Approximator):
@@ -75,10 +76,8 @@ class NRBF(Approximator):
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
         with torch.no_grad():
             self.weight.zero_()
-            if self.init_scale > 0:
-                for i, gen in enumerate(generators):
-                    u = torch.rand(self.weight.shape[1:], generator=gen, dtype=torch.float64)
-                    self.weight[i] = ((2 * u - 1) * self.init_scale).to(self.weight.dtype)
+        if self.init_scale > 0:
+            uniform_per_learner_(self.weight, generators, self.init_scale)
 
     def _offset(self, x: torch.Tensor, j: int) -> torch.Tensor:
         """``(x_j - c_j) / sigma_j`` for every centre of dimension ``j``: ``(P, B, count_j)``."""

@@ -30,7 +30,8 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import nn
 
-from torch_ctrl.approximators.base import Approximator, as_per_dim, wrap_angle
+from torch_ctrl.approximators.base import (Approximator, as_per_dim, uniform_per_learner_,
+                                          wrap_angle)
 
 WIDTH_RULES = ("local", "shared")
 MIN_SPACING = 1e-3   # floor of d_i (in spacings), so that coinciding centres keep a width
@@ -108,10 +109,8 @@ class ScatteredNRBF(Approximator):
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
         with torch.no_grad():
             self.weight.zero_()
-            if self.init_scale > 0:
-                for i, gen in enumerate(generators):
-                    u = torch.rand(self.weight.shape[1:], generator=gen, dtype=torch.float64)
-                    self.weight[i] = ((2 * u - 1) * self.init_scale).to(self.weight.dtype)
+        if self.init_scale > 0:
+            uniform_per_learner_(self.weight, generators, self.init_scale)
 
     def _offset(self, a: torch.Tensor, b: torch.Tensor, j: int) -> torch.Tensor:
         """``a - b`` of dimension-``j`` coordinates (broadcast), angles by the shortest way round
