@@ -18,6 +18,7 @@ from torch_ctrl.logging import RunLogger
 from torch_ctrl.som.projection import state_action_vectors
 from torch_ctrl.som.settings import SOMSettings, fit
 from torch_ctrl.som.views import project_map
+from torch_ctrl.som.visits import VisitBuffer
 from torch_ctrl.viz.som import projection_figure
 
 ValueFn = Callable[[torch.Tensor], torch.Tensor]
@@ -62,20 +63,15 @@ class SOMMonitor:
         self.every, self.value, self.periodic = every, value, tuple(periodic)
         self.learner, self.include_value = learner, include_value
         self.max_samples, self.seed = max_samples, seed
-        self._cursor = 0
-        self._buffer: list[torch.Tensor] = []
+        self._visits = VisitBuffer()
         self.history: list[dict] = []
 
     def __call__(self, trainer, k: int) -> None:
         """Trainer callback after trial ``k`` (0-based) of every learner."""
-        steps = trainer.trajectory[self._cursor:]
-        self._cursor = len(trainer.trajectory)
-        if steps:
-            self._buffer.append(torch.stack([x[self.learner] for x, _ in steps]))
-        if (k + 1) % self.every or not self._buffer:
+        self._visits.collect(trainer)
+        if (k + 1) % self.every or not self._visits:
             return
-        states = torch.cat(self._buffer)
-        self._buffer = []
+        states = self._visits.drain()[self.learner]
         self.history.append(self.fit_and_log(states, step=k + 1))
 
     def fit_and_log(self, states: torch.Tensor, step: int) -> dict:

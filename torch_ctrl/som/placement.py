@@ -27,6 +27,7 @@ from torch_ctrl.approximators.scattered_nrbf import WIDTH_RULES, ScatteredNRBF
 from torch_ctrl.config import require, require_choice, require_positive, require_positive_int
 from torch_ctrl.som.settings import SOMSettings, fit
 from torch_ctrl.som.settings import validate as validate_som
+from torch_ctrl.som.visits import VisitBuffer
 
 
 def embed(value: ScatteredNRBF, x: torch.Tensor) -> torch.Tensor:
@@ -78,20 +79,15 @@ class SOMPlacement:
                              f"every={every}, max_samples={max_samples}, floor={floor}")
         self.settings, self.every, self.max_samples = settings, every, max_samples
         self.floor, self.warm_start, self.seed = floor, warm_start, seed
-        self._cursor = 0
-        self._buffer: list[torch.Tensor] = []
+        self._visits = VisitBuffer()
         self.history: list[dict] = []
 
     def __call__(self, trainer, k: int) -> None:
         """Trainer callback after trial ``k`` (0-based) of every learner."""
-        steps = trainer.trajectory[self._cursor:]
-        self._cursor = len(trainer.trajectory)
-        if steps:
-            self._buffer.append(torch.stack([x for x, _ in steps], dim=1))    # (P, T, 2)
-        if (k + 1) % self.every or k + 1 >= trainer.trials or not self._buffer:
+        self._visits.collect(trainer)
+        if (k + 1) % self.every or k + 1 >= trainer.trials or not self._visits:
             return
-        states = torch.cat(self._buffer, dim=1)
-        self._buffer = []
+        states = self._visits.drain()                                       # (P, T, 2)
         record = self.place(trainer.learner.value, states)
         for e in trainer.learner.traces:
             e.zero_()
