@@ -15,7 +15,8 @@ trials: 1            # unused: a figure run has no trials
 dtype: float64
 
 som_figures:
-  source: synthetic  # where visited states and values come from (synthetic swing-up stand-in)
+  source: pendulum   # visited states and values: pendulum (a thesis learner's last trial) | synthetic
+  pendulum_trials: 8 # trials the pendulum learner trains before its last trial is sampled
   samples: 2000      # visited states drawn from the source
   cluster_samples: 400
   resolution: 60     # grid of the value function on the projection plane

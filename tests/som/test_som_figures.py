@@ -30,7 +30,8 @@ def test_presets_compose_and_validate(som):
     ("som.width.end=0.1", None),
     ("som.epochs=0", "som.epochs=0 is invalid"),
     ("som_figures.state.rows=0", "som_figures.state.rows=0 is invalid"),
-    ("som_figures.source=pendulum", "som_figures.source='pendulum' is invalid"),
+    ("som_figures.source=robot", "som_figures.source='robot' is invalid"),
+    ("som_figures.pendulum_trials=0", "som_figures.pendulum_trials=0 is invalid"),
 ])
 def test_bad_values_fail_naming_the_key(override, message):
     cfg = config(override)

@@ -9,6 +9,7 @@ visited states come from ``som_figures.source`` through ``make_figures``' ``visi
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import torch
@@ -17,21 +18,53 @@ from omegaconf import DictConfig
 from torch_ctrl.config import check_common, require_choice, require_positive_int
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
+from torch_ctrl.approximators import NRBF
+from torch_ctrl.ct.exploration import FilteredNoise
+from torch_ctrl.ct.model import KnownModel
+from torch_ctrl.ct.policy import ValueGradientPolicy
+from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.som import settings as som_settings
+from torch_ctrl.som.monitor import approximator_value
 from torch_ctrl.som.projection import state_action_vectors
 from torch_ctrl.som.sources import VisitedStates, four_clusters, synthetic_swing_up
 from torch_ctrl.som.views import project_map
+from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
+from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz.som import projection_figure
 
 FIGURES = ("clusters", "state_value", "state", "state_action")
-SOURCES = ("synthetic",)
+SOURCES = ("pendulum", "synthetic")
+
+
+def pendulum_swing_up(samples: int, trials: int, seed: int) -> VisitedStates:
+    """A thesis pendulum learner (chapter 5: NRBF 15x15, known model, thesis parameters) trained
+    for ``trials`` trials; returns ``samples`` of the states it visited in its last trial, with
+    its actions, its learned values and its value function."""
+    system, spec = Pendulum(), TrialSpec()
+    gens = [torch.Generator().manual_seed(seed)]
+    value = NRBF(1, system.state_low, system.state_high, [15, 15], periodic=system.periodic)
+    value = value.to(torch.float64)
+    learner = ValueLearner(value, spec.dt, tau_v=1.0, kappa=0.1, eta_v=50.0)
+    noise = FilteredNoise(1, 1, spec.dt, 0.5, 0.5, -1.0, 1.0,
+                          spec.trial_steps + spec.penalty_steps, gens, torch.float64)
+    env = PendulumTrials(system, spec, 1, gens, torch.float64)
+    trainer = CTTrainer(env, learner, ValueGradientPolicy(KnownModel(system), system.u_max, 0.1),
+                        noise, trials, record_trajectory=True)
+    trainer.run()
+    last = trainer.trajectory[-spec.trial_steps:]
+    idx = torch.linspace(0, len(last) - 1, min(samples, len(last))).round().long().tolist()
+    states = torch.stack([last[i][0][0] for i in idx])
+    states[:, 0] = torch.remainder(states[:, 0] + math.pi, 2 * math.pi) - math.pi
+    actions = torch.stack([last[i][1][0] for i in idx])
+    value_fn = approximator_value(value, 0)
+    return VisitedStates(states, actions, value_fn(states), value_fn)
 
 
 def validate(cfg: DictConfig) -> None:
     check_common(cfg)
     som_settings.validate(cfg, "som")
     require_choice(cfg, "som_figures.source", SOURCES)
-    for key in ("samples", "cluster_samples", "resolution"):
+    for key in ("samples", "cluster_samples", "resolution", "pendulum_trials"):
         require_positive_int(cfg, f"som_figures.{key}")
     for name in FIGURES:
         som_settings.require_lattice(cfg, f"som_figures.{name}")
@@ -84,7 +117,12 @@ def make_figures(clusters: torch.Tensor, visited: VisitedStates, cfg: DictConfig
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     fc = cfg.som_figures
     clusters, _ = four_clusters(fc.cluster_samples, seed=cfg.seed)
-    visited = synthetic_swing_up(fc.samples, seed=cfg.seed)
+    if fc.source == "pendulum":
+        print(f"training a thesis pendulum learner for {fc.pendulum_trials} trials "
+              "(the source of figures 4.2-4.5)", flush=True)
+        visited = pendulum_swing_up(fc.samples, fc.pendulum_trials, cfg.seed)
+    else:
+        visited = synthetic_swing_up(fc.samples, seed=cfg.seed)
     logger = (RunLogger(run_dir, tensorboard=cfg.logger.tensorboard)
               if cfg.logger.figures else None)
     figures = make_figures(clusters, visited, cfg, logger)
