@@ -42,6 +42,11 @@ def test_gradcheck_across_wrap():
     assert torch.autograd.gradcheck(net, (x,))
 
 
+def test_skip_must_be_a_bool():
+    with pytest.raises(TypeError, match="skip must be true or false"):
+        MLP(1, low=[-1.0], high=[1.0], skip="yes")
+
+
 def test_bad_input_shape():
     with pytest.raises(ValueError, match="in_dim=2"):
         make()(torch.zeros(3, 1, 3, dtype=torch.float64))
@@ -87,3 +92,33 @@ def test_skip_learners_match_single_runs():
             for mine, theirs in zip(single.parameters(), net.parameters()):
                 mine.copy_(theirs[i:i + 1])
         assert torch.allclose(single(x[i:i + 1]), y[i:i + 1], atol=1e-14)
+
+
+def test_mlp_presets_compose_to_the_documented_recipe(cfg_factory):
+    cfg = cfg_factory("approximator=mlp", "model=mlp")
+    assert (cfg.learner.eta_v, cfg.learner.normalise) == (0.3, "vario_eta")
+    assert cfg.model.network.skip and cfg.model.eta_m == 0.01
+
+
+@pytest.mark.learning
+def test_mlp_model_preset_learns_the_pendulum_gain_from_transitions(cfg_factory):
+    """conf/model/mlp.yaml fitted on random transitions (eq. 3.35): gain -> (0, 1/(m l^2))."""
+    from torch_ctrl.experiments import _ct_build as build
+    from torch_ctrl.experiments.pendulum import system_from
+
+    cfg = cfg_factory("approximator=mlp", "model=mlp", "population=2")
+    system, spec = system_from(cfg)
+    model = build.build_model(cfg, system, 2, build.generators(0, 2), torch.float64,
+                              torch.device("cpu"))
+    gen = torch.Generator().manual_seed(0)
+    low = torch.tensor(system.state_low, dtype=torch.float64)
+    high = torch.tensor(system.state_high, dtype=torch.float64)
+    mask = torch.ones(2, dtype=torch.bool)
+    for _ in range(3000):
+        x = low + (high - low) * torch.rand(2, 2, generator=gen, dtype=torch.float64)
+        u = system.u_max * (2 * torch.rand(2, 1, generator=gen, dtype=torch.float64) - 1)
+        model.update(x, u, system.step(x, u, spec.dt), spec.dt, mask)
+    x = low + (high - low) * torch.rand(2, 50, 2, generator=gen, dtype=torch.float64)
+    gain = model.gain(x)[..., 0]                          # (P, 50, 2)
+    assert gain[..., 0].abs().max() < 0.1
+    assert (gain[..., 1] - 1 / (system.mass * system.length ** 2)).abs().max() < 0.15

@@ -15,6 +15,7 @@ MLP's own.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -51,7 +52,7 @@ class MLP(Approximator):
         if output_init not in ("zero", "uniform"):
             raise ValueError(f"output_init must be 'zero' or 'uniform', got {output_init!r}")
         if not isinstance(skip, bool):
-            raise ValueError(f"skip must be true or false, got {skip!r}")
+            raise TypeError(f"skip must be true or false, got {skip!r}")
         if any(int(h) < 1 for h in hidden):
             raise ValueError(f"hidden widths must be >= 1, got {list(hidden)}")
         self.output_init, self.output_scale = output_init, float(output_scale)
@@ -62,7 +63,7 @@ class MLP(Approximator):
         widths = [n + sum(self.periodic), *[int(h) for h in hidden], out_dim]
         self.weights = nn.ParameterList(
             nn.Parameter(torch.zeros(population, a, b, dtype=torch.float64))
-            for a, b in zip(widths[:-1], widths[1:]))
+            for a, b in itertools.pairwise(widths))
         self.biases = nn.ParameterList(
             nn.Parameter(torch.zeros(population, b, dtype=torch.float64)) for b in widths[1:])
         self.skip = (nn.Parameter(torch.zeros(population, widths[0], out_dim,
