@@ -39,7 +39,14 @@ def fake_trainer(net, trials=5):
     learner = ValueLearner(net, dt=0.02, tau_v=1.0, kappa=0.1, eta_v=1.0)
     for e in learner.traces:
         e.fill_(1.0)
-    return SimpleNamespace(learner=learner, trajectory=[], trials=trials)
+    return SimpleNamespace(learner=learner, trajectory=[], trials=trials, P=net.population,
+                           completed=torch.zeros(net.population, dtype=torch.long))
+
+
+def end_trial(placement, trainer):
+    """Every learner finishes a trial (as CTTrainer calls its learner callbacks)."""
+    trainer.completed += 1
+    placement(trainer, torch.ones(trainer.P, dtype=torch.bool))
 
 
 def record(trainer, states):
@@ -65,7 +72,7 @@ def test_centres_move_to_the_visited_states_and_traces_are_zeroed():
     record(trainer, blob(1, 800, [0.5, 1.0], 0.3))
     inside = lambda: ((net.centres - torch.tensor([0.5, 1.0])).abs() < 1.0).all(-1).sum()
     assert inside() <= 2
-    placement(trainer, 0)
+    end_trial(placement, trainer)
     assert inside() >= 30                                      # of 36
     assert all(bool((e == 0).all()) for e in trainer.learner.traces)
     h = placement.history[0]
@@ -79,7 +86,7 @@ def test_floor_keeps_centres_where_the_learner_has_not_been():
         net = network()
         trainer = fake_trainer(net)
         record(trainer, blob(1, 800, [0.5, 1.0], 0.3))
-        SOMPlacement(SETTINGS, floor=floor)(trainer, 0)
+        end_trial(SOMPlacement(SETTINGS, floor=floor), trainer)
         counts.append(int(((net.centres - torch.tensor([0.5, 1.0])).abs() > 1.5).any(-1).sum()))
     assert counts[0] <= 2 and counts[1] >= 8
 
@@ -91,7 +98,7 @@ def test_every_k_trials_and_none_after_the_last():
     for k in range(4):
         record(trainer, blob(1, 100, [0.5, 1.0], 0.3, seed=k))
         before = net.centres.clone()
-        placement(trainer, k)
+        end_trial(placement, trainer)
         assert torch.equal(net.centres, before) == (k != 1)
     assert [h["trial"] for h in placement.history] == [2]
     assert placement.history[0]["samples"] == 200             # both trials' states
@@ -118,20 +125,22 @@ def test_place_needs_a_scattered_nrbf():
 
 SHORT = ["approximator=nrbf_som", "approximator.rows=6", "approximator.cols=6",
          "env.trial_time=1.0", "env.start=random", "trials=3", "dtype=float64",
-         "env.over_rotation=1e9", "learner.test_trial=false"]   # equal-length trials
+         "env.over_rotation=3.0", "env.penalty_time=0.2",     # trials of different lengths
+         "learner.test_trial=false"]
 
 
 def placed_run(population, seed):
     cfg = make_cfg(f"population={population}", f"seed={seed}", *SHORT)
     trainer, _ = build_run(cfg)
-    trainer.callbacks += callbacks_for(cfg, trainer)
     trainer.run()
     return trainer
 
 
 def test_pendulum_run_population_contract():
     batch = placed_run(2, 3)
-    assert batch.record_trajectory and len(batch.callbacks[0].history) == 2
+    assert batch.record_trajectory and len(batch.learner_callbacks[0].history) == 4
+    durations = batch.history["duration"]
+    assert not torch.equal(durations[0], durations[1])        # placements at different steps
     for i in range(2):
         single = placed_run(1, 3 + i)
         assert torch.allclose(batch.learner.value.centres[i], single.learner.value.centres[0],

@@ -154,7 +154,8 @@ class ScatteredNRBF(Approximator):
         """``y = sum_i w_i Phi~_i(x)`` (B.8): ``(P, B, 2) -> (P, B, out_dim)``."""
         return torch.bmm(self.features(x), self.weight)
 
-    def place(self, centres: torch.Tensor, states: torch.Tensor | None = None) -> torch.Tensor:
+    def place(self, centres: torch.Tensor, states: torch.Tensor | None = None,
+              mask: torch.Tensor | None = None) -> torch.Tensor:
         """Move learner ``p``'s centres to ``centres[p]`` (``(P, I, 2)``; angles may be unwrapped)
         and re-fit the weights so the function ``f`` the network represented changes as little as
         possible. Returns each learner's RMS change of the function on the fit points, ``(P,)``.
@@ -168,7 +169,8 @@ class ScatteredNRBF(Approximator):
         the module docstring). Parameters are updated in place
         (``.data.copy_``), so learners holding them keep working; their eligibility traces belong
         to the old centres, and the caller decides what to do with them (``SOMPlacement`` zeroes
-        them).
+        them). With ``mask (P,)`` only those learners are placed; the others' parameters are not
+        touched (not even re-solved), so a learner can be placed at its own trial's end.
         """
         expected = (self.population, self.num_basis, self.in_dim)
         if tuple(centres.shape) != expected:
@@ -185,13 +187,15 @@ class ScatteredNRBF(Approximator):
                 if per:
                     wrapped[..., j] = torch.remainder(centres[..., j] - self.low[j],
                                                       self.periods[j]) + self.low[j]
-            self.centres.copy_(wrapped)
-            self.sigmas.copy_(self.widths_for(wrapped))
+            sel = (torch.ones(self.population, dtype=torch.bool, device=centres.device)
+                   if mask is None else mask.to(centres.device))
+            self.centres[sel] = wrapped[sel]
+            self.sigmas[sel] = self.widths_for(wrapped)[sel]
             phi = self.features(points)                                   # (P, M, I)
             gram = phi.transpose(1, 2) @ phi
             lam = self.ridge * gram.diagonal(dim1=1, dim2=2).mean(-1)
             eye = torch.eye(self.num_basis, dtype=gram.dtype, device=gram.device)
             rhs = phi.transpose(1, 2) @ target + lam[:, None, None] * prior
             weights = torch.linalg.solve(gram + lam[:, None, None] * eye, rhs)
-            self.weight.data.copy_(weights)
+            self.weight.data[sel] = weights[sel]
             return ((phi @ weights - target) ** 2).mean((1, 2)).sqrt()

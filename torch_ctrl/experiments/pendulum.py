@@ -103,7 +103,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
                         early_stop=cfg.learner.early_stop, callbacks=callbacks,
                         record_trajectory=record_trajectory)
-    trainer.callbacks += placement.callbacks_for(cfg, trainer)   # approximator=nrbf_som only
+    trainer.learner_callbacks += placement.callbacks_for(cfg, trainer)  # approximator=nrbf_som
     return trainer, gens
 
 

@@ -1,12 +1,14 @@
 """Dynamic clustering: a self-organising map places the centres of an NRBF value function over the
 states the learner visits (end of thesis section 4.3; ``approximator=nrbf_som``).
 
-``SOMPlacement`` is a trainer callback ``fn(trainer, k)``. Every ``every`` trials it takes the
-states each learner visited since the last placement (``trainer.trajectory``, kept when the
-trainer records it), fits that learner's map to them starting from the current centres (the
-map's nodes *are* the centres, node ``i`` = basis ``i``), moves the centres there with
-``ScatteredNRBF.place`` (which re-fits the weights to keep the value function) and zeroes the
-learners' eligibility traces, which belong to the old centres.
+``SOMPlacement`` is a per-learner trial-end hook of the trainer, ``fn(trainer, ended)``: when
+learner ``i`` has finished a multiple of ``every`` trials, it takes the states that learner
+visited since its last placement (``trainer.trajectory``, kept when the trainer records it), fits
+that learner's map to them starting from its current centres (the map's nodes *are* the
+centres, node ``i`` = basis ``i``), moves the centres there with ``ScatteredNRBF.place`` (which
+re-fits the weights to keep the value function) and zeroes the learner's eligibility traces,
+which belong to the old centres. Placing at each learner's own trial end keeps the population
+contract (DESIGN 2.1) when trials end at different times.
 
 The map works in a box-normalised space: a non-periodic dimension ``x`` becomes
 ``(x - low) / (high - low)``, an angle ``theta`` the point ``(cos phi, sin phi) / (2 pi)`` on a
@@ -27,7 +29,6 @@ from torch_ctrl.approximators.scattered_nrbf import WIDTH_RULES, ScatteredNRBF
 from torch_ctrl.config import require, require_choice, require_positive, require_positive_int
 from torch_ctrl.som.settings import SOMSettings, fit
 from torch_ctrl.som.settings import validate as validate_som
-from torch_ctrl.som.visits import VisitBuffer
 
 
 def embed(value: ScatteredNRBF, x: torch.Tensor) -> torch.Tensor:
@@ -79,44 +80,64 @@ class SOMPlacement:
                              f"every={every}, max_samples={max_samples}, floor={floor}")
         self.settings, self.every, self.max_samples = settings, every, max_samples
         self.floor, self.warm_start, self.seed = floor, warm_start, seed
-        self._visits = VisitBuffer()
+        self._start: list[int] | None = None      # per learner: first unread trajectory step
+        self._chunks: list[list[torch.Tensor]] = []
         self.history: list[dict] = []
 
-    def __call__(self, trainer, k: int) -> None:
-        """Trainer callback after trial ``k`` (0-based) of every learner."""
-        self._visits.collect(trainer)
-        if (k + 1) % self.every or k + 1 >= trainer.trials or not self._visits:
-            return
-        states = self._visits.drain()                                       # (P, T, 2)
-        record = self.place(trainer.learner.value, states)
-        for e in trainer.learner.traces:
-            e.zero_()
-        self.history.append({"trial": k + 1, **record})
+    def __call__(self, trainer, ended: torch.Tensor) -> None:
+        """Per-learner hook: the learners in ``ended (P,)`` have just finished a trial."""
+        now = len(trainer.trajectory)
+        if self._start is None:
+            self._start = [0] * trainer.P
+            self._chunks = [[] for _ in range(trainer.P)]
+        for i in ended.nonzero().flatten().tolist():
+            steps = trainer.trajectory[self._start[i]:now]
+            self._start[i] = now
+            if steps:
+                self._chunks[i].append(torch.stack([x[i] for x, _ in steps]))
+            k = int(trainer.completed[i])
+            if k % self.every or k >= trainer.trials or not self._chunks[i]:
+                continue
+            states = torch.cat(self._chunks[i])
+            self._chunks[i] = []
+            record = self.place(trainer.learner.value, [states], learners=[i])
+            for e in trainer.learner.traces:
+                e[i] = 0
+            self.history.append({"learner": i, "trial": k, **record})
 
-    def place(self, value: ScatteredNRBF, states: torch.Tensor) -> dict:
-        """Fit the maps to ``states (P, N, 2)`` and move ``value``'s centres to their nodes.
+    def place(self, value: ScatteredNRBF, states, learners: list[int] | None = None) -> dict:
+        """Fit learner ``learners[j]``'s map to ``states[j] (N_j, 2)`` and move its centres to the
+        map's nodes (all learners, with ``states (P, N, 2)``, by default).
 
-        Returns the number of samples per learner, the mean distance the centres moved (in
-        initial spacings), the mean RMS change of ``V`` on the re-fit points and the mean
+        Returns the mean over the placed learners of the number of samples, the distance the
+        centres moved (in initial spacings), the RMS change of ``V`` on the re-fit points and the
         quantization error (eq. 4.7, box-normalised units)."""
         if not isinstance(value, ScatteredNRBF):
             raise TypeError(f"SOMPlacement needs a ScatteredNRBF value function, got "
                             f"{type(value).__name__}")
-        stride = max(1, -(-states.shape[1] // self.max_samples))
-        states = states[:, ::stride].detach().to(value.centres)
-        data = embed(value, states)
+        learners = list(range(value.population)) if learners is None else learners
+        records = [self._place_one(value, i, s) for i, s in zip(learners, states)]
+        return {key: sum(r[key] for r in records) / len(records) for key in records[0]}
+
+    def _place_one(self, value: ScatteredNRBF, i: int, states: torch.Tensor) -> dict:
+        stride = max(1, -(-states.shape[0] // self.max_samples))
+        states = states[::stride].detach().to(value.centres)
+        data = embed(value, states)[None]
         if self.floor > 0:
             copies = math.ceil(self.floor / (1 - self.floor) * data.shape[1] / value.num_basis)
             cover = embed(value, value.lattice_points()).repeat(copies, 1)
-            data = torch.cat([data, cover.expand(data.shape[0], -1, -1)], dim=1)
-        initial = embed(value, value.centres) if self.warm_start else None
-        som = fit(data, value.rows, value.cols, self.settings, self.seed, value.population,
-                  initial=initial)
-        old = value.centres.clone()
-        refit = value.place(unembed(value, som.weights), states)
-        return {"samples": states.shape[1],
-                "moved": float(value.distance(value.centres, old).mean()),
-                "refit_rms": float(refit.mean()),
+            data = torch.cat([data, cover[None]], dim=1)
+        initial = embed(value, value.centres[i:i + 1]) if self.warm_start else None
+        som = fit(data, value.rows, value.cols, self.settings, self.seed + i, 1, initial=initial)
+        centres = value.centres.clone()
+        centres[i] = unembed(value, som.weights)[0]
+        old = value.centres[i].clone()
+        mask = torch.zeros(value.population, dtype=torch.bool, device=centres.device)
+        mask[i] = True
+        refit = value.place(centres, states[None].expand(value.population, -1, -1), mask=mask)
+        return {"samples": states.shape[0],
+                "moved": float(value.distance(value.centres[i], old).mean()),
+                "refit_rms": float(refit[i]),
                 "quantization_error": float(som.quantization_error(data).mean())}
 
 
@@ -146,8 +167,9 @@ def validate(cfg: DictConfig, key: str = "approximator") -> SOMSettings:
 
 
 def callbacks_for(cfg: DictConfig, trainer) -> list[SOMPlacement]:
-    """The placement callback of a run whose value function is a ``ScatteredNRBF`` (switching on
-    the trainer's trajectory recording), or ``[]`` for any other value function."""
+    """The per-learner trial-end hook of a run whose value function is a ``ScatteredNRBF``
+    (switching on the trainer's trajectory recording; attach to ``trainer.learner_callbacks``),
+    or ``[]`` for any other value function."""
     if not isinstance(trainer.learner.value, ScatteredNRBF):
         return []
     settings = validate(cfg)

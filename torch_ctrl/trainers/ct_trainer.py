@@ -11,7 +11,10 @@ The trainer wires already-built parts: a trial environment (auto-resetting, e.g.
 4. steps the plant; learners whose trial ended are reset on their own.
 
 Behaviour that differs between runs (logging, checkpoints, progress, monitoring) attaches as
-callbacks called when every learner has finished trial ``k`` (``on_trial``), not as ``if``s here.
+callbacks, not as ``if``s here: ``callbacks`` ``fn(trainer, k)`` run when every learner has
+finished trial ``k`` (population summaries); ``learner_callbacks`` ``fn(trainer, ended)`` run
+when the learners in the mask ``ended`` have just finished a trial, at each learner's own time
+(what changes a learner, such as SOM placement, goes here to keep DESIGN 2.1's contract).
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ class History:
 
 
 TrialCallback = Callable[["CTTrainer", int], None]
+LearnerCallback = Callable[["CTTrainer", torch.Tensor], None]
 
 
 class CTTrainer:
@@ -63,16 +67,20 @@ class CTTrainer:
         early_stop: stop once every learner has had a successful trial.
         callbacks: ``fn(trainer, k)`` called when all learners have finished trial ``k``
             (0-based).
+        learner_callbacks: ``fn(trainer, ended)`` called when the learners in ``ended (P,)``
+            have just finished a trial (``trainer.completed`` already counts it).
     """
 
     def __init__(self, env, learner: ValueLearner, policy: ValueGradientPolicy,
                  noise: FilteredNoise | None, trials: int, learn: bool = True,
                  early_stop: bool = False, callbacks: list[TrialCallback] | None = None,
-                 record_trajectory: bool = False) -> None:
+                 record_trajectory: bool = False,
+                 learner_callbacks: list[LearnerCallback] | None = None) -> None:
         self.env, self.learner, self.policy, self.noise = env, learner, policy, noise
         self.model = policy.model
         self.trials, self.learn, self.early_stop = trials, learn, early_stop
         self.callbacks = list(callbacks or [])
+        self.learner_callbacks = list(learner_callbacks or [])
         self.P = env.P
         self.history = History(self.P, trials)
         self.completed = torch.zeros(self.P, dtype=torch.long)
@@ -171,6 +179,8 @@ class CTTrainer:
             self.completed[i] += 1
         for a in acc.values():
             a[ended] = 0
+        for cb in self.learner_callbacks:
+            cb(self, ended)
         while self.reported < min(int(self.completed.min()), self.trials):
             for cb in self.callbacks:
                 cb(self, self.reported)
