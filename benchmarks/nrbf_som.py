@@ -32,7 +32,6 @@ sys.path.insert(0, str(ROOT))
 
 from torch_ctrl.experiments.pendulum import (build_run, first_success,  # noqa: E402
                                              median_first_success)
-from torch_ctrl.som.placement import callbacks_for  # noqa: E402
 
 ROWS = {
     "grid 15x15 (thesis)": ["approximator=nrbf"],
@@ -45,14 +44,14 @@ ROWS = {
 
 
 class Timed:
-    """A trainer callback that adds up the seconds spent in ``callback``."""
+    """A trainer hook that adds up the seconds spent in ``callback``."""
 
     def __init__(self, callback) -> None:
         self.callback, self.seconds = callback, 0.0
 
-    def __call__(self, trainer, k: int) -> None:
+    def __call__(self, trainer, *args) -> None:
         start = time.perf_counter()
-        self.callback(trainer, k)
+        self.callback(trainer, *args)
         self.seconds += time.perf_counter() - start
 
 
@@ -77,8 +76,8 @@ def measure(overrides: list[str], population: int, trials: int) -> dict:
                                            f"population={population}", f"trials={trials}",
                                            "seed=0", "learner.test_trial=false", *overrides])
     trainer, _ = build_run(cfg)
-    timed = [Timed(cb) for cb in callbacks_for(cfg, trainer)]
-    trainer.callbacks += timed
+    timed = [Timed(cb) for cb in trainer.learner_callbacks]   # build_run attached the placement
+    trainer.learner_callbacks = timed
     trainer.record_trajectory = True
     trainer.run()
     first = first_success(trainer.history["success"])
