@@ -144,10 +144,16 @@ class ScatteredNRBF(Approximator):
         """Normalised activations ``Phi~_i(x)`` (B.9) of shape ``(P, B, I)``, as a softmax over
         the centres of ``-r_i^2 / 2`` (B.7, B.10)."""
         self.check_input(x)
+        return self._features(x, self.centres, self.sigmas)
+
+    def _features(self, x: torch.Tensor, centres: torch.Tensor,
+                  sigmas: torch.Tensor) -> torch.Tensor:
+        """``features`` of ``K`` learners' ``centres`` and ``sigmas`` (``(K, I, 2)``) at
+        ``x (K, B, 2)``."""
         r2 = 0
         for j in range(self.in_dim):
-            d = self._offset(x[:, :, None, j], self.centres[:, None, :, j], j)
-            r2 = r2 + (d / self.sigmas[:, None, :, j]) ** 2
+            d = self._offset(x[:, :, None, j], centres[:, None, :, j], j)
+            r2 = r2 + (d / sigmas[:, None, :, j]) ** 2
         return torch.softmax(-0.5 * r2, dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -169,33 +175,40 @@ class ScatteredNRBF(Approximator):
         the module docstring). Parameters are updated in place
         (``.data.copy_``), so learners holding them keep working; their eligibility traces belong
         to the old centres, and the caller decides what to do with them (``SOMPlacement`` zeroes
-        them). With ``mask (P,)`` only those learners are placed; the others' parameters are not
-        touched (not even re-solved), so a learner can be placed at its own trial's end.
+        them). With ``mask (P,)`` only those learners are placed (and computed); the others'
+        parameters are not touched, so a learner can be placed at its own trial's end; their
+        entries of the returned RMS are 0.
         """
         expected = (self.population, self.num_basis, self.in_dim)
         if tuple(centres.shape) != expected:
             raise ValueError(f"centres must have shape {expected}, got {tuple(centres.shape)}")
         if not bool(torch.isfinite(centres).all()):
             raise ValueError("centres contain NaN or infinite values")
+        idx = (torch.arange(self.population, device=self.centres.device) if mask is None
+               else mask.to(self.centres.device).nonzero().flatten())
         with torch.no_grad():
-            centres = centres.to(self.centres)
-            points = centres if states is None else torch.cat([centres, states.to(centres)], 1)
-            target = self(points)                                         # (P, M, out)
-            prior = self.weight + target[:, :self.num_basis] - self(self.centres)
+            centres = centres.to(self.centres)[idx]
+            c_old, s_old, w_old = self.centres[idx], self.sigmas[idx], self.weight[idx]
+            points = (centres if states is None
+                      else torch.cat([centres, states.to(centres)[idx]], 1))
+            target = torch.bmm(self._features(points, c_old, s_old), w_old)   # (K, M, out)
+            prior = w_old + target[:, :self.num_basis] - torch.bmm(
+                self._features(c_old, c_old, s_old), w_old)
             wrapped = centres.clone()
             for j, per in enumerate(self.periodic):
                 if per:
                     wrapped[..., j] = torch.remainder(centres[..., j] - self.low[j],
                                                       self.periods[j]) + self.low[j]
-            sel = (torch.ones(self.population, dtype=torch.bool, device=centres.device)
-                   if mask is None else mask.to(centres.device))
-            self.centres[sel] = wrapped[sel]
-            self.sigmas[sel] = self.widths_for(wrapped)[sel]
-            phi = self.features(points)                                   # (P, M, I)
+            sigmas = self.widths_for(wrapped)
+            phi = self._features(points, wrapped, sigmas)                     # (K, M, I)
             gram = phi.transpose(1, 2) @ phi
             lam = self.ridge * gram.diagonal(dim1=1, dim2=2).mean(-1)
             eye = torch.eye(self.num_basis, dtype=gram.dtype, device=gram.device)
             rhs = phi.transpose(1, 2) @ target + lam[:, None, None] * prior
             weights = torch.linalg.solve(gram + lam[:, None, None] * eye, rhs)
-            self.weight.data[sel] = weights[sel]
-            return ((phi @ weights - target) ** 2).mean((1, 2)).sqrt()
+            self.centres[idx] = wrapped
+            self.sigmas[idx] = sigmas
+            self.weight.data[idx] = weights
+            rms = torch.zeros(self.population, dtype=weights.dtype, device=weights.device)
+            rms[idx] = ((phi @ weights - target) ** 2).mean((1, 2)).sqrt()
+            return rms
