@@ -153,15 +153,16 @@ def simulate(cfg: DictConfig, logger: RunLogger | None = None) -> dict:
             fuzzy.learn(step.reward, step.failed, normalised_state(sim))
         if not step.plant_step:
             continue
-        e, e_d, force = sim.e_real, sim.e_real_d, sim.force[:, 1:3]
+        err = step.errors  # this instant, before a failed learner restarted
+        e, e_d, force = err["e_real"], err["e_real_d"], err["force"]
         in_last = sim.time > last_start
         for key in ("trial", "window", "run") + (("last",) if in_last else ()):
             stats[key].add(e, e_d, force, p.plant_dt)
         if in_last:
             trace_time.append(sim.time)
-            for key, v in zip(TRACES, (e, sim.e_p2p, sim.e[:, 1:3], e_d, sim.e_p2p_d,
-                                       sim.e_d[:, 1:3], force)):
-                traces[key].append(v.detach().cpu().clone())
+            for key, k in zip(TRACES, ("e_real", "e_p2p", "e_rtrans", "e_real_d", "e_p2p_d",
+                                       "e_rtrans_d", "force")):
+                traces[key].append(err[k].detach().cpu())
         ended = step.failed | step.succeeded
         if bool(ended.any()):
             _close_trials(stats["trial"], records, step, sim.time, window_failures,

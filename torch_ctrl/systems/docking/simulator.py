@@ -9,7 +9,8 @@ controller with the rest of the system at 1 s, section 7.3; the uniform setting 
 
 A trial ends when, at a sensor instant, ``|e_rtrans|`` or ``|e_p2p|`` of either lateral axis
 exceeds ``error_bound`` or their rates exceed ``rate_bound`` (thesis 7.2); that learner then
-restarts on its own in perfect alignment at the current time (the ISS keeps moving). A trial
+restarts on its own in perfect alignment at the current time (the ISS keeps moving);
+``Step.errors`` keeps the lateral errors of the crossing instant, taken before the restart. A trial
 succeeds when it has stayed inside the bounds for ``success_time``; it is then closed and the next
 trial continues from the same state. Randomness (disturbance phases, sensor noise) comes from one
 ``torch.Generator`` per learner seeded ``seed + i``, so learner ``i`` of a population run equals a
@@ -39,6 +40,11 @@ class Step(NamedTuple):
     failed: torch.Tensor      # (P,) bool: a bound was crossed, the learner restarted
     succeeded: torch.Tensor   # (P,) bool: the trial reached success_time
     plant_step: bool          # the plant advanced during this controller step
+    errors: dict[str, torch.Tensor] | None  # lateral errors of this instant, before any
+    # restart (clones, keys ``ERRORS``); ``None`` when the plant did not advance
+
+
+ERRORS = ("e_real", "e_real_d", "e_p2p", "e_p2p_d", "e_rtrans", "e_rtrans_d", "force")
 
 
 class DockingSim:
@@ -98,7 +104,7 @@ class DockingSim:
         self.tick += 1
         no = torch.zeros(self.population, dtype=torch.bool, device=self.device)
         if self.tick % p.plant_every:
-            return Step(self.reward, no, no, False)
+            return Step(self.reward, no, no, False, None)
         self.force = self._u_sum / p.plant_every
         self._u_sum.zero_()
         self.x = dynamics.rowwise(self.x, self._ad) + dynamics.rowwise(self.force, self._bd)
@@ -114,8 +120,9 @@ class DockingSim:
             self._f_sum.zero_()
             self._observe()
             failed = self.out_of_bounds()
-            if bool(failed.any()):
-                self._restart(failed, w, w_d, noise)
+        errors = self.lateral_errors()
+        if bool(failed.any()):  # only at a sensor instant
+            self._restart(failed, w, w_d, noise)
         age = self.time - self.trial_start
         succeeded = (age >= p.success_time - 1e-9 * p.success_time).to(self.device) & ~failed
         restart = (failed | succeeded).cpu()
@@ -123,7 +130,14 @@ class DockingSim:
                                        self.trial_start)
         reward = (torch.where(failed[:, None], torch.full_like(self.reward, self.penalty),
                               self.reward) if bool(failed.any()) else self.reward)
-        return Step(reward, failed, succeeded, True)
+        return Step(reward, failed, succeeded, True, errors)
+
+    def lateral_errors(self) -> dict[str, torch.Tensor]:
+        """Clones (P, 2) of the lateral errors now (true, navigated, R-trans) and the force."""
+        lat = geometry.LATERAL
+        values = (self.e_real, self.e_real_d, self.e_p2p, self.e_p2p_d, self.e[:, lat],
+                  self.e_d[:, lat], self.force[:, lat])
+        return {k: v.clone() for k, v in zip(ERRORS, values)}
 
     def out_of_bounds(self) -> torch.Tensor:
         """(P,) bool: a navigated lateral error or rate (e_rtrans, e_p2p) is outside its bound."""
