@@ -31,6 +31,13 @@ def test_presets_validate(preset):
     ("env.disturbance.rise_fraction=[1.0,0.5]", "env.disturbance.rise_fraction"),
     ("env.reward=cubic", "env.reward"),
     ("env.loops.lateral.bandwidth=0", "env.loops.lateral.bandwidth"),
+    ("env.success_time=400.5", "env.success_time"),
+    ("env.duration=1000", "env.duration"),
+    ("env.duration=200", "env.duration"),
+    ("env.sensor.alpha=true", "env.sensor.alpha"),
+    ("env.sensor.beta=false", "env.sensor.beta"),
+    ("logger.progress_every=2.5", "logger.progress_every"),
+    ("logger.progress_every=true", "logger.progress_every"),
 ])
 def test_bad_env_values_name_their_key(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -43,6 +50,8 @@ def test_bad_env_values_name_their_key(override, key):
     ("policy.n_steps=0", "policy.n_steps"),
     ("policy.epsilon=1.5", "policy.epsilon"),
     ("policy.learning_rate=0", "policy.learning_rate"),
+    ("policy.epsilon=true", "policy.epsilon"),
+    ("policy.init_penalty=0", "policy.init_penalty"),
 ])
 def test_bad_neurofuzzy_values_name_their_key(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

@@ -23,8 +23,8 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.classic.pd import PD, pd_gains
-from torch_ctrl.config import (flatten, require, require_choice, require_nonnegative,
-                               require_positive, require_positive_int, torch_dtype)
+from torch_ctrl.config import (flatten, require, require_choice, require_positive,
+                               require_positive_int, torch_dtype)
 from torch_ctrl.errors import DivergenceError
 from torch_ctrl.fuzzy.fql import FuzzyQController
 from torch_ctrl.fuzzy.partition import TriangularGrid
@@ -62,13 +62,16 @@ def validate(cfg: DictConfig) -> None:
         require(cfg, "policy.action_offsets", lambda v: 0.0 in [float(x) for x in v],
                 "a list of numbers containing 0 (the PD candidate)")
         require(cfg, "policy.init_q", lambda v: math.isfinite(v), "a finite number")
-        require_nonnegative(cfg, "policy.init_penalty")
+        require_positive(cfg, "policy.init_penalty")  # > 0: the greedy start is the PD law
         require_positive_int(cfg, "policy.n_steps")
         require_positive(cfg, "policy.discount_time")
         require_positive(cfg, "policy.learning_rate")
-        require(cfg, "policy.epsilon", lambda v: 0 <= v <= 1, "a number in [0, 1]")
+        require(cfg, "policy.epsilon", lambda v: docking_params.is_number(v) and 0 <= v <= 1,
+                "a number in [0, 1]")
         require_positive(cfg, "policy.explore_until")
-    require_nonnegative(cfg, "logger.progress_every")
+    require(cfg, "logger.progress_every",
+            lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+            "an integer >= 0 (0: no progress lines)")
 
 
 # ---------------------------------------------------------------------------------- build

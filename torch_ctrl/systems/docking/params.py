@@ -73,6 +73,11 @@ class DockingParams:
         return -(self.target_arm + self.hold_distance + self.port_arm)
 
 
+def is_number(v) -> bool:
+    """A real number, not a boolean."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _multiple(value: float, step: float) -> bool:
     ratio = value / step
     return abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio) and round(ratio) >= 1
@@ -94,8 +99,8 @@ def validate(cfg: DictConfig) -> None:
     require(cfg, "env.disturbance.random_phase", lambda v: isinstance(v, bool), "true or false")
     require_nonnegative(cfg, "env.sensor.position_noise")
     require_nonnegative(cfg, "env.sensor.angle_noise")
-    require(cfg, "env.sensor.alpha", lambda v: 0 < v <= 1, "a number in (0, 1]")
-    require(cfg, "env.sensor.beta", lambda v: 0 <= v < 2, "a number in [0, 2)")
+    require(cfg, "env.sensor.alpha", lambda v: is_number(v) and 0 < v <= 1, "a number in (0, 1]")
+    require(cfg, "env.sensor.beta", lambda v: is_number(v) and 0 <= v < 2, "a number in [0, 2)")
     require_choice(cfg, "env.reward", REWARDS)
     for loop in LOOPS:
         require_positive(cfg, f"env.loops.{loop}.bandwidth")
@@ -107,9 +112,12 @@ def validate(cfg: DictConfig) -> None:
     if not _multiple(env.sensor_period, env.plant_dt):
         raise ConfigError(f"env.sensor_period={env.sensor_period} is invalid: must be a whole "
                           f"multiple of env.plant_dt={env.plant_dt}")
-    if env.success_time > env.duration:
-        raise ConfigError(f"env.success_time={env.success_time} is invalid: must not exceed "
-                          f"env.duration={env.duration}")
+    if not _multiple(env.success_time, env.plant_dt):
+        raise ConfigError(f"env.success_time={env.success_time} is invalid: must be a whole "
+                          f"multiple of env.plant_dt={env.plant_dt}")
+    if not _multiple(env.duration, env.success_time):
+        raise ConfigError(f"env.duration={env.duration} is invalid: must be a whole multiple of "
+                          f"env.success_time={env.success_time} (the 400 s windows)")
 
 
 def from_config(env: DictConfig) -> DockingParams:
