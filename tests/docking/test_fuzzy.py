@@ -43,3 +43,13 @@ def test_learning_changes_only_the_fired_rules():
     assert changed.any(dim=2).all()                 # every learner and axis learned ...
     assert changed.sum(dim=2).max() <= 4            # ... at most its four fired rule-candidates
     assert (nf.q[changed] < q0[changed]).all()      # a negative surprise lowers the quality
+
+
+def test_learning_reward_is_the_running_reward_times_the_controller_step():
+    from torch_ctrl.experiments.docking import step_reward
+    from torch_ctrl.systems.docking.simulator import Step
+    reward = torch.tensor([[-0.5, -0.2], [-50.0, -50.0]], dtype=torch.float64)
+    failed = torch.tensor([False, True])
+    step = Step(reward, failed, torch.zeros(2, dtype=torch.bool), True, None)
+    torch.testing.assert_close(step_reward(step, 0.02),
+                               torch.tensor([[-0.01, -0.004], [-50.0, -50.0]], dtype=torch.float64))

@@ -32,7 +32,7 @@ from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.docking import params as docking_params
 from torch_ctrl.systems.docking.params import DockingParams
-from torch_ctrl.systems.docking.simulator import DockingSim
+from torch_ctrl.systems.docking.simulator import DockingSim, Step
 from torch_ctrl.systems.docking.trials import METRICS, IntervalStats
 
 POLICIES = ("pd", "neurofuzzy")
@@ -131,6 +131,13 @@ def normalised_state(sim: DockingSim) -> torch.Tensor:
     return torch.stack([sim.e[:, 1:3] / p.error_bound, sim.e_d[:, 1:3] / p.rate_bound], -1)
 
 
+def step_reward(step: Step, dt: float) -> torch.Tensor:
+    """Learning reward (P, 2) of one controller step: the running reward times ``dt`` (so the
+    return ``sum gamma^k r dt`` with ``gamma = exp(-dt / discount_time)`` does not depend on the
+    controller step), the one-off penalty as it is on a failed step."""
+    return torch.where(step.failed[:, None], step.reward, step.reward * dt)
+
+
 def simulate(cfg: DictConfig, logger: RunLogger | None = None) -> dict:
     """Run the whole docking run of ``cfg``; returns trial records, statistics and traces."""
     sim, pd, fuzzy = build(cfg)
@@ -153,7 +160,7 @@ def simulate(cfg: DictConfig, logger: RunLogger | None = None) -> dict:
             u[:, 1:3] = fuzzy.act(normalised_state(sim), sim.time)
         step = sim.step(u)
         if fuzzy is not None:
-            fuzzy.learn(step.reward, step.failed, normalised_state(sim))
+            fuzzy.learn(step_reward(step, p.controller_dt), step.failed, normalised_state(sim))
         if not step.plant_step:
             continue
         err = step.errors  # this instant, before a failed learner restarted

@@ -14,8 +14,12 @@ The n-step TD error of the step taken at ``t`` (the thesis's controllers were n-
 (truncated without bootstrap when the trial fails first) updates the chosen qualities,
 ``q_{r j_r} += eta delta w_r``. The candidates are the PD law at the rule's centre plus fixed
 offsets, the PD candidate starting ``init_penalty`` above the others, so the greedy controller
-starts as exactly the PD law (the bilinear interpolation of a linear law is that law) and only
-moves away where another candidate has earned a higher quality.
+starts as the PD law, exactly inside the unsaturated region (the bilinear interpolation of a
+linear law is that law; where PD saturates the interpolated clamped corners fall short of the
+limit, e.g. about 141 N instead of 150 N), and only moves away where another candidate has earned
+a higher quality. The caller passes the running reward times the controller step (a reward
+rate integrated over the step, consistent with ``gamma = exp(-dt / discount_time)``) and the
+one-off failure penalty as it is.
 
 Shapes: P learners, A independent axes (the y and z controllers), R rules, J candidates.
 """
@@ -31,8 +35,6 @@ RANDOM_BLOCK = 1024  # controller steps of exploration randomness drawn per lear
 
 class FuzzyQController:
     """A population of fuzzy n-step Q-learning controllers, one per learner and axis."""
-
-    learns = True
 
     def __init__(self, grid: TriangularGrid, consequents: torch.Tensor, q0: torch.Tensor,
                  population: int, gamma: float, n_steps: int, learning_rate: float,
