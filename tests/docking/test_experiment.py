@@ -15,7 +15,7 @@ from tests.conftest import make_cfg
 def test_train_writes_summary_tensorboard_and_figures(preset, tmp_path):
     cfg = make_cfg(f"experiment={preset}", "population=2", "env.duration=100",
                    "env.success_time=50", "policy.explore_until=50" if "fuzzy" in preset
-                   else "env.reward=saddle")
+                   else "env.reward=linear")
     summary = train.train(cfg, tmp_path)
     disk = json.loads((tmp_path / "summary.json").read_text())
     assert disk["objective"] == summary["objective"] == summary["last_400s"]["rms_e_p2p"]

@@ -178,47 +178,50 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     progress_every = int(cfg.logger.get("progress_every", 0))
     logger = RunLogger(run_dir, tensorboard=bool(cfg.logger.tensorboard),
                        save_png=bool(cfg.logger.figures))
-    learners: dict[str, dict] = {}
-    records: dict[str, EpisodeRecord] = {}
-    for spec in learner_specs(cfg).values():
-        name = spec.name
-        start = time.perf_counter()
+    try:
+        learners: dict[str, dict] = {}
+        records: dict[str, EpisodeRecord] = {}
+        for spec in learner_specs(cfg).values():
+            name = spec.name
+            start = time.perf_counter()
 
-        def progress(n: int, name: str = name, start: float = start) -> None:
-            if progress_every and (n % progress_every == 0 or n == episodes):
-                print(f"[{name}] {n}/{episodes} episodes done by all {population} learners "
-                      f"({time.perf_counter() - start:.1f} s)", flush=True)
+            def progress(n: int, name: str = name, start: float = start) -> None:
+                if progress_every and (n % progress_every == 0 or n == episodes):
+                    print(f"[{name}] {n}/{episodes} episodes done by all {population} learners "
+                          f"({time.perf_counter() - start:.1f} s)", flush=True)
 
-        truth, optimal = exact_table(mdp, spec)
-        learner = build_learner(mdp, spec, population)
-        record = run_episodes(mdp, learner, episodes,
-                              PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device),
-                              truth, optimal, progress)
-        summary = learner_summary(mdp, learner, record, truth, float(cfg.rms_tolerance))
-        summary["algorithm"] = spec.algorithm
-        summary["steps"] = record.steps
-        summary["seconds"] = time.perf_counter() - start
-        print(format_tables(mdp, name, summary, population, float(cfg.rms_tolerance)), flush=True)
-        learners[name], records[name] = summary, record
-        log_episodes(logger, name, record)
-    if cfg.logger.figures:
-        logger.figure("figures/rms_error", rms_error_figure(
-            {n: r.rms_error for n, r in records.items()}), episodes)
-        control = {n: r.greedy_optimal for n, r in records.items() if r.greedy_optimal is not None}
-        if control:
-            logger.figure("figures/greedy_optimal_fraction", greedy_optimal_figure(control),
-                          episodes)
-    main = learners[cfg.learner.name]
-    result = {"task": "random_walk", "learner": cfg.learner.name, "population": population,
-              "episodes": episodes,
-              "states": [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t],
-              "actions": list(mdp.action_names),
-              **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
-                                      "episodes_to_optimal", "episodes_to_rms_tolerance")
-                 if k in main},
-              "objective": main["final_rms_error"]["mean"], "learners": learners}
-    write_json(run_dir / "summary.json", result)
-    logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),
-                   {"objective": result["objective"]})
-    logger.close()
+            truth, optimal = exact_table(mdp, spec)
+            learner = build_learner(mdp, spec, population)
+            record = run_episodes(mdp, learner, episodes,
+                                  PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device),
+                                  truth, optimal, progress)
+            summary = learner_summary(mdp, learner, record, truth, float(cfg.rms_tolerance))
+            summary["algorithm"] = spec.algorithm
+            summary["steps"] = record.steps
+            summary["seconds"] = time.perf_counter() - start
+            print(format_tables(mdp, name, summary, population, float(cfg.rms_tolerance)), flush=True)
+            learners[name], records[name] = summary, record
+            log_episodes(logger, name, record)
+        if cfg.logger.figures:
+            logger.figure("figures/rms_error", rms_error_figure(
+                {n: r.rms_error for n, r in records.items()}), episodes)
+            control = {n: r.greedy_optimal for n, r in records.items()
+                       if r.greedy_optimal is not None}
+            if control:
+                logger.figure("figures/greedy_optimal_fraction", greedy_optimal_figure(control),
+                              episodes)
+        main = learners[cfg.learner.name]
+        result = {"task": "random_walk", "learner": cfg.learner.name, "population": population,
+                  "episodes": episodes,
+                  "states": [s for s, t in zip(mdp.state_names, mdp.terminal.tolist()) if not t],
+                  "actions": list(mdp.action_names),
+                  **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
+                                          "episodes_to_optimal", "episodes_to_rms_tolerance")
+                     if k in main},
+                  "objective": main["final_rms_error"]["mean"], "learners": learners}
+        write_json(run_dir / "summary.json", result)
+        logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),
+                       {"objective": result["objective"]})
+    finally:
+        logger.close()
     return result
