@@ -192,14 +192,14 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
             truth, optimal = exact_table(mdp, spec)
             learner = build_learner(mdp, spec, population)
-            record = run_episodes(mdp, learner, episodes,
-                                  PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device),
-                                  truth, optimal, progress)
+            uniforms = PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device)
+            record = run_episodes(mdp, learner, episodes, uniforms, truth, optimal, progress)
             summary = learner_summary(mdp, learner, record, truth, float(cfg.rms_tolerance))
             summary["algorithm"] = spec.algorithm
             summary["steps"] = record.steps
             summary["seconds"] = time.perf_counter() - start
-            print(format_tables(mdp, name, summary, population, float(cfg.rms_tolerance)), flush=True)
+            print(format_tables(mdp, name, summary, population, float(cfg.rms_tolerance)),
+                  flush=True)
             learners[name], records[name] = summary, record
             log_episodes(logger, name, record)
         if cfg.logger.figures:
