@@ -35,7 +35,9 @@ def test_default_config_is_the_thesis_pendulum():
     ("learner.eta_v=[1.0,2.0]", "learner.eta_v"),
     ("env.substeps=0", "env.substeps"),
     ("task=nonsense", "task"),
-    ("device=cuda:7", "device"),
+    ("device=cuda:99", "device"),
+    ("learner.early_stop=maybe", "learner.early_stop"),
+    ("logger.tensorboard=1", "logger.tensorboard"),
 ])
 def test_bad_values_name_their_key(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -45,3 +47,8 @@ def test_bad_values_name_their_key(override, key):
 def test_every_approximator_option_composes_and_validates():
     for name in ("nrbf", "mlp"):
         experiments.validate(make_cfg(f"approximator={name}"))
+
+
+def test_mlp_boolean_key_is_checked_at_compose_time():
+    with pytest.raises(ConfigError, match=r"approximator\.skip='yes' is invalid"):
+        experiments.validate(make_cfg("approximator=mlp", "approximator.skip=yes"))

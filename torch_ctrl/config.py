@@ -58,6 +58,11 @@ def require_positive_int(cfg: DictConfig, key: str) -> int:
                    "an integer >= 1")
 
 
+def require_bool(cfg: DictConfig, key: str) -> bool:
+    """``cfg.key`` must be ``true`` or ``false``."""
+    return require(cfg, key, lambda v: isinstance(v, bool), "true or false")
+
+
 def require_choice(cfg: DictConfig, key: str, choices: tuple[str, ...]) -> str:
     """``cfg.key`` must be one of ``choices``."""
     return require(cfg, key, lambda v: v in choices, f"one of {list(choices)}")
@@ -93,6 +98,9 @@ def check_common(cfg: DictConfig) -> None:
         raise ConfigError(f"device={device!r} is invalid: {exc}") from exc
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(f"device={device!r}: CUDA is not available on this machine")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ConfigError(f"device={device!r}: this machine has {torch.cuda.device_count()} "
+                          f"CUDA device(s)")
 
 
 def torch_dtype(cfg: DictConfig) -> torch.dtype:

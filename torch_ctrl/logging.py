@@ -51,7 +51,7 @@ class RunLogger:
             self.writer.add_histogram(tag, values.detach().float().cpu(), step)
 
     def figure(self, tag: str, fig: plt.Figure, step: int = 0) -> Path | None:
-        """Save ``fig`` as ``figures/<last part of tag>.png`` and log it under ``tag``; closes it."""
+        """Save ``fig`` as ``figures/<tag tail>.png`` and log it under ``tag``; closes it."""
         path = None
         if self.save_png:
             self.figure_dir.mkdir(parents=True, exist_ok=True)

@@ -95,5 +95,5 @@ def test_exploration_noise_level_and_sigma_schedule():
     v = torch.tensor([-2.0, 0.0, 2.0], dtype=torch.float64)
     noise3 = FilteredNoise(3, 1, 0.02, 0.5, 0.5, -1, 1, 10, [torch.Generator()] * 3,
                            torch.float64, schedule="linear_decay", trials=4)
-    s = noise3.sigma(v, torch.tensor([0, 2, 0]))
-    assert torch.allclose(s, torch.tensor([0.5, 0.125, 0.0], dtype=torch.float64))
+    s = noise3.sigma(v, torch.tensor([0, 2, 3]))      # trials 1, 3 and 4 (the last) of 4
+    assert torch.allclose(s, torch.tensor([0.5, 0.25 / 3, 0.0], dtype=torch.float64))

@@ -1,4 +1,4 @@
-"""Learning tests: on fixed seeds the swing-up is learned (thesis chapter 5), each under a minute."""
+"""Learning tests: on fixed seeds the swing-up is learned (thesis chapter 5), each < 1 minute."""
 
 import pytest
 

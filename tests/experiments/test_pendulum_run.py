@@ -1,5 +1,6 @@
 """End-to-end runs into tmp_path: outputs, TensorBoard tags, checkpoints and faults."""
 
+import copy
 import json
 import subprocess
 import sys
@@ -11,6 +12,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from tests.conftest import make_cfg
 from train import train
+from torch_ctrl.experiments.pendulum import build_run
 from torch_ctrl.errors import CheckpointError, DivergenceError
 from torch_ctrl.io import load_checkpoint
 
@@ -50,13 +52,50 @@ def test_learned_model_run_logs_model_error_and_gain_figure(tmp_path):
     assert "figures/model_gain" in acc.Tags()["images"]
 
 
-def test_resume_continues_exactly(tmp_path):
-    full = train(make_cfg(*TINY, "trials=4", "dtype=float64"), tmp_path / "full")
-    train(make_cfg(*TINY, "trials=2", "dtype=float64"), tmp_path / "half")
+RESUME = [*TINY, "dtype=float64", "env.trial_time=2.0", "env.start=random",
+          "env.over_rotation=3.0", "env.penalty_time=0.2"]     # trials of different lengths
+MLP = ["approximator=mlp", "approximator.hidden=[8]"]          # with vario-eta state
+
+
+@pytest.mark.parametrize("extra", [[], MLP])
+def test_resume_from_the_command_line_continues_exactly(tmp_path, extra):
+    train(make_cfg(*RESUME, *extra, "trials=4"), tmp_path / "full")
+    train(make_cfg(*RESUME, *extra, "trials=2"), tmp_path / "half")
     ck = tmp_path / "half" / "checkpoint.pt"
-    resumed = train(make_cfg(*TINY, "trials=4", "dtype=float64", f"resume={ck}"),
-                    tmp_path / "resumed")
-    assert resumed["t_up"] == full["t_up"]
+    train(make_cfg(*RESUME, *extra, "trials=4", f"resume={ck}"), tmp_path / "resumed")
+    full, resumed = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
+                     for d in ("full", "resumed"))
+    for name in ("return", "td_rms", "duration"):
+        assert torch.allclose(resumed["history"][name], full["history"][name], atol=1e-12), name
+    for key, w in full["value"].items():
+        assert torch.allclose(resumed["value"][key], w, atol=1e-12), key
+    assert not torch.allclose(full["history"]["return"][:, 1], full["history"]["return"][:, 3])
+
+
+@pytest.mark.parametrize("extra", [[], MLP])
+def test_resume_from_a_mid_run_checkpoint_is_exact(extra):
+    """A state taken in a trial callback (as the periodic checkpoints are), while other learners
+    are mid-trial, continues exactly as the uninterrupted run."""
+    cfg = make_cfg(*RESUME, *extra, "trials=4")
+    saved = {}
+
+    def grab(trainer, k):
+        if k == 1:
+            saved["trainer"] = copy.deepcopy(trainer.state_dict())
+            saved["gens"] = [g.get_state() for g in gens]
+
+    trainer, gens = build_run(cfg, callbacks=[grab])
+    trainer.run()
+    fresh, fresh_gens = build_run(cfg)
+    fresh.load_state_dict(saved["trainer"])
+    for g, state in zip(fresh_gens, saved["gens"]):
+        g.set_state(state)
+    fresh.run()
+    assert fresh.reported == 4 and bool((fresh.completed == 4).all())
+    for name in ("return", "td_rms", "duration"):
+        assert torch.allclose(fresh.history[name], trainer.history[name], atol=1e-12), name
+    for a, b in zip(fresh.learner.value.parameters(), trainer.learner.value.parameters()):
+        assert torch.allclose(a, b, atol=1e-12)
 
 
 def test_damaged_or_mismatched_checkpoint_is_refused(tmp_path):

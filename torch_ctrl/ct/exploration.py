@@ -8,10 +8,11 @@ normal draw ``N`` per learner step:
   ``tau_n = 0.5``): the noise level depends on ``dt``.
 - ``discretisation="unit"``: the exact Ornstein-Uhlenbeck step scaled to unit stationary variance,
   ``n <- a n + sqrt(1 - a^2) N`` with ``a = exp(-dt/tau_n)``: the same correlation time, a noise
-  level of 1 whatever ``dt``, so that ``sigma_0`` is the noise amplitude itself. The amplitude is scaled by the value
-(eq. 3.38): ``sigma = sigma_0 clip((V_1 - V) / (V_1 - V_0), 0, 1)``, full exploration in poor
-states and none in good ones. ``schedule="linear_decay"`` (section 7.3) multiplies ``sigma`` by
-``1 - trial / trials``, reaching zero at the last trial.
+  level of 1 whatever ``dt``, so that ``sigma_0`` is the noise amplitude itself.
+
+The amplitude is scaled by the value (eq. 3.38): ``sigma = sigma_0 clip((V_1 - V) / (V_1 - V_0),
+0, 1)``, full exploration in poor states and none in good ones. ``schedule="linear_decay"`` (section 7.3) multiplies ``sigma`` by
+``1 - k / (trials - 1)`` in trial ``k`` (0-based), reaching zero at the last trial.
 
 Each learner's normal draws come from its own generator, pre-drawn one trial at a time, so a
 learner sees the same noise whatever population it runs in (DESIGN 2.1).
@@ -65,15 +66,20 @@ class FilteredNoise:
         """Exploration amplitude (eq. 3.38), times the trial schedule: ``(P,)``."""
         s = self.sigma_0 * ((self.v1 - value) / (self.v1 - self.v0)).clamp(0, 1)
         if self.schedule == "linear_decay":
-            s = s * (1 - trial.to(s.dtype) / self.trials).clamp(min=0)
+            s = s * (1 - trial.to(s.dtype) / max(self.trials - 1, 1)).clamp(min=0)
         return s
 
-    def advance(self) -> torch.Tensor:
-        """One step of the filter (eq. 3.37); returns the new ``n``: ``(P, action_dim)``."""
+    def advance(self, active: torch.Tensor | None = None) -> torch.Tensor:
+        """One step of the filter (eq. 3.37) for the learners in ``active`` (default: all; the
+        others keep their noise); returns ``n``: ``(P, action_dim)``."""
         idx = self.cursor.clamp(max=self.steps_per_trial - 1)
         big_n = self.draws[torch.arange(len(idx), device=idx.device), idx]
-        self.n = self.keep * self.n + self.gain * big_n
-        self.cursor += 1
+        new = self.keep * self.n + self.gain * big_n
+        if active is None:
+            self.n, self.cursor = new, self.cursor + 1
+        else:
+            self.n = torch.where(active[:, None], new, self.n)
+            self.cursor = self.cursor + active.long()
         return self.n
 
     def state_dict(self) -> dict[str, torch.Tensor]:

@@ -128,6 +128,17 @@ class ValueLearner:
                 e.copy_(mm * e_new + (1 - mm) * e)
                 p.add_(step.view(shape) * dw)
 
+    def state_dict(self) -> dict[str, list[torch.Tensor] | torch.Tensor]:
+        """The learner's own state (traces and vario-eta statistics; the weights live in the
+        approximator)."""
+        return {"traces": self.traces, "grad_sq": self.grad_sq, "vario_steps": self.vario_steps}
+
+    def load_state_dict(self, state: dict) -> None:
+        for mine, saved in zip(self.traces + self.grad_sq,
+                               list(state["traces"]) + list(state["grad_sq"])):
+            mine.copy_(saved)
+        self.vario_steps.copy_(state["vario_steps"])
+
     def reset_traces(self, mask: torch.Tensor) -> None:
         """Zero the eligibility traces of the learners in ``mask`` (start of a trial)."""
         for e in self.traces:

@@ -13,7 +13,8 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from torch_ctrl.approximators import Approximator
-from torch_ctrl.config import require, require_choice, require_positive, require_positive_list
+from torch_ctrl.config import (require, require_bool, require_choice, require_positive,
+                               require_positive_list, select)
 from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
@@ -51,6 +52,8 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
         require_positive_list(cfg, f"{key}.hidden", integer=True)
         require_choice(cfg, f"{key}.output_init", ("zero", "uniform"))
         require_positive(cfg, f"{key}.output_scale")
+        if select(cfg, f"{key}.skip") is not None:
+            require_bool(cfg, f"{key}.skip")
 
 
 def validate_model(cfg: DictConfig, state_dim: int, action_dim: int) -> None:
@@ -83,6 +86,8 @@ def validate_learner(cfg: DictConfig) -> None:
             raise ConfigError(f"learner.eta_v has {len(values)} entries but population="
                               f"{cfg.population}: give one per learner or a single number")
     require_choice(cfg, "learner.integrator", ("euler", "exact"))
+    for key in ("learner.early_stop", "learner.test_trial", "policy.exploration.enabled"):
+        require_bool(cfg, key)
     require_choice(cfg, "learner.normalise", ("none", "vario_eta"))
     require(cfg, "learner.vario_decay", lambda v: 0 < v < 1, "a number in (0, 1)")
     require_positive(cfg, "policy.c")

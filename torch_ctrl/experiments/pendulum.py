@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import math
 import statistics
-import time
 from pathlib import Path
 
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import (flatten, require, require_choice, require_nonnegative,
-                               require_positive, require_positive_int, torch_dtype)
+from torch_ctrl.config import (flatten, require, require_bool, require_choice,
+                               require_nonnegative, require_positive, require_positive_int,
+                               torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
@@ -47,7 +47,10 @@ def validate(cfg: DictConfig) -> None:
     require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
     for key in ("checkpoint_every", "progress_every"):
-        require(cfg, f"logger.{key}", lambda v: isinstance(v, int) and v >= 0, "an integer >= 0")
+        require(cfg, f"logger.{key}", lambda v: isinstance(v, int) and not isinstance(v, bool)
+                and v >= 0, "an integer >= 0")
+    for key in ("tensorboard", "figures"):
+        require_bool(cfg, f"logger.{key}")
     if cfg.get("monitor") is not None:
         validate_monitor(cfg)
     if cfg.get("resume") is not None and not Path(cfg.resume).is_file():
@@ -60,6 +63,7 @@ def validate_monitor(cfg: DictConfig) -> None:
     som_settings.validate(cfg, "monitor.map")
     for key in ("rows", "cols", "every", "max_samples"):
         require_positive_int(cfg, f"monitor.{key}")
+    require_bool(cfg, "monitor.include_value")
     require(cfg, "monitor.learner", lambda v: isinstance(v, int) and 0 <= v < cfg.population,
             f"a learner index in [0, population={cfg.population})")
 
@@ -147,15 +151,13 @@ class TrialReporter:
 
     def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path) -> None:
         self.cfg, self.logger, self.run_dir = cfg, logger, run_dir
-        self.start = time.perf_counter()
         self.gens: list[torch.Generator] = []
 
     def __call__(self, trainer: CTTrainer, k: int) -> None:
         h = trainer.history
         col = {name: h[name][:, k] for name in h.data}
         ever = (h["success"][:, : k + 1] == 1).any(1).double().mean().item()
-        elapsed = time.perf_counter() - self.start
-        rate = trainer.learner_steps / max(elapsed, 1e-9)
+        rate = trainer.learner_steps / max(trainer.elapsed, 1e-9)
         step = k + 1
         self.logger.scalars({
             "charts/t_up": col["t_up"].mean().item(),
@@ -196,8 +198,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     P = cfg.population
     print(f"pendulum swing-up: population {P}, {cfg.trials} trials, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
-    if cfg.logger.checkpoint_every:
-        _save(run_dir / "checkpoint.pt", trainer, gens, cfg)   # a good state to fall back on
+    _save(run_dir / "checkpoint.pt", trainer, gens, cfg)       # a good state to fall back on
     try:
         trainer.run()
     finally:

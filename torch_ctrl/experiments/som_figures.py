@@ -51,7 +51,8 @@ def pendulum_swing_up(samples: int, trials: int, seed: int) -> VisitedStates:
     trainer = CTTrainer(env, learner, ValueGradientPolicy(KnownModel(system), system.u_max, 0.1),
                         noise, trials, record_trajectory=True)
     trainer.run()
-    last = trainer.trajectory[-spec.trial_steps:]
+    steps = round(float(trainer.history["duration"][0, -1]) / spec.dt)   # the last trial's
+    last = trainer.trajectory[-steps:]
     idx = torch.linspace(0, len(last) - 1, min(samples, len(last))).round().long().tolist()
     states = torch.stack([last[i][0][0] for i in idx])
     states[:, 0] = torch.remainder(states[:, 0] + math.pi, 2 * math.pi) - math.pi

@@ -132,28 +132,35 @@ class PendulumTrials:
         self.t_up[idx] = 0
         self.ret[idx] = 0
 
-    def step(self, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
-        """Apply ``u`` for one step. Returns the reward of the step, the ``done`` mask and the
-        finished trials' records (``t_up``, ``duration``, ``success``, ``return``, ``over_rotated``,
-        each of shape ``(P,)``, meaningful where ``done``). Done learners are reset: ``self.x``
-        then holds their new start state."""
+    def step(self, u: torch.Tensor, active: torch.Tensor | None = None
+             ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """Apply ``u`` for one step to the learners in ``active`` (default: all; the others stay
+        frozen). Returns the reward of the step, the ``done`` mask and the finished trials'
+        records (``t_up``, ``duration``, ``success``, ``return``, each of shape ``(P,)``,
+        meaningful where ``done``). Done learners are reset: ``self.x`` then holds their new
+        start state."""
         spec = self.spec
-        self.x = self.system.step(self.x, u, spec.dt, spec.substeps)
-        self.steps += 1
+        act = (torch.ones(self.P, dtype=torch.bool, device=self.device) if active is None
+               else active)
+        self.x = torch.where(act[:, None], self.system.step(self.x, u, spec.dt, spec.substeps),
+                             self.x)
+        self.steps += act.long()
         in_penalty = self.penalty_left > 0
-        over = ~in_penalty & (self.x[:, 0].abs() > spec.over_rotation)
+        over = act & ~in_penalty & (self.x[:, 0].abs() > spec.over_rotation)
         self.penalty_left = torch.where(over, spec.penalty_steps, self.penalty_left)
         in_penalty = self.penalty_left > 0
         reward = torch.where(in_penalty, torch.full_like(self.t_up, spec.penalty_reward),
                              self.system.reward(self.x))
         theta = torch.remainder(self.x[:, 0] + math.pi, 2 * math.pi) - math.pi
-        self.t_up += ((theta.abs() < spec.up_angle) & ~in_penalty).to(self.dtype) * spec.dt
-        self.ret += reward * spec.dt
-        self.penalty_left = torch.where(in_penalty, self.penalty_left - 1, self.penalty_left)
-        done = (in_penalty & (self.penalty_left == 0)) | (~in_penalty & (self.steps >= spec.trial_steps))
+        up = (theta.abs() < spec.up_angle) & ~in_penalty & act
+        self.t_up += up.to(self.dtype) * spec.dt
+        self.ret += reward * spec.dt * act.to(self.dtype)
+        self.penalty_left = torch.where(in_penalty & act, self.penalty_left - 1,
+                                        self.penalty_left)
+        done = act & ((in_penalty & (self.penalty_left == 0))
+                      | (~in_penalty & (self.steps >= spec.trial_steps)))
         record = {"t_up": self.t_up.clone(), "duration": self.steps.to(self.dtype) * spec.dt,
-                  "success": self.t_up > spec.success_time, "return": self.ret.clone(),
-                  "over_rotated": in_penalty.clone()}
+                  "success": self.t_up > spec.success_time, "return": self.ret.clone()}
         self.reset(done)
         return reward, done, record
 

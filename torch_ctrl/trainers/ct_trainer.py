@@ -88,6 +88,7 @@ class CTTrainer:
         self.global_step = 0
         self.learner_steps = 0
         self.wall_s = 0.0
+        self._run_start: float | None = None
         self.record_trajectory = record_trajectory
         self.trajectory: list[tuple[torch.Tensor, torch.Tensor]] = []
         dtype, device = env.x.dtype, env.x.device
@@ -109,12 +110,20 @@ class CTTrainer:
             return True
         return not bool(self.active.any())
 
+    @property
+    def elapsed(self) -> float:
+        """Seconds spent in ``run`` so far, over all runs of this (possibly resumed) trainer."""
+        running = time.perf_counter() - self._run_start if self._run_start is not None else 0.0
+        return self.wall_s + running
+
     def run(self) -> History:
         """Step until every learner has run its trials (or early stop); returns the history."""
-        start = time.perf_counter()
-        while not self.done:
-            self.step()
-        self.wall_s += time.perf_counter() - start
+        self._run_start = time.perf_counter()
+        try:
+            while not self.done:
+                self.step()
+        finally:
+            self.wall_s, self._run_start = self.elapsed, None
         return self.history
 
     def step(self) -> None:
@@ -132,27 +141,27 @@ class CTTrainer:
                 err = self.model.update(self.x_prev, self.u_prev, x, env.spec.dt, update)
                 self._check_finite(err, est.value, update, what="model error")
                 self._acc["model_sq"] += torch.where(update, err, 0)
-        self._acc["value"] += est.value
-        self._acc["n"] += 1
+        self._acc["value"] += torch.where(active, est.value, 0)
+        self._acc["n"] += active.to(est.value.dtype)
         noise = None
         if self.noise is not None:
-            n = self.noise.advance()
+            n = self.noise.advance(active)
             trial = self.completed.to(x.device)
             noise = self.noise.sigma(est.value, trial)[:, None] * n
         u = self.policy.act(x, est.grad_x, noise)
         if self.record_trajectory:
             self.trajectory.append((x.detach().clone(), u.detach().clone()))
         self.x_prev, self.u_prev = x.detach().clone(), u.detach()
-        self._reward, ended, record = env.step(u)
+        self._reward, ended, record = env.step(u, active)     # finished learners stay frozen
         self.global_step += 1
         self.learner_steps += int(active.sum())
-        self.has_prev = ~ended
+        self.has_prev = torch.where(active, ~ended, self.has_prev)
         if bool(ended.any()):
-            self._end_trials(ended & active, record)
-            learner.reset_traces(ended)
+            learner.reset_traces(ended)             # the next trial starts clean (Alg. 3.1) ...
             if self.noise is not None:
                 self.noise.reset(ended)
             self.x_prev = torch.where(ended[:, None], env.x, self.x_prev)
+            self._end_trials(ended & active, record)   # ... before callbacks may checkpoint
 
     def _check_finite(self, delta: torch.Tensor, value: torch.Tensor, mask: torch.Tensor,
                       what: str = "TD error") -> None:
@@ -182,35 +191,40 @@ class CTTrainer:
         for cb in self.learner_callbacks:
             cb(self, ended)
         while self.reported < min(int(self.completed.min()), self.trials):
+            k = self.reported
+            self.reported += 1                      # a checkpoint taken in a callback is complete
             for cb in self.callbacks:
-                cb(self, self.reported)
-            self.reported += 1
+                cb(self, k)
 
     def state_dict(self) -> dict:
         """Everything needed to continue this run exactly (checkpoints)."""
-        return {"value": self.learner.value.state_dict(), "traces": self.learner.traces,
+        return {"value": self.learner.value.state_dict(), "learner": self.learner.state_dict(),
                 "model": self.model.state_dict() if self.model.learns else None,
                 "env": self.env.state_dict(),
                 "noise": self.noise.state_dict() if self.noise is not None else None,
                 "history": self.history.data, "completed": self.completed,
                 "reported": self.reported, "global_step": self.global_step,
-                "learner_steps": self.learner_steps, "acc": self._acc, "x_prev": self.x_prev,
+                "learner_steps": self.learner_steps, "wall_s": self.wall_s, "acc": self._acc,
+                "x_prev": self.x_prev,
                 "u_prev": self.u_prev, "has_prev": self.has_prev,
                 "reward": self._reward}
 
     def load_state_dict(self, state: dict) -> None:
+        device = self.env.x.device
+        to = lambda t: t.to(device) if isinstance(t, torch.Tensor) else t  # noqa: E731
         self.learner.value.load_state_dict(state["value"])
-        for e, saved in zip(self.learner.traces, state["traces"]):
-            e.copy_(saved)
+        self.learner.load_state_dict(state["learner"])
         if self.model.learns:
             self.model.load_state_dict(state["model"])
         self.env.load_state_dict(state["env"])
         if self.noise is not None:
-            self.noise.load_state_dict(state["noise"])
+            self.noise.load_state_dict({k: to(v) for k, v in state["noise"].items()})
         for name, saved in state["history"].items():     # a resumed run may run more trials
             k = min(saved.shape[1], self.trials)
             self.history[name][:, :k] = saved[:, :k]
-        for key in ("completed", "reported", "global_step", "learner_steps", "x_prev", "u_prev",
-                    "has_prev"):
+        for key in ("completed", "reported", "global_step", "learner_steps", "wall_s"):
             setattr(self, key, state[key])
-        self._acc, self._reward = state["acc"], state["reward"]
+        for key in ("x_prev", "u_prev", "has_prev"):
+            setattr(self, key, to(state[key]))
+        self._acc = {k: to(v) for k, v in state["acc"].items()}
+        self._reward = to(state["reward"])
