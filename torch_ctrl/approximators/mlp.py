@@ -22,7 +22,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from torch_ctrl.approximators.base import Approximator, as_per_dim
+from torch_ctrl.approximators.base import Approximator, as_per_dim, uniform_per_learner_
 
 
 class MLP(Approximator):
@@ -76,10 +76,8 @@ class MLP(Approximator):
             last = len(self.weights) - 1
             for k, (w, b) in enumerate(zip(self.weights, self.biases)):
                 bound = 1.0 / math.sqrt(w.shape[1])
-                for i, gen in enumerate(generators):
-                    for p in (w, b):
-                        u = torch.rand(p.shape[1:], generator=gen, dtype=torch.float64)
-                        p[i] = ((2 * u - 1) * bound).to(p.dtype)
+                uniform_per_learner_(w, generators, bound)
+                uniform_per_learner_(b, generators, bound)
                 if k == last and self.output_init == "zero":
                     w.zero_()
                     b.zero_()

@@ -39,6 +39,7 @@ from __future__ import annotations
 import torch
 
 from torch_ctrl.approximators import Approximator
+from torch_ctrl.ct.model import gain_vjp
 
 
 class LearnedModel:
@@ -88,12 +89,7 @@ class LearnedModel:
 
     def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """``(df^/du)^T a`` at ``u = 0`` (eq. 3.20): ``(P, m)``."""
-        u = torch.zeros(*x.shape[:-1], self.action_dim, dtype=x.dtype, device=x.device,
-                        requires_grad=True)
-        with torch.enable_grad():
-            y = self.predict(x.detach(), u)
-            (g,) = torch.autograd.grad((y * a.detach()).sum(), u)
-        return g
+        return gain_vjp(self.predict, x, a, self.action_dim)
 
     def gain(self, x: torch.Tensor) -> torch.Tensor:
         """The model gain ``df^/du`` at ``u = 0``: ``(..., n, m)`` for ``x`` of shape

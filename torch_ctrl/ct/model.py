@@ -12,6 +12,17 @@ from typing import Protocol
 import torch
 
 
+def gain_vjp(predict, x: torch.Tensor, a: torch.Tensor, action_dim: int) -> torch.Tensor:
+    """``(df/du)^T a`` at ``u = 0`` of ``predict(x, u)`` by one backward pass (eq. 3.18, 3.20):
+    ``x (..., n)``, ``a (..., n)`` -> ``(..., m)``."""
+    u = torch.zeros(*x.shape[:-1], action_dim, dtype=x.dtype, device=x.device,
+                    requires_grad=True)
+    with torch.enable_grad():
+        y = predict(x.detach(), u)
+        (g,) = torch.autograd.grad((y * a.detach()).sum(), u)
+    return g
+
+
 class DynamicsSystem(Protocol):
     action_dim: int
 
@@ -33,9 +44,4 @@ class KnownModel:
 
     def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """``(df/du)^T a`` at ``u = 0`` for a ``(P, n)`` covector ``a`` (eq. 3.18): ``(P, m)``."""
-        u = torch.zeros(x.shape[0], self.system.action_dim, dtype=x.dtype, device=x.device,
-                        requires_grad=True)
-        with torch.enable_grad():
-            y = self.predict(x.detach(), u)
-            (g,) = torch.autograd.grad((y * a.detach()).sum(), u)
-        return g
+        return gain_vjp(self.predict, x, a, self.action_dim)

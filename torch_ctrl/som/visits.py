@@ -9,8 +9,8 @@ class VisitBuffer:
     """Collects the states a trainer recorded (``trainer.trajectory``, a list of per-step
     ``(x (P, n), u (P, m))``, kept with ``record_trajectory=True``) since the last ``drain``.
 
-    Several readers (the SOM monitor, SOM placement) can share one trajectory: each keeps its
-    own read position.
+    Each reader (the SOM monitor) keeps its own read position, so several can share one
+    trajectory (SOM placement reads per learner at each learner's trial end instead).
     """
 
     def __init__(self) -> None:
