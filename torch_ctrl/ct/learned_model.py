@@ -80,7 +80,9 @@ class LearnedModel:
             scale = (dt * self.eta_m) * mask.to(err.dtype)
         else:
             g_sq = sum(g.flatten(1).pow(2).sum(1) for g in grads)
-            feature_sq = g_sq / (err_sq + 1e-12)
+            # exact ratio, no additive epsilon (one would under-estimate it for tiny errors)
+            feature_sq = torch.where(err_sq > 0, g_sq / err_sq.clamp(min=torch.finfo(
+                err_sq.dtype).tiny), torch.ones_like(err_sq))
             scale = self.nlms_step * mask.to(err.dtype) / (feature_sq + 1e-8)
         with torch.no_grad():
             for p, g in zip(self.params, grads):
