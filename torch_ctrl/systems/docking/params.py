@@ -105,19 +105,12 @@ def validate(cfg: DictConfig) -> None:
     for loop in LOOPS:
         require_positive(cfg, f"env.loops.{loop}.bandwidth")
         require_positive(cfg, f"env.loops.{loop}.damping")
-    env = cfg.env
-    if not _multiple(env.plant_dt, env.controller_dt):
-        raise ConfigError(f"env.plant_dt={env.plant_dt} is invalid: must be a whole multiple of "
-                          f"env.controller_dt={env.controller_dt}")
-    if not _multiple(env.sensor_period, env.plant_dt):
-        raise ConfigError(f"env.sensor_period={env.sensor_period} is invalid: must be a whole "
-                          f"multiple of env.plant_dt={env.plant_dt}")
-    if not _multiple(env.success_time, env.plant_dt):
-        raise ConfigError(f"env.success_time={env.success_time} is invalid: must be a whole "
-                          f"multiple of env.plant_dt={env.plant_dt}")
-    if not _multiple(env.duration, env.success_time):
-        raise ConfigError(f"env.duration={env.duration} is invalid: must be a whole multiple of "
-                          f"env.success_time={env.success_time} (the 400 s windows)")
+    for key, base in (("plant_dt", "controller_dt"), ("sensor_period", "plant_dt"),
+                      ("success_time", "plant_dt"), ("duration", "success_time")):
+        value, unit = cfg.env[key], cfg.env[base]
+        if not _multiple(value, unit):
+            raise ConfigError(f"env.{key}={value} is invalid: must be a whole multiple of "
+                              f"env.{base}={unit}")
 
 
 def from_config(env: DictConfig) -> DockingParams:
