@@ -14,10 +14,12 @@ def test_monitor_fits_every_k_trials_and_logs_figure_embedding_and_scalars(tmp_p
     logger = RunLogger(tmp_path, tensorboard=True)
     monitor = SOMMonitor(logger, SOMSettings(epochs=5), rows=3, cols=4, every=2,
                          value=swing_up_value, periodic=(True, False), max_samples=250)
-    trainer = SimpleNamespace(trajectory=[])
-    for k, part in enumerate(visited.states.chunk(4)):     # four "trials" of a population of 2
+    trainer = SimpleNamespace(trajectory=[], completed=torch.zeros(2, dtype=torch.long))
+    for part in visited.states.chunk(4):                  # four "trials" of a population of 2
         trainer.trajectory += [(torch.stack([x, -x]), torch.zeros(2, 1)) for x in part]
-        monitor(trainer, k)
+        monitor(trainer, torch.tensor([False, True]))     # the other learner's trial end: no-op
+        trainer.completed += 1
+        monitor(trainer, torch.tensor([True, True]))
     logger.flush()
     assert [h["trial"] for h in monitor.history] == [2, 4]
     assert all(h["samples"] <= 250 for h in monitor.history)

@@ -22,7 +22,7 @@ def test_monitor_on_a_pendulum_run(tmp_path):
     monitor = SOMMonitor(logger, SOMSettings(epochs=5), rows=2, cols=4, every=1,
                          value=approximator_value(trainer.learner.value, learner=1),
                          periodic=trainer.env.system.periodic, learner=1)
-    trainer.callbacks.append(monitor)
+    trainer.learner_callbacks.append(monitor)
     trainer.run()
     assert [h["trial"] for h in monitor.history] == [1, 2]
     assert all(h["samples"] >= 50 for h in monitor.history)  # 2 s trials at dt = 0.02

@@ -188,7 +188,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     trainer, gens = build_run(cfg, callbacks=[reporter], record_trajectory=monitored)
     reporter.gens = gens
     if monitored:
-        trainer.callbacks.append(build_monitor(cfg, logger, trainer))
+        trainer.learner_callbacks.append(build_monitor(cfg, logger, trainer))
     if cfg.get("resume"):
         state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg))["state"]
         trainer.load_state_dict(state["trainer"])

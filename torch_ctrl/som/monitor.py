@@ -1,7 +1,8 @@
 """Watching a controller learn through a map (end of thesis section 4.3, section 4.4).
 
-``SOMMonitor`` is a trainer callback ``fn(trainer, k)``: every ``every`` trials it fits a map to
-the states one learner visited in those trials, each with its value ``[x; V(x)]`` (eq. 4.13), and
+``SOMMonitor`` is a per-learner trial-end hook of the trainer (``fn(trainer, ended)``, in
+``CTTrainer.learner_callbacks``): every ``every`` trials of the watched learner it fits a map to
+the states that learner visited in those trials, each with its value ``[x; V(x)]`` (eq. 4.13), and
 logs the projection with the value function behind it, the reference vectors to TensorBoard's
 embedding projector (metadata: each node's value and hit count) and the map's quality. It reads
 the states from ``trainer.trajectory`` (a list of ``(x (P, d), u (P, a))`` per step, kept when the
@@ -18,7 +19,6 @@ from torch_ctrl.logging import RunLogger
 from torch_ctrl.som.projection import state_action_vectors
 from torch_ctrl.som.settings import SOMSettings, fit
 from torch_ctrl.som.views import project_map
-from torch_ctrl.som.visits import VisitBuffer
 from torch_ctrl.viz.som import projection_figure
 
 ValueFn = Callable[[torch.Tensor], torch.Tensor]
@@ -63,16 +63,20 @@ class SOMMonitor:
         self.every, self.value, self.periodic = every, value, tuple(periodic)
         self.learner, self.include_value = learner, include_value
         self.max_samples, self.seed = max_samples, seed
-        self._visits = VisitBuffer()
+        self._start = 0                       # first trajectory step of the current trials
         self.history: list[dict] = []
 
-    def __call__(self, trainer, k: int) -> None:
-        """Trainer callback after trial ``k`` (0-based) of every learner."""
-        self._visits.collect(trainer)
-        if (k + 1) % self.every or not self._visits:
+    def __call__(self, trainer, ended: torch.Tensor) -> None:
+        """Per-learner hook: the learners in ``ended (P,)`` have just finished a trial."""
+        if not bool(ended[self.learner]):
             return
-        states = self._visits.drain()[self.learner]
-        self.history.append(self.fit_and_log(states, step=k + 1))
+        k = int(trainer.completed[self.learner])           # trials the watched learner finished
+        steps = trainer.trajectory[self._start:]
+        if k % self.every or not steps:
+            return
+        self._start = len(trainer.trajectory)
+        states = torch.stack([x[self.learner] for x, _ in steps])
+        self.history.append(self.fit_and_log(states, step=k))
 
     def fit_and_log(self, states: torch.Tensor, step: int) -> dict:
         """Fit the map to ``states (N, d)`` and log it at x-axis position ``step`` (trials)."""
