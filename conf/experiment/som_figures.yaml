@@ -1,13 +1,9 @@
 # @package _global_
 # Thesis chapter 4, figures 4.1-4.5: maps and their principal-component projections.
+# The pendulum groups stay (thesis defaults): they configure the learner whose visited states
+# feed figures 4.2-4.5 when som_figures.source=pendulum.
 defaults:
   - /som: batch
-  - override /env: null
-  - override /approximator: null
-  - override /model: null
-  - override /policy: null
-  - override /learner: null
-  - override /init: null
 
 task: som_figures
 population: 1

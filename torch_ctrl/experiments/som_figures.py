@@ -15,60 +15,49 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import check_common, require_choice, require_positive_int
+from torch_ctrl.config import require_choice, require_positive_int
+from torch_ctrl.experiments import pendulum
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
-from torch_ctrl.approximators import NRBF
-from torch_ctrl.ct.exploration import FilteredNoise
-from torch_ctrl.ct.model import KnownModel
-from torch_ctrl.ct.policy import ValueGradientPolicy
-from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.som import settings as som_settings
 from torch_ctrl.som.monitor import approximator_value
 from torch_ctrl.som.projection import state_action_vectors
 from torch_ctrl.som.sources import VisitedStates, four_clusters, synthetic_swing_up
 from torch_ctrl.som.views import project_map
-from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
-from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz.som import projection_figure
 
 FIGURES = ("clusters", "state_value", "state", "state_action")
 SOURCES = ("pendulum", "synthetic")
 
 
-def pendulum_swing_up(samples: int, trials: int, seed: int) -> VisitedStates:
-    """A thesis pendulum learner (chapter 5: NRBF 15x15, known model, thesis parameters) trained
-    for ``trials`` trials; returns ``samples`` of the states it visited in its last trial, with
-    its actions, its learned values and its value function."""
-    system, spec = Pendulum(), TrialSpec()
-    gens = [torch.Generator().manual_seed(seed)]
-    value = NRBF(1, system.state_low, system.state_high, [15, 15], periodic=system.periodic)
-    value = value.to(torch.float64)
-    learner = ValueLearner(value, spec.dt, tau_v=1.0, kappa=0.1, eta_v=50.0)
-    noise = FilteredNoise(1, 1, spec.dt, 0.5, 0.5, -1.0, 1.0,
-                          spec.trial_steps + spec.penalty_steps, gens, torch.float64)
-    env = PendulumTrials(system, spec, 1, gens, torch.float64)
-    trainer = CTTrainer(env, learner, ValueGradientPolicy(KnownModel(system), system.u_max, 0.1),
-                        noise, trials, record_trajectory=True)
+def pendulum_swing_up(cfg: DictConfig, samples: int, trials: int) -> VisitedStates:
+    """The thesis pendulum learner of ``cfg``'s pendulum groups (chapter 5: NRBF 15x15, known
+    model, thesis parameters) trained for ``trials`` trials as learner 0 of seed ``cfg.seed``;
+    returns ``samples`` of the states it visited in its last trial, with its actions, its learned
+    values and its value function."""
+    run_cfg = cfg.copy()
+    run_cfg.population, run_cfg.trials = 1, trials
+    trainer, _ = pendulum.build_run(run_cfg, record_trajectory=True)
     trainer.run()
-    steps = round(float(trainer.history["duration"][0, -1]) / spec.dt)   # the last trial's
+    steps = round(float(trainer.history["duration"][0, -1]) / cfg.env.dt)   # the last trial's
     last = trainer.trajectory[-steps:]
     idx = torch.linspace(0, len(last) - 1, min(samples, len(last))).round().long().tolist()
-    states = torch.stack([last[i][0][0] for i in idx])
+    states = torch.stack([last[i][0][0] for i in idx]).double()
     states[:, 0] = torch.remainder(states[:, 0] + math.pi, 2 * math.pi) - math.pi
-    actions = torch.stack([last[i][1][0] for i in idx])
-    value_fn = approximator_value(value, 0)
-    return VisitedStates(states, actions, value_fn(states), value_fn)
+    actions = torch.stack([last[i][1][0] for i in idx]).double()
+    value_fn = approximator_value(trainer.learner.value, 0)
+    return VisitedStates(states, actions, value_fn(states).double(), value_fn)
 
 
 def validate(cfg: DictConfig) -> None:
-    check_common(cfg)
     som_settings.validate(cfg, "som")
     require_choice(cfg, "som_figures.source", SOURCES)
     for key in ("samples", "cluster_samples", "resolution", "pendulum_trials"):
         require_positive_int(cfg, f"som_figures.{key}")
     for name in FIGURES:
         som_settings.require_lattice(cfg, f"som_figures.{name}")
+    if cfg.som_figures.source == "pendulum":
+        pendulum.validate(cfg)
 
 
 def make_figures(clusters: torch.Tensor, visited: VisitedStates, cfg: DictConfig,
@@ -121,7 +110,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     if fc.source == "pendulum":
         print(f"training a thesis pendulum learner for {fc.pendulum_trials} trials "
               "(the source of figures 4.2-4.5)", flush=True)
-        visited = pendulum_swing_up(fc.samples, fc.pendulum_trials, cfg.seed)
+        visited = pendulum_swing_up(cfg, fc.samples, fc.pendulum_trials)
     else:
         visited = synthetic_swing_up(fc.samples, seed=cfg.seed)
     logger = (RunLogger(run_dir, tensorboard=cfg.logger.tensorboard)
