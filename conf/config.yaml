@@ -8,6 +8,7 @@ defaults:
   - init: zero
   - logger: tensorboard
   - monitor: null       # monitor=som: watch a learner through a self-organising map
+  - controller: null    # docking's learning controller layout (experiment=docking_ctrl: per_axis)
   - _self_
   - experiment: pendulum_thesis
 

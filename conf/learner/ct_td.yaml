@@ -8,5 +8,6 @@ integrator: euler     # euler: thesis backward Euler; exact: exponential decay +
 # none: thesis; vario_eta: per-parameter step / running RMS of dV/dw (default: approximator's)
 normalise: ${oc.select:approximator.learning.normalise,none}
 vario_decay: 0.999    # decay of the running mean of (dV/dw)^2 for vario_eta
+on_divergence: freeze # freeze: a diverged learner keeps its last finite weights, the others finish; stop: end the run
 early_stop: false     # stop when every learner has had a successful trial
 test_trial: true      # after training, one test trial with learning and exploration off (fig 5.4)

@@ -1,5 +1,7 @@
 # Value-gradient greedy policy (eq. 3.20) with filtered exploration (eq. 3.37-3.38).
+name: value_gradient  # which lateral controller a docking run uses (the pendulum reads only the keys below)
 c: 0.1                # action cost weight of eq. 3.19
+squash: atan          # atan: the thesis's sigmoid s; clip: plain saturation (thesis 7.3, the PD-shaped start)
 exploration:
   enabled: true
   tau_n: 0.5          # noise filter time constant, s

@@ -7,7 +7,7 @@ import torch
 
 from tests.conftest import make_cfg
 from train import train
-from torch_ctrl.errors import DivergenceError
+
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments.pendulum import build_run
 from torch_ctrl.systems.pendulum import Pendulum
@@ -62,9 +62,9 @@ def test_learned_gain_converges_to_true_gain_on_visited_states():
 
 
 def test_too_large_model_rate_is_caught_as_divergence(tmp_path):
-    with pytest.raises(DivergenceError, match="model error"):
-        train(make_cfg("model=affine", "model.rule=lms", "model.eta_m=1e5", "population=1",
-                       "trials=2", "logger.progress_every=0"), tmp_path)
+    summary = train(make_cfg("model=affine", "model.rule=lms", "model.eta_m=1e5",
+                             "population=1", "trials=2", "logger.progress_every=0"), tmp_path)
+    assert summary["status"] == "diverged" and summary["diverged"][0]["what"] == "model error"
     assert (tmp_path / "checkpoint.pt").is_file()
 
 

@@ -28,7 +28,7 @@ def test_train_writes_summary_tensorboard_and_figures(preset, tmp_path):
     ev = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
     ev.Reload()
     tags = ev.Tags()["scalars"]
-    assert {"charts/l1/trial_duration", "charts/l0/rms_e_p2p", "charts/window_success_rate",
-            "perf/steps_per_second"} <= set(tags)
+    assert {"charts/l1/trial_duration", "charts/l0/trial_rms_e_p2p",
+            "charts/window_success_rate", "perf/steps_per_second"} <= set(tags)
     assert [s.step for s in ev.Scalars("charts/l0/trial_duration")] == [0, 1]
     assert "figures/errors" in ev.Tags()["images"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from tests.conftest import make_cfg
-from torch_ctrl.experiments.docking import build
+from torch_ctrl.experiments._docking_build import build, loop_pd
 from torch_ctrl.fuzzy.partition import TriangularGrid
 
 
@@ -23,7 +23,9 @@ def test_partition_weights_sum_to_one_and_interpolate_bilinearly():
 
 def test_neurofuzzy_starts_as_the_pd_law():
     cfg = make_cfg("experiment=docking_neurofuzzy", "population=3")
-    sim, pd, nf = build(cfg)
+    env, _, policy, _, _ = build(cfg)
+    sim, nf = env.sim, policy.controller
+    pd = loop_pd(sim.p, cfg.policy.init_bandwidth, cfg.policy.init_damping, sim.u_max)
     gen = torch.Generator().manual_seed(0)
     x = (torch.rand(3, 2, 2, generator=gen, dtype=torch.float64) - 0.5) * 0.4  # no fired vertex saturates
     e = torch.zeros(3, 6, dtype=torch.float64)
@@ -34,7 +36,7 @@ def test_neurofuzzy_starts_as_the_pd_law():
 
 def test_learning_changes_only_the_fired_rules():
     cfg = make_cfg("experiment=docking_neurofuzzy", "population=2", "policy.n_steps=1")
-    _, _, nf = build(cfg)
+    nf = build(cfg)[2].controller
     q0 = nf.q.clone()
     x = torch.full((2, 2, 2), 0.05, dtype=torch.float64)
     nf.act(x, time=0.0)
@@ -46,10 +48,19 @@ def test_learning_changes_only_the_fired_rules():
 
 
 def test_learning_reward_is_the_running_reward_times_the_controller_step():
-    from torch_ctrl.experiments.docking import step_reward
-    from torch_ctrl.systems.docking.simulator import Step
-    reward = torch.tensor([[-0.5, -0.2], [-50.0, -50.0]], dtype=torch.float64)
-    failed = torch.tensor([False, True])
-    step = Step(reward, failed, torch.zeros(2, dtype=torch.bool), True, None)
-    torch.testing.assert_close(step_reward(step, 0.02),
-                               torch.tensor([[-0.01, -0.004], [-50.0, -50.0]], dtype=torch.float64))
+    """The fuzzy policy learns from r dt, and the one-off penalty on both axes of a failure."""
+    from torch_ctrl.systems.transition import Transition
+    cfg = make_cfg("experiment=docking_neurofuzzy", "population=2", "env.controller_dt=0.02")
+    policy = build(cfg)[2]
+    seen = {}
+    policy.controller.learn = lambda r, done, x: seen.update(r=r, done=done)
+    reward = torch.tensor([-0.5, -0.2, -25.0, -50.0], dtype=torch.float64)
+    no = torch.zeros(4, dtype=torch.bool)
+    restarted = torch.tensor([False, False, True, True])
+    terminated = torch.tensor([False, False, True, False])
+    policy.observe(Transition(reward, restarted, terminated, restarted, {}),
+                   torch.zeros(4, 2, dtype=torch.float64))
+    penalty = policy.env.sim.penalty
+    torch.testing.assert_close(seen["r"], torch.tensor([[-0.01, -0.004], [penalty, penalty]],
+                                                       dtype=torch.float64))
+    assert seen["done"].tolist() == [False, True] and not no.any()

@@ -13,7 +13,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tests.conftest import make_cfg
 from train import train
 from torch_ctrl.experiments.pendulum import build_run
-from torch_ctrl.errors import CheckpointError, DivergenceError
+from torch_ctrl.errors import CheckpointError
 from torch_ctrl.io import load_checkpoint
 
 TINY = ["population=2", "trials=2", "env.trial_time=1.0", "logger.progress_every=0"]
@@ -114,11 +114,28 @@ def test_damaged_or_mismatched_checkpoint_is_refused(tmp_path):
         train(make_cfg(*TINY, f"resume={broken}"), tmp_path / "c")
 
 
-def test_divergence_stops_with_message_and_keeps_last_good_checkpoint(tmp_path):
+def test_diverged_learner_is_frozen_and_the_others_finish(tmp_path):
+    """Issue 10: one bad step size loses nothing of the good learners (population contract)."""
+    common = ("population=3", "trials=4", "env.trial_time=1.0", "logger.progress_every=0",
+              "dtype=float64", "learner.test_trial=false")
+    bad = train(make_cfg(*common, "learner.eta_v=[50.0,1e30,50.0]"), tmp_path / "bad")
+    good = train(make_cfg(*common, "learner.eta_v=[50.0,50.0,50.0]"), tmp_path / "good")
+    assert bad["status"] == "diverged" and [d["learner"] for d in bad["diverged"]] == [1]
+    assert bad["diverged"][0]["trial"] >= 1 and bad["diverged"][0]["what"] in ("TD error", "weights")
+    for i in (0, 2):
+        assert bad["t_up"][i] == good["t_up"][i]
+    saved = json.loads((tmp_path / "bad" / "summary.json").read_text())
+    assert saved["diverged"][0]["learner"] == 1
+    state = load_checkpoint(tmp_path / "bad" / "checkpoint.pt")["state"]
+    assert all(torch.isfinite(t).all() for t in state["trainer"]["value"].values())
+
+
+def test_divergence_stop_ends_the_run_and_writes_its_summary(tmp_path):
     cfg = make_cfg("population=2", "trials=6", "env.trial_time=1.0", "logger.progress_every=0",
-                   "logger.checkpoint_every=1", "learner.eta_v=[50.0,1e30]")
-    with pytest.raises(DivergenceError, match=r"learner 1 diverged in trial \d+ at step \d+"):
-        train(cfg, tmp_path)
+                   "learner.eta_v=[50.0,1e30]", "learner.on_divergence=stop")
+    summary = train(cfg, tmp_path)
+    assert summary["status"] == "diverged" and summary["trials_run"] < 6
+    assert json.loads((tmp_path / "summary.json").read_text())["diverged"][0]["learner"] == 1
     state = load_checkpoint(tmp_path / "checkpoint.pt")["state"]
     assert all(torch.isfinite(t).all() for t in state["trainer"]["value"].values())
 

@@ -25,3 +25,27 @@ class PD:
     def act(self, e: torch.Tensor, e_d: torch.Tensor) -> torch.Tensor:
         """Saturated command (P, L)."""
         return torch.clamp(self.kp * e + self.kd * e_d, -self.u_max, self.u_max)
+
+
+class NormalisedPD:
+    """PD law on normalised errors for learner rows: ``u = sat(k_e x_0 + k_r x_1)`` in
+    ``[-1, 1]`` (a fraction of the thrust limit), with ``x = (e / e_max, e_d / r_max, ...)``.
+
+    The same law as ``PD`` on the unnormalised errors, ``k_e = K_p e_max / u_max`` and
+    ``k_r = K_d r_max / u_max``; it acts on the learners' own state view, so PD runs through the
+    learners' loop (``act(x, grad_x, noise)``, the value gradient unused).
+    """
+
+    action_dim = 1
+    model = None
+
+    def __init__(self, k_e: torch.Tensor, k_r: torch.Tensor) -> None:
+        self.k_e, self.k_r = k_e, k_r
+
+    def act(self, x: torch.Tensor, grad_x: torch.Tensor | None = None,
+            noise: torch.Tensor | None = None) -> torch.Tensor:
+        """Command (N, 1) for states ``x`` (N, n >= 2); ``noise`` (N, 1) is added if given."""
+        u = self.k_e * x[:, :1] + self.k_r * x[:, 1:2]
+        if noise is not None:
+            u = u + noise
+        return u.clamp(-1.0, 1.0)

@@ -14,8 +14,10 @@ The amplitude is scaled by the value (eq. 3.38): ``sigma = sigma_0 clip((V_1 - V
 0, 1)``, full exploration in poor states and none in good ones. ``schedule="linear_decay"`` (section 7.3) multiplies ``sigma`` by
 ``1 - k / (trials - 1)`` in trial ``k`` (0-based), reaching zero at the last trial.
 
-Each learner's normal draws come from its own generator, pre-drawn one trial at a time, so a
-learner sees the same noise whatever population it runs in (DESIGN 2.1).
+Each learner's normal draws come from its own generator, pre-drawn one block of
+``steps_per_trial`` at a time (a new block at each trial start, and when a long trial, such as a
+docking trial that goes on after success, has used its block), so a learner sees the same noise
+whatever population it runs in (DESIGN 2.1).
 """
 
 from __future__ import annotations
@@ -52,15 +54,19 @@ class FilteredNoise:
         self.draws = torch.zeros(population, steps_per_trial, action_dim, dtype=dtype,
                                  device=device)
         self.cursor = torch.zeros(population, dtype=torch.long, device=device)
+        self._left = steps_per_trial     # steps before some learner's block may run out (host)
         self.reset(torch.ones(population, dtype=torch.bool, device=device))
 
-    def reset(self, mask: torch.Tensor) -> None:
-        """New trial for learners in ``mask``: ``n = 0`` and a fresh block of normal draws."""
+    def _draw(self, mask: torch.Tensor) -> None:
         for i in mask.nonzero().flatten().tolist():
             self.draws[i] = torch.randn(self.draws.shape[1:], generator=self.generators[i],
                                         dtype=torch.float64).to(self.draws.dtype)
-        self.n[mask] = 0
         self.cursor[mask] = 0
+
+    def reset(self, mask: torch.Tensor) -> None:
+        """New trial for learners in ``mask``: ``n = 0`` and a fresh block of normal draws."""
+        self._draw(mask)
+        self.n[mask] = 0
 
     def sigma(self, value: torch.Tensor, trial: torch.Tensor) -> torch.Tensor:
         """Exploration amplitude (eq. 3.38), times the trial schedule: ``(P,)``."""
@@ -72,6 +78,10 @@ class FilteredNoise:
     def advance(self, active: torch.Tensor | None = None) -> torch.Tensor:
         """One step of the filter (eq. 3.37) for the learners in ``active`` (default: all; the
         others keep their noise); returns ``n``: ``(P, action_dim)``."""
+        if self._left <= 0:                    # refill the blocks that are used up
+            self._draw(self.cursor >= self.steps_per_trial)
+            self._left = self.steps_per_trial - int(self.cursor.max())
+        self._left -= 1
         idx = self.cursor.clamp(max=self.steps_per_trial - 1)
         big_n = self.draws[torch.arange(len(idx), device=idx.device), idx]
         new = self.keep * self.n + self.gain * big_n
@@ -83,7 +93,10 @@ class FilteredNoise:
         return self.n
 
     def state_dict(self) -> dict[str, torch.Tensor]:
-        return {"n": self.n, "draws": self.draws, "cursor": self.cursor}
+        return {"n": self.n.clone(), "draws": self.draws.clone(), "cursor": self.cursor.clone(),
+                "left": self._left}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        self.n, self.draws, self.cursor = state["n"], state["draws"], state["cursor"]
+        self.n, self.draws = state["n"].clone(), state["draws"].clone()
+        self.cursor = state["cursor"].clone()
+        self._left = state.get("left", self.steps_per_trial - int(self.cursor.max()))

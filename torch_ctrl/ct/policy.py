@@ -5,6 +5,8 @@ With the convex action cost of eq. 3.19 and dynamics linear in ``u``, the greedy
     u = u_max s( (1/c) (df/du)^T dV/dx + sigma n ),    s(z) = (2/pi) atan(pi z / 2)
 
 where ``df/du`` is the model gain at ``u = 0`` and ``sigma n`` the exploration noise (3.37-3.38).
+``squash="clip"`` replaces the sigmoid by a plain saturation ``clip(z, -1, 1)``: section 7.3's
+proposal for starting the controller as a PD law (``torch_ctrl.ct.shaping``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,14 @@ def sigmoid(z: torch.Tensor) -> torch.Tensor:
     return (2 / math.pi) * torch.atan((math.pi / 2) * z)
 
 
+def clip(z: torch.Tensor) -> torch.Tensor:
+    """Plain saturation at ``+-1`` (section 7.3: the policy without its sigmoid)."""
+    return z.clamp(-1.0, 1.0)
+
+
+SQUASHES = {"atan": sigmoid, "clip": clip}
+
+
 class ValueGradientPolicy:
     """``u = u_max s((1/c) (df/du)^T dV/dx + sigma n)`` (eq. 3.20).
 
@@ -28,10 +38,14 @@ class ValueGradientPolicy:
         model: supplies ``gain_vjp(x, dV/dx)`` (a known or learned dynamics model).
         u_max: action bound.
         c: action cost weight of eq. 3.19.
+        squash: ``"atan"`` (the thesis's ``s``) or ``"clip"``.
     """
 
-    def __init__(self, model: KnownModel, u_max: float, c: float) -> None:
+    def __init__(self, model: KnownModel, u_max: float, c: float, squash: str = "atan") -> None:
+        if squash not in SQUASHES:
+            raise ValueError(f"squash must be one of {sorted(SQUASHES)}, got {squash!r}")
         self.model, self.u_max, self.c = model, u_max, c
+        self.squash = SQUASHES[squash]
 
     def act(self, x: torch.Tensor, grad_x: torch.Tensor,
             noise: torch.Tensor | None = None) -> torch.Tensor:
@@ -40,4 +54,4 @@ class ValueGradientPolicy:
         z = self.model.gain_vjp(x, grad_x) / self.c
         if noise is not None:
             z = z + noise
-        return self.u_max * sigmoid(z)
+        return self.u_max * self.squash(z)

@@ -106,7 +106,8 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
                               spec.trial_steps + spec.penalty_steps, gens, dtype, device)
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
                         early_stop=cfg.learner.early_stop, callbacks=callbacks,
-                        record_trajectory=record_trajectory)
+                        record_trajectory=record_trajectory,
+                        on_divergence=cfg.learner.get("on_divergence", "freeze"))
     trainer.learner_callbacks += placement.callbacks_for(cfg, trainer)  # approximator=nrbf_som
     return trainer, gens
 
@@ -219,6 +220,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                  h["t_up"].tolist()],
         "learner_steps_per_s": trainer.learner_steps / max(trainer.wall_s, 1e-9),
         "wall_s": trainer.wall_s,
+        "status": "diverged" if trainer.diverged else "ok",
+        "diverged": trainer.diverged,
     }
     if cfg.learner.test_trial:
         test = run_test_trial(cfg, trainer)

@@ -125,3 +125,21 @@ class FuzzyQController:
             self._rand_at = 0
         self._rand_at += 1
         return self._rand[self._rand_at - 1]
+
+    # ------------------------------------------------------------------ checkpoints
+    _STATE = ("q", "_flat", "_w", "_r", "_valid", "_rand", "_rand_at", "_fired", "_last")
+
+    def state_dict(self) -> dict:
+        """Qualities, n-step buffers, the pending rule firings and the exploration stream."""
+        clone = lambda v: (tuple(t.clone() for t in v) if isinstance(v, tuple)  # noqa: E731
+                           else v.clone() if isinstance(v, torch.Tensor) else v)
+        return {**{k: clone(getattr(self, k)) for k in self._STATE},
+                "generators": [g.get_state() for g in self._gens]}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k in self._STATE:
+            v = state[k]
+            setattr(self, k, tuple(t.clone() for t in v) if isinstance(v, tuple)
+                    else v.clone() if isinstance(v, torch.Tensor) else v)
+        for g, s in zip(self._gens, state["generators"]):
+            g.set_state(s)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import torch
 
+from torch_ctrl.systems.transition import Transition
+
 
 @dataclass(frozen=True)
 class Pendulum:
@@ -93,8 +95,12 @@ class PendulumTrials:
     keeps running under the policy, every step's reward is ``penalty_reward`` whatever the state,
     and the TD learner learns from these steps as usual; after ``penalty_time`` the trial ends.
     ``t_up`` counts the time with ``|wrap(theta)| < up_angle`` outside the terminal second; a
-    trial succeeds when ``t_up > success_time``.
+    trial succeeds when ``t_up > success_time``. Both trial ends (time limit, end of the
+    terminal second) restart the learner without a terminal TD update (the thesis's Algorithm
+    3.1: the last step of a trial is not learned).
     """
+
+    metrics = ("t_up", "duration", "success", "return")
 
     def __init__(self, system: Pendulum, spec: TrialSpec, population: int,
                  generators: Sequence[torch.Generator], dtype: torch.dtype,
@@ -132,13 +138,16 @@ class PendulumTrials:
         self.t_up[idx] = 0
         self.ret[idx] = 0
 
-    def step(self, u: torch.Tensor, active: torch.Tensor | None = None
-             ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    @property
+    def dt(self) -> float:
+        return self.spec.dt
+
+    def step(self, u: torch.Tensor, active: torch.Tensor | None = None) -> Transition:
         """Apply ``u`` for one step to the learners in ``active`` (default: all; the others stay
-        frozen). Returns the reward of the step, the ``done`` mask and the finished trials'
-        records (``t_up``, ``duration``, ``success``, ``return``, each of shape ``(P,)``,
-        meaningful where ``done``). Done learners are reset: ``self.x`` then holds their new
-        start state."""
+        frozen). Returns the reward of the step, the ``done`` mask (as ``ended`` and
+        ``restarted``) and the finished trials' metrics (``t_up``, ``duration``, ``success``,
+        ``return``, each of shape ``(P,)``, meaningful where ``done``). Done learners are reset:
+        ``self.x`` then holds their new start state."""
         spec = self.spec
         act = (torch.ones(self.P, dtype=torch.bool, device=self.device) if active is None
                else active)
@@ -160,9 +169,10 @@ class PendulumTrials:
         done = act & ((in_penalty & (self.penalty_left == 0))
                       | (~in_penalty & (self.steps >= spec.trial_steps)))
         record = {"t_up": self.t_up.clone(), "duration": self.steps.to(self.dtype) * spec.dt,
-                  "success": self.t_up > spec.success_time, "return": self.ret.clone()}
+                  "success": (self.t_up > spec.success_time).to(self.dtype),
+                  "return": self.ret.clone()}
         self.reset(done)
-        return reward, done, record
+        return Transition(reward, done, torch.zeros_like(done), done, record)
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {"x": self.x, "steps": self.steps, "penalty_left": self.penalty_left,

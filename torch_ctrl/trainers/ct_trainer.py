@@ -1,114 +1,188 @@
 """Trial loop of the continuous-time learner (thesis Algorithm 3.1) for a population.
 
-The trainer wires already-built parts: a trial environment (auto-resetting, e.g.
-``PendulumTrials``), a ``ValueLearner``, a ``ValueGradientPolicy`` with its dynamics model, and
-``FilteredNoise``. Per step and for all ``P`` learners at once it
+The trainer wires already-built parts: a population environment (``PendulumTrials``, the docking
+``LateralTrials``: ``x``, ``dt``, ``metrics``, ``step(u, active) -> Transition``), a
+``ValueLearner`` (or ``None`` for a fixed or self-learning controller such as PD or neuro-fuzzy),
+a policy with its dynamics model, and exploration noise. Per step and for all ``P`` learners at
+once it
 
 1. evaluates ``V`` at ``x(t - dt)`` and ``x(t)`` with their gradients (autograd),
-2. updates the value weights with the TD error (eq. 3.27-3.31) and, if the model learns, the model
-   (eq. 3.35-3.36),
-3. acts with the value-gradient policy and filtered exploration (eq. 3.20, 3.37-3.38),
-4. steps the plant; learners whose trial ended are reset on their own.
+2. updates the value weights with the TD error (eq. 3.27-3.31), or with the terminal TD error
+   ``(R - V(x(t - dt))) / dt`` where the last step failed with the one-off penalty ``R``, and,
+   if the model learns, the model (eq. 3.35-3.36),
+3. acts with the policy and filtered exploration (eq. 3.20, 3.37-3.38),
+4. steps the plant; learners whose trial ended are recorded, those that restart start clean.
 
-Behaviour that differs between runs (logging, checkpoints, progress, monitoring) attaches as
-callbacks, not as ``if``s here: ``callbacks`` ``fn(trainer, k)`` run when every learner has
-finished trial ``k`` (population summaries); ``learner_callbacks`` ``fn(trainer, ended)`` run
-when the learners in the mask ``ended`` have just finished a trial, at each learner's own time
-(what changes a learner, such as SOM placement, goes here to keep DESIGN 2.1's contract).
+A run is bounded by ``trials`` per learner or by ``max_steps`` environment steps (time-based, as
+the docking's 10,000 s), exactly one. In a trial-bounded run a learner that has finished its
+trials stays frozen; in a time-based run every learner steps to the end (a shared plant clock).
+
+Hooks attach behaviour that differs between runs (logging, checkpoints, monitoring), each at a
+named point (CONVENTIONS): ``callbacks`` ``fn(trainer, k)`` when every learner has finished trial
+``k``; ``learner_callbacks`` ``fn(trainer, ended)`` when the learners in ``ended`` have just
+finished a trial (what changes a learner goes here, keeping DESIGN 2.1's contract);
+``step_callbacks`` ``fn(trainer, transition)`` after every environment step (cheap);
+``interval_callbacks`` ``(n, fn(trainer))`` every ``n`` steps. A hook with ``state_dict`` /
+``load_state_dict`` is saved in the trainer's checkpoint state. ``request_stop(reason)`` ends a
+run early.
+
+Divergence (``on_divergence``): a non-finite TD error, value or model error of a learner is
+caught before its weights are used again. ``"freeze"`` puts the learner back at its last finite
+weights, stops its learning (it keeps acting in a time-based run, and stops stepping in a
+trial-bounded one) and records it in ``diverged``; the others go on. ``"stop"`` does the same and
+then stops the run. Either way the run returns normally, so that its summary and checkpoint hold
+everything computed.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import torch
 
 from torch_ctrl.ct.exploration import FilteredNoise
-from torch_ctrl.ct.policy import ValueGradientPolicy
-from torch_ctrl.ct.value import ValueLearner
-from torch_ctrl.errors import DivergenceError
+from torch_ctrl.ct.value import ValueEstimate, ValueLearner
+from torch_ctrl.systems.transition import Transition
 
-METRICS = ("t_up", "duration", "success", "return", "td_rms", "value_mean", "model_rms")
+TRAINER_METRICS = ("td_rms", "value_mean", "model_rms")
 
 
 @dataclass
 class History:
-    """Per-learner, per-trial results: each entry is a ``(P, trials)`` tensor (NaN: not run)."""
+    """Per-learner, per-trial results: each entry a ``(P, capacity)`` tensor (NaN: not run).
+
+    The capacity grows (doubling) as trials are recorded, for time-based runs whose number of
+    trials is not known in advance.
+    """
 
     population: int
     trials: int
+    names: Sequence[str] = ()
     data: dict[str, torch.Tensor] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in METRICS:
-            self.data.setdefault(name, torch.full((self.population, self.trials), float("nan"),
-                                                  dtype=torch.float64))
+        for name in self.names:
+            self.data.setdefault(name, self._empty(self.trials))
+
+    def _empty(self, n: int) -> torch.Tensor:
+        return torch.full((self.population, n), float("nan"), dtype=torch.float64)
+
+    def ensure(self, k: int) -> None:
+        """Make room for trial index ``k``."""
+        if k < self.trials:
+            return
+        grow = max(k + 1, 2 * self.trials, 8) - self.trials
+        for name, t in self.data.items():
+            self.data[name] = torch.cat([t, self._empty(grow)], 1)
+        self.trials += grow
 
     def __getitem__(self, name: str) -> torch.Tensor:
         return self.data[name]
 
 
+def _json_number(v: torch.Tensor) -> float | str:
+    """A float for JSON, or its name (``"inf"``, ``"nan"``) where it is not finite."""
+    f = float(v)
+    return f if torch.isfinite(v) else str(f)
+
+
 TrialCallback = Callable[["CTTrainer", int], None]
 LearnerCallback = Callable[["CTTrainer", torch.Tensor], None]
+StepCallback = Callable[["CTTrainer", Transition], None]
+IntervalCallback = Callable[["CTTrainer"], None]
 
 
 class CTTrainer:
-    """Runs ``trials`` trials per learner (Algorithm 3.1).
+    """Runs a population through Algorithm 3.1.
 
     Args:
-        env: population trial environment with ``x``, ``step(u)``, ``reset(mask)``, ``spec.dt``.
-        learner: value learner.
-        policy: value-gradient policy (its ``model`` may learn: ``model.learns``).
+        env: population environment (see the module docstring).
+        learner: value learner, or ``None`` (the policy then acts on the state alone).
+        policy: ``act(x, grad_x, noise) -> u``; its ``model`` may learn (``model.learns``); a
+            policy with ``observe(transition, x_next)`` learns on its own after each step.
         noise: exploration noise, or ``None`` for greedy actions.
-        trials: trials per learner.
+        trials: trials per learner (``None`` with ``max_steps``: a time-based run).
+        max_steps: environment steps of a time-based run.
         learn: update value and model weights (``False`` for test trials, figure 5.4).
-        early_stop: stop once every learner has had a successful trial.
-        callbacks: ``fn(trainer, k)`` called when all learners have finished trial ``k``
-            (0-based).
-        learner_callbacks: ``fn(trainer, ended)`` called when the learners in ``ended (P,)``
-            have just finished a trial (``trainer.completed`` already counts it).
+        early_stop: stop once every learner has had a successful trial (``success`` metric).
+        on_divergence: ``"freeze"`` or ``"stop"`` (module docstring).
     """
 
-    def __init__(self, env, learner: ValueLearner, policy: ValueGradientPolicy,
-                 noise: FilteredNoise | None, trials: int, learn: bool = True,
-                 early_stop: bool = False, callbacks: list[TrialCallback] | None = None,
+    def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
+                 trials: int | None, learn: bool = True, early_stop: bool = False,
+                 callbacks: list[TrialCallback] | None = None,
                  record_trajectory: bool = False,
-                 learner_callbacks: list[LearnerCallback] | None = None) -> None:
+                 learner_callbacks: list[LearnerCallback] | None = None,
+                 step_callbacks: list[StepCallback] | None = None,
+                 interval_callbacks: list[tuple[int, IntervalCallback]] | None = None,
+                 max_steps: int | None = None, on_divergence: str = "freeze") -> None:
+        if (trials is None) == (max_steps is None):
+            raise ValueError("give exactly one of trials and max_steps")
+        if on_divergence not in ("freeze", "stop"):
+            raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         self.env, self.learner, self.policy, self.noise = env, learner, policy, noise
-        self.model = policy.model
-        self.trials, self.learn, self.early_stop = trials, learn, early_stop
+        self.model = getattr(policy, "model", None)
+        self.trials, self.max_steps = trials, max_steps
+        self.learn, self.early_stop, self.on_divergence = learn, early_stop, on_divergence
         self.callbacks = list(callbacks or [])
         self.learner_callbacks = list(learner_callbacks or [])
+        self.step_callbacks = list(step_callbacks or [])
+        self.interval_callbacks = list(interval_callbacks or [])
         self.P = env.P
-        self.history = History(self.P, trials)
+        own = TRAINER_METRICS if learner is not None else ()
+        self.history = History(self.P, trials if trials is not None else 8,
+                               tuple(env.metrics) + own)
         self.completed = torch.zeros(self.P, dtype=torch.long)
         self.reported = 0
         self.global_step = 0
         self.learner_steps = 0
         self.wall_s = 0.0
         self._run_start: float | None = None
+        self.stop_reason: str | None = None
+        self.diverged: list[dict] = []
         self.record_trajectory = record_trajectory
         self.trajectory: list[tuple[torch.Tensor, torch.Tensor]] = []
         dtype, device = env.x.dtype, env.x.device
         self._acc = {k: torch.zeros(self.P, dtype=dtype, device=device)
                      for k in ("td_sq", "value", "model_sq", "n")}
+        self.frozen = torch.zeros(self.P, dtype=torch.bool, device=device)
         self.x_prev = env.x.clone()
-        self.u_prev = torch.zeros(self.P, self.model.action_dim, dtype=dtype,
-                                  device=device)
+        action_dim = self.model.action_dim if self.model is not None else policy.action_dim
+        self.u_prev = torch.zeros(self.P, action_dim, dtype=dtype, device=device)
         self.has_prev = torch.zeros(self.P, dtype=torch.bool, device=device)
+        self.terminal = torch.zeros(self.P, dtype=torch.bool, device=device)
         self._reward = torch.zeros(self.P, dtype=dtype, device=device)
+        self._params = self._learned_params()
+        self._good = ([p.detach().clone() for p in self._params]
+                      if learn and self._params else [])
 
+    # ------------------------------------------------------------------ run control
     @property
     def active(self) -> torch.Tensor:
-        return self.completed < self.trials
+        """Learners that step: all in a time-based run; those with trials left (and not
+        diverged) in a trial-bounded one."""
+        if self.trials is None:
+            return torch.ones(self.P, dtype=torch.bool, device=self.frozen.device)
+        return (self.completed < self.trials).to(self.frozen.device) & ~self.frozen
 
     @property
     def done(self) -> bool:
-        if self.early_stop and bool((self.history["success"] == 1).any(1).all()):
+        if self.stop_reason is not None:
             return True
+        if self.trials is None:
+            return self.global_step >= self.max_steps
+        if self.early_stop and "success" in self.history.data:
+            ok = (self.history["success"] == 1).any(1) | self.frozen.cpu()
+            if bool(ok.all()):
+                return True
         return not bool(self.active.any())
+
+    def request_stop(self, reason: str) -> None:
+        """End the run after the current step (the reason is kept in ``stop_reason``)."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
 
     @property
     def elapsed(self) -> float:
@@ -117,7 +191,7 @@ class CTTrainer:
         return self.wall_s + running
 
     def run(self) -> History:
-        """Step until every learner has run its trials (or early stop); returns the history."""
+        """Step until the run's bound (or early stop, or a stop request); returns the history."""
         self._run_start = time.perf_counter()
         try:
             while not self.done:
@@ -126,105 +200,188 @@ class CTTrainer:
             self.wall_s, self._run_start = self.elapsed, None
         return self.history
 
+    # ------------------------------------------------------------------ one step
     def step(self) -> None:
         env, learner = self.env, self.learner
         x = env.x
-        active = self.active.to(x.device)
-        est = learner.evaluate(self.x_prev, x)
-        update = self.has_prev & active
-        if self.learn:
-            delta = learner.td_error(self._reward, est)
-            self._check_finite(delta, est.value, update)
-            learner.update(delta, est, update)
-            self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
-            if self.model.learns:
-                err = self.model.update(self.x_prev, self.u_prev, x, env.spec.dt, update)
-                self._check_finite(err, est.value, update, what="model error")
-                self._acc["model_sq"] += torch.where(update, err, 0)
-        self._acc["value"] += torch.where(active, est.value, 0)
-        self._acc["n"] += active.to(est.value.dtype)
+        active = self.active
+        grad_x, value = None, None
+        if learner is not None:
+            est = learner.evaluate(self.x_prev, x)
+            grad_x, value = est.grad_x, est.value
+            if self.learn:
+                self._learn(est, x, active)
+            self._acc["value"] += torch.where(active, est.value, 0)
+            self._acc["n"] += active.to(est.value.dtype)
         noise = None
         if self.noise is not None:
             n = self.noise.advance(active)
-            trial = self.completed.to(x.device)
-            noise = self.noise.sigma(est.value, trial)[:, None] * n
-        u = self.policy.act(x, est.grad_x, noise)
+            noise = self.noise.sigma(value, self.completed.to(x.device))[:, None] * n
+        u = self.policy.act(x, grad_x, noise)
         if self.record_trajectory:
             self.trajectory.append((x.detach().clone(), u.detach().clone()))
         self.x_prev, self.u_prev = x.detach().clone(), u.detach()
-        self._reward, ended, record = env.step(u, active)     # finished learners stay frozen
+        tr = env.step(u, active)                    # finished learners stay frozen
+        if hasattr(self.policy, "observe"):
+            self.policy.observe(tr, env.x)
+        self._reward = tr.reward
         self.global_step += 1
         self.learner_steps += int(active.sum())
-        self.has_prev = torch.where(active, ~ended, self.has_prev)
-        if bool(ended.any()):
-            learner.reset_traces(ended)             # the next trial starts clean (Alg. 3.1) ...
+        restart = tr.restarted & ~tr.terminated
+        self.has_prev = torch.where(active, ~restart, self.has_prev)
+        self.terminal = torch.where(active, tr.terminated, self.terminal)
+        if bool(tr.restarted.any()):
+            if learner is not None:
+                learner.reset_traces(restart)       # the next trial starts clean (Alg. 3.1) ...
             if self.noise is not None:
-                self.noise.reset(ended)
-            self.x_prev = torch.where(ended[:, None], env.x, self.x_prev)
-            self._end_trials(ended & active, record)   # ... before callbacks may checkpoint
+                self.noise.reset(tr.restarted)
+            self.x_prev = torch.where(restart[:, None], env.x, self.x_prev)
+        for cb in self.step_callbacks:
+            cb(self, tr)
+        if bool(tr.ended.any()):
+            self._end_trials(tr.ended & active, tr.metrics)  # ... before callbacks checkpoint
+        for every, cb in self.interval_callbacks:
+            if self.global_step % every == 0:
+                cb(self)
 
-    def _check_finite(self, delta: torch.Tensor, value: torch.Tensor, mask: torch.Tensor,
-                      what: str = "TD error") -> None:
-        bad = mask & ~(torch.isfinite(delta) & torch.isfinite(value))
+    def _learn(self, est: ValueEstimate, x: torch.Tensor, active: torch.Tensor) -> None:
+        """TD update (terminal where the last step failed), then the model update; a learner
+        whose TD error, value, model error or weights become non-finite is frozen."""
+        learner = self.learner
+        update = self.has_prev & active & ~self.frozen
+        delta = learner.td_error(self._reward, est)
+        delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
+        bad = update & ~(torch.isfinite(delta) & torch.isfinite(est.value))
         if bool(bad.any()):
-            i = int(bad.nonzero()[0])
-            raise DivergenceError(
-                f"learner {i} diverged in trial {int(self.completed[i]) + 1} at step "
-                f"{int(self.env.steps[i])} (global step {self.global_step}): {what}="
-                f"{float(delta[i]):.4g}, V={float(value[i]):.4g}; the last checkpoint on disk "
-                f"is the last good state")
+            update = self._diverge(bad, update, "TD error", delta, est.value)
+        for g, p in zip(self._good, self._params):
+            g.copy_(p.detach())                     # the last finite weights
+        delta = torch.where(update, delta, 0)      # nothing non-finite reaches a masked learner
+        learner.update(delta, est, update)
+        self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
+        if bool(self.terminal.any()):
+            learner.reset_traces(self.terminal & active)   # a failed trial ends here
+            self.terminal = self.terminal & ~active
+        err = None
+        if self.model is not None and self.model.learns:
+            err = self.model.update(self.x_prev, self.u_prev, x, self.env.dt, update)
+            bad = update & ~torch.isfinite(err)
+            if bool(bad.any()):
+                update = self._diverge(bad, update, "model error", err, est.value)
+            self._acc["model_sq"] += torch.where(update, err, 0)
+        if self._good:
+            finite = torch.stack([torch.isfinite(p.detach()).flatten(1).all(1)
+                                  for p in self._params]).all(0)
+            bad = update & ~finite
+            if bool(bad.any()):
+                self._diverge(bad, update, "weights", delta, est.value)
 
-    def _end_trials(self, ended: torch.Tensor, record: dict[str, torch.Tensor]) -> None:
+    def _learned_params(self) -> list[torch.Tensor]:
+        params = list(self.learner.params) if self.learner is not None else []
+        if self.model is not None and self.model.learns:
+            params += list(self.model.params)
+        return params
+
+    def _diverge(self, bad: torch.Tensor, update: torch.Tensor, what: str, values: torch.Tensor,
+                 value: torch.Tensor) -> torch.Tensor:
+        """Freeze the learners in ``bad`` at their last finite weights (those before this step's
+        update) and record them."""
+        steps = getattr(self.env, "steps", None)
+        for i in bad.nonzero().flatten().tolist():
+            rec = {"learner": i, "trial": int(self.completed[i]) + 1,
+                   "step": int(steps[i]) if steps is not None else None,
+                   "global_step": self.global_step, "what": what,
+                   "value": _json_number(values[i]), "V": _json_number(value[i])}
+            self.diverged.append(rec)
+            print(f"learner {i} diverged in trial {rec['trial']} at global step "
+                  f"{self.global_step}: {what}={float(values[i]):.4g}, V={float(value[i]):.4g}; frozen at "
+                  f"its last finite weights", flush=True)
+        with torch.no_grad():
+            for g, p in zip(self._good, self._params):
+                p[bad] = g[bad]
+        self.frozen |= bad
+        if self.on_divergence == "stop":
+            self.request_stop(f"learner {int(bad.nonzero()[0])} diverged")
+        return update & ~bad
+
+    def _end_trials(self, ended: torch.Tensor, metrics: dict[str, torch.Tensor]) -> None:
         acc = self._acc
-        n = acc["n"].clamp(min=1)
-        values = {"t_up": record["t_up"], "duration": record["duration"],
-                  "success": record["success"].to(n.dtype), "return": record["return"],
-                  "td_rms": (acc["td_sq"] / n).sqrt(), "value_mean": acc["value"] / n,
-                  "model_rms": (acc["model_sq"] / n).sqrt()}
-        for i in ended.nonzero().flatten().tolist():
+        values = dict(metrics)
+        if self.learner is not None:
+            n = acc["n"].clamp(min=1)
+            values.update(td_rms=(acc["td_sq"] / n).sqrt(), value_mean=acc["value"] / n,
+                          model_rms=(acc["model_sq"] / n).sqrt())
+        idx = ended.nonzero().flatten().tolist()
+        self.history.ensure(int(self.completed[idx].max()) if idx else 0)
+        cpu = {name: v.detach().cpu() for name, v in values.items()}
+        for i in idx:
             k = int(self.completed[i])
-            for name, v in values.items():
+            for name, v in cpu.items():
                 self.history[name][i, k] = float(v[i])
             self.completed[i] += 1
         for a in acc.values():
             a[ended] = 0
         for cb in self.learner_callbacks:
             cb(self, ended)
-        while self.reported < min(int(self.completed.min()), self.trials):
+        bound = int(self.completed.min()) if self.trials is None else min(
+            int(self.completed.min()), self.trials)
+        while self.reported < bound:
             k = self.reported
             self.reported += 1                      # a checkpoint taken in a callback is complete
             for cb in self.callbacks:
                 cb(self, k)
 
+    # ------------------------------------------------------------------ checkpoints
+    def _hooks(self) -> list:
+        hooks = (self.callbacks + self.learner_callbacks + self.step_callbacks
+                 + [cb for _, cb in self.interval_callbacks])
+        return [h for h in hooks if hasattr(h, "state_dict")]
+
     def state_dict(self) -> dict:
         """Everything needed to continue this run exactly (checkpoints)."""
-        return {"value": self.learner.value.state_dict(), "learner": self.learner.state_dict(),
-                "model": self.model.state_dict() if self.model.learns else None,
+        learns = self.model is not None and self.model.learns
+        return {"value": self.learner.value.state_dict() if self.learner is not None else None,
+                "learner": self.learner.state_dict() if self.learner is not None else None,
+                "model": self.model.state_dict() if learns else None,
+                "policy": (self.policy.state_dict() if hasattr(self.policy, "state_dict")
+                           else None),
                 "env": self.env.state_dict(),
                 "noise": self.noise.state_dict() if self.noise is not None else None,
-                "history": self.history.data, "completed": self.completed,
-                "reported": self.reported, "global_step": self.global_step,
-                "learner_steps": self.learner_steps, "wall_s": self.wall_s, "acc": self._acc,
-                "x_prev": self.x_prev,
-                "u_prev": self.u_prev, "has_prev": self.has_prev,
-                "reward": self._reward}
+                "history": self.history.data, "history_trials": self.history.trials,
+                "completed": self.completed, "reported": self.reported,
+                "global_step": self.global_step, "learner_steps": self.learner_steps,
+                "wall_s": self.elapsed, "acc": self._acc, "x_prev": self.x_prev,
+                "u_prev": self.u_prev, "has_prev": self.has_prev, "terminal": self.terminal,
+                "frozen": self.frozen, "diverged": self.diverged, "reward": self._reward,
+                "hooks": [h.state_dict() for h in self._hooks()]}
 
     def load_state_dict(self, state: dict) -> None:
         device = self.env.x.device
         to = lambda t: t.to(device) if isinstance(t, torch.Tensor) else t  # noqa: E731
-        self.learner.value.load_state_dict(state["value"])
-        self.learner.load_state_dict(state["learner"])
-        if self.model.learns:
+        if self.learner is not None:
+            self.learner.value.load_state_dict(state["value"])
+            self.learner.load_state_dict(state["learner"])
+        if self.model is not None and self.model.learns:
             self.model.load_state_dict(state["model"])
+        if state.get("policy") is not None:
+            self.policy.load_state_dict(state["policy"])
         self.env.load_state_dict(state["env"])
         if self.noise is not None:
             self.noise.load_state_dict({k: to(v) for k, v in state["noise"].items()})
+        saved_trials = state.get("history_trials", self.history.trials)
+        if self.trials is None:
+            self.history.ensure(saved_trials - 1)
         for name, saved in state["history"].items():     # a resumed run may run more trials
-            k = min(saved.shape[1], self.trials)
+            k = min(saved.shape[1], self.history.trials)
             self.history[name][:, :k] = saved[:, :k]
-        for key in ("completed", "reported", "global_step", "learner_steps", "wall_s"):
+        for key in ("reported", "global_step", "learner_steps", "wall_s"):
             setattr(self, key, state[key])
-        for key in ("x_prev", "u_prev", "has_prev"):
-            setattr(self, key, to(state[key]))
-        self._acc = {k: to(v) for k, v in state["acc"].items()}
-        self._reward = to(state["reward"])
+        self.completed = state["completed"].clone()
+        self.diverged = list(state.get("diverged", []))
+        for key in ("x_prev", "u_prev", "has_prev", "terminal", "frozen"):
+            if key in state:
+                setattr(self, key, to(state[key]).clone())
+        self._acc = {k: to(v).clone() for k, v in state["acc"].items()}
+        self._reward = to(state["reward"]).clone()
+        for hook, saved in zip(self._hooks(), state.get("hooks", [])):
+            hook.load_state_dict(saved)

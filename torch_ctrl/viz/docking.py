@@ -61,3 +61,37 @@ def trial_durations_figure(durations: list[list[float]]) -> plt.Figure:
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def value_functions_figure(value, trajectory, value_range: float, points: int = 61
+                           ) -> plt.Figure:
+    """The value function of each lateral axis (learners 0 and 1, simulation 0) over the
+    normalised errors, with the last successful trial (thesis figures 7.6-7.7).
+
+    ``trajectory`` is ``(T, 2 axes, 2)`` normalised ``(e_rtrans, de_rtrans/dt)`` or ``None``."""
+    import torch
+
+    g = torch.linspace(-value_range, value_range, points, dtype=torch.float64)
+    grid = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    x = grid.to(next(value.parameters()))[None].expand(value.population, -1, -1)
+    with torch.no_grad():
+        v = value(x)[..., 0].cpu().numpy()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    for a, ax in enumerate(axes):
+        im = ax.contourf(g.numpy(), g.numpy(), v[a].reshape(points, points).T, levels=30,
+                         cmap="viridis")
+        fig.colorbar(im, ax=ax, label="V")
+        ax.add_patch(plt.Rectangle((-1, -1), 2, 2, fill=False, ls="--", lw=0.8, color="w"))
+        if trajectory is not None and len(trajectory):
+            tr = trajectory[:, a].numpy()
+            ax.plot(tr[:, 0], tr[:, 1], color="r", lw=0.8, label="last successful trial")
+            ax.plot(*tr[0], "o", color="w", ms=5, label="start")
+            ax.plot(*tr[-1], "s", color="r", ms=5, label="end")
+            ax.legend(fontsize=7, loc="upper right")
+        ax.set_xlim(-value_range, value_range)
+        ax.set_ylim(-value_range, value_range)
+        ax.set_xlabel("e_rtrans / 0.3 m")
+        ax.set_ylabel("(de_rtrans/dt) / 0.03 m/s")
+        ax.set_title(f"{AXES[a]} axis value function (simulation 0)")
+    fig.tight_layout()
+    return fig

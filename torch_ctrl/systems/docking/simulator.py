@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import torch
 
+from torch_ctrl.errors import DivergenceError
 from torch_ctrl.systems.docking import dynamics, geometry
 from torch_ctrl.systems.docking.disturbance import PortMotion
 from torch_ctrl.systems.docking.navigation import AlphaBetaNavigation, input_gain
@@ -42,6 +43,7 @@ class Step(NamedTuple):
     plant_step: bool          # the plant advanced during this controller step
     errors: dict[str, torch.Tensor] | None  # lateral errors of this instant, before any
     # restart (clones, keys ``ERRORS``); ``None`` when the plant did not advance
+    crossed: torch.Tensor | None = None  # (P, 2) bool: which lateral axis crossed a bound
 
 
 ERRORS = ("e_real", "e_real_d", "e_p2p", "e_p2p_d", "e_rtrans", "e_rtrans_d", "force")
@@ -74,6 +76,7 @@ class DockingSim:
         self._noise = torch.empty(0)
         self._noise_at = 0
         self.reward_fn, self.penalty = REWARDS[p.reward]
+        self._no_axis = torch.zeros(population, 2, dtype=torch.bool, device=self.device)
         self.tick = 0            # controller steps done
         self.plant_tick = 0      # plant steps done
         self.time = 0.0          # simulated time, s (plant_tick * plant_dt)
@@ -104,7 +107,7 @@ class DockingSim:
         self.tick += 1
         no = torch.zeros(self.population, dtype=torch.bool, device=self.device)
         if self.tick % p.plant_every:
-            return Step(self.reward, no, no, False, None)
+            return Step(self.reward, no, no, False, None, self._no_axis)
         self.force = self._u_sum / p.plant_every
         self._u_sum.zero_()
         self.x = dynamics.rowwise(self.x, self._ad) + dynamics.rowwise(self.force, self._bd)
@@ -113,13 +116,15 @@ class DockingSim:
         self._f_sum += self.force
         w, w_d = self.motion(self.time)
         self._refresh_truth(w, w_d)
-        failed = no
+        failed, crossed = no, self._no_axis
         if self.plant_tick % p.sensor_every == 0:
             noise = self._draw_noise()
             self.nav.update(self.z + noise, self._f_sum / p.sensor_every)
             self._f_sum.zero_()
             self._observe()
-            failed = self.out_of_bounds()
+            crossed = self.axis_out_of_bounds()
+            failed = crossed.any(1)
+        self.check_finite()
         errors = self.lateral_errors()
         if bool(failed.any()):  # only at a sensor instant
             self._restart(failed, w, w_d, noise)
@@ -130,7 +135,7 @@ class DockingSim:
                                        self.trial_start)
         reward = (torch.where(failed[:, None], torch.full_like(self.reward, self.penalty),
                               self.reward) if bool(failed.any()) else self.reward)
-        return Step(reward, failed, succeeded, True, errors)
+        return Step(reward, failed, succeeded, True, errors, crossed)
 
     def lateral_errors(self) -> dict[str, torch.Tensor]:
         """Clones (P, 2) of the lateral errors now (true, navigated, R-trans) and the force."""
@@ -141,10 +146,50 @@ class DockingSim:
 
     def out_of_bounds(self) -> torch.Tensor:
         """(P,) bool: a navigated lateral error or rate (e_rtrans, e_p2p) is outside its bound."""
-        p = self.p
-        e = torch.cat([self.e[:, geometry.LATERAL], self.e_p2p], 1).abs().amax(1)
-        e_d = torch.cat([self.e_d[:, geometry.LATERAL], self.e_p2p_d], 1).abs().amax(1)
+        return self.axis_out_of_bounds().any(1)
+
+    def axis_out_of_bounds(self) -> torch.Tensor:
+        """(P, 2) bool: lateral axis (y, z) has its navigated ``e_rtrans``, ``e_p2p`` or a rate
+        outside its bound."""
+        p, lat = self.p, geometry.LATERAL
+        e = torch.maximum(self.e[:, lat].abs(), self.e_p2p.abs())
+        e_d = torch.maximum(self.e_d[:, lat].abs(), self.e_p2p_d.abs())
         return (e > p.error_bound) | (e_d > p.rate_bound)
+
+    def check_finite(self) -> None:
+        """Raise ``DivergenceError`` naming the simulation and the time if its plant or
+        navigation state is not finite (``NaN > bound`` is False: it would go on silently)."""
+        ok = (torch.isfinite(self.x).all(1) & torch.isfinite(self.nav.z).all(1)
+              & torch.isfinite(self.nav.z_d).all(1))
+        if not bool(ok.all()):
+            i = int((~ok).nonzero()[0])
+            raise DivergenceError(f"docking simulation {i} has a non-finite plant or navigation "
+                                  f"state at t={self.time:g} s")
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict:
+        """Everything that continues this simulation exactly (the rest is recomputed)."""
+        return {"x": self.x.clone(), "nav_z": self.nav.z.clone(), "nav_z_d": self.nav.z_d.clone(),
+                "noise": self._noise.clone(), "noise_at": self._noise_at,
+                "generators": [g.get_state() for g in self._gens], "tick": self.tick,
+                "plant_tick": self.plant_tick, "u_sum": self._u_sum.clone(),
+                "f_sum": self._f_sum.clone(), "force": self.force.clone(),
+                "trial_start": self.trial_start.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        dev = self.device
+        self.x = state["x"].to(dev).clone()
+        self.nav.z, self.nav.z_d = state["nav_z"].to(dev).clone(), state["nav_z_d"].to(dev).clone()
+        self._noise, self._noise_at = state["noise"].to(dev).clone(), state["noise_at"]
+        for g, s in zip(self._gens, state["generators"]):
+            g.set_state(s)
+        self.tick, self.plant_tick = state["tick"], state["plant_tick"]
+        self.time = self.plant_tick * self.p.plant_dt
+        self._u_sum, self._f_sum = state["u_sum"].to(dev).clone(), state["f_sum"].to(dev).clone()
+        self.force = state["force"].to(dev).clone()
+        self.trial_start = state["trial_start"].clone()
+        self._refresh_truth(*self.motion(self.time))
+        self._observe()
 
     # ------------------------------------------------------------------ internals
     def _refresh_truth(self, w: torch.Tensor, w_d: torch.Tensor) -> None:

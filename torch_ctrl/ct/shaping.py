@@ -1,0 +1,96 @@
+"""Shaping the start of a value-gradient controller (thesis 7.3's proposal: start as PD).
+
+The policy of eq. 3.20 is ``u = u_max s(z)`` with ``z = (1/c) (df/du)^T dV/dx``; section 7.3
+proposes to start it as the linear PD law the original controllers began with, by leaving out
+the sigmoid (a plain saturation, ``policy.squash=clip``) and shaping ``dV/dx`` as the PD control
+surface. ``fit_command`` does that for any approximator, NRBF or MLP alike: a least-squares fit
+of the value weights ``w`` so that ``z`` equals a target (the unsaturated PD law, in units of
+``u_max``) on a grid of states,
+
+    min_w  sum_x (z(x; w) - z_target(x))^2  +  lam sum_x V(x; w)^2;
+
+the saturation then gives the saturated PD law. (With the thesis's sigmoid the target is
+``s^{-1}`` of the PD command, which is steep near saturation and fitted less exactly.)
+
+solved by Levenberg-Marquardt with the Jacobian from ``torch.func`` (``dV/dx`` by autograd
+inside the residual, the Jacobian through it). The step is taken in its dual form,
+``dw = J^T (J J^T + mu I)^{-1} r``, which costs a solve of the size of the grid whatever the
+number of weights (an MLP's thousands). The small ``lam`` picks, among the value surfaces with
+that gradient along ``df/du``, one near zero: the command fixes ``V`` only along ``df/du``.
+The gain ``df/du`` is the design model's, constant over the grid (the docking's lateral error
+dynamics are linear).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch.func import functional_call, grad, jacrev
+
+from torch_ctrl.approximators import Approximator
+
+
+def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch.Tensor,
+                target: torch.Tensor, value_weight: float = 1e-4, iterations: int = 30) -> float:
+    """Fit a one-learner ``value`` (``population == 1``) in place so that the policy's
+    pre-squash command ``z = (1/c) (df/du)^T dV/dx`` equals ``target``; returns the largest
+    error of ``z`` on the grid.
+
+    Args:
+        value: the value approximator of one learner.
+        gain: ``df/du``, ``(n, m)``.
+        c: the action cost weight of eq. 3.19.
+        states: grid states ``(B, n)``.
+        target: target pre-squash commands ``(B, m)`` (``u / u_max`` before saturation).
+        value_weight: ``lam`` above.
+        iterations: Levenberg-Marquardt iterations at most (one suffices for an NRBF, whose
+            ``z`` is linear in its weights).
+    """
+    if value.population != 1:
+        raise ValueError(f"fit_command fits one learner, got population={value.population}")
+    names = [n for n, p in value.named_parameters() if p.requires_grad]
+    shapes = [p.shape for n, p in value.named_parameters() if p.requires_grad]
+    sizes = [s.numel() for s in shapes]
+    flat = torch.cat([p.detach().flatten() for n, p in value.named_parameters()
+                      if p.requires_grad])
+    scale = value_weight ** 0.5
+
+    def unflatten(w: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {n: t.view(s) for n, t, s in zip(names, torch.split(w, sizes), shapes)}
+
+    def values(w: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        return functional_call(value, unflatten(w), (x[None],))[0, :, 0]
+
+    def command(w: torch.Tensor) -> torch.Tensor:
+        grad_x = grad(lambda x: values(w, x).sum())(states)              # (B, n)
+        return grad_x @ gain / c
+
+    def residual(w: torch.Tensor) -> torch.Tensor:
+        return torch.cat([(command(w) - target).flatten(), scale * values(w, states)])
+
+    mu = 1e-3
+    r = residual(flat)
+    loss = float(r @ r)
+    for _ in range(iterations):
+        jac = jacrev(residual)(flat)                                      # (R, W)
+        gram = jac @ jac.T
+        eye = torch.eye(len(r), dtype=r.dtype, device=r.device)
+        while True:
+            step = jac.T @ torch.linalg.solve(gram + mu * eye, r)
+            trial = flat - step
+            r_trial = residual(trial)
+            new = float(r_trial @ r_trial)
+            if new < loss:
+                flat, r, mu = trial, r_trial, max(mu / 3, 1e-9)
+                break
+            mu *= 4
+            if mu > 1e8:
+                break
+        if mu > 1e8 or loss - new < 1e-12 * loss:
+            loss = min(loss, new)
+            break
+        loss = new
+    with torch.no_grad():
+        for (n, p), t in zip([(n, p) for n, p in value.named_parameters() if p.requires_grad],
+                             unflatten(flat).values()):
+            p.copy_(t)
+    return float((command(flat) - target).abs().max())

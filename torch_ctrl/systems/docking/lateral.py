@@ -1,0 +1,144 @@
+"""The two lateral docking loops as a population of learners (thesis 7.2; DESIGN 5.1).
+
+``LateralTrials`` puts one learner on each lateral axis of each simulation: learner ``j = 2 i + a``
+is axis ``a`` (0: y, 1: z) of simulation ``i`` (the ``2P`` layout). The range and attitude loops
+stay under the given PD array. A learner's state is a view of the navigation output, normalised
+by the bounds (thesis 7.2): ``(e_rtrans / e_max, de_rtrans/dt / r_max)`` of its axis, or, with
+``input_dim=4`` (eq. 7.1), also ``(e_p2p / e_max, de_p2p/dt / r_max)``. Its action is the lateral
+thrust of its axis as a fraction of ``thrust_max``, in ``[-1, 1]``.
+
+How trials end (``Transition``): when a simulation leaves its bounds (at a sensor instant), the
+learner of each axis that crossed is ``terminated`` with the reward's one-off penalty (7.4: -15,
+7.5/7.6: -25) and both learners of that simulation restart (the other one without a terminal
+update: it was not at fault). When a simulation has stayed inside for ``success_time`` its
+trial is closed (``ended``) and goes on from the same state: no restart, traces and noise go on.
+The trial metrics of each learner are those of its own axis (``TRIAL_METRICS``), sampled at every
+plant step from the true port-to-port error, its rate and the applied force.
+
+``LateralErrorModel`` is the known model of a learner: the continuous-time dynamics of its
+normalised errors under its normalised thrust, evaluated through the simulator's own ``f`` (so
+``df/du`` comes from autograd through the plant, DESIGN 2.2). The error ``e = guidance - chaser``
+falls under the chaser's acceleration: ``d(de/dt)/dt = -(y_dd)``; the guidance point's own motion
+(the disturbance) is not in the model, nor is the attitude's share of ``e_p2p``.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from torch_ctrl.classic.pd import PD
+from torch_ctrl.systems.docking import geometry
+from torch_ctrl.systems.docking.simulator import DockingSim, Step
+from torch_ctrl.systems.docking.trials import METRICS, IntervalStats
+from torch_ctrl.systems.transition import Transition
+
+TRIAL_METRICS = METRICS + ("success",)
+
+
+def axis_onehots(population: int, dtype: torch.dtype, device: torch.device
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One-hot rows (2P, 12), (2P, 12), (2P, 6) picking each learner's lateral position, its
+    rate and its force in the plant's state and input (learner ``2 i + a`` is axis ``a``)."""
+    axis = torch.arange(2 * population, device=device) % 2
+    lat = torch.arange(12, device=device)[geometry.LATERAL][axis]                    # 1 or 2
+    eye12 = torch.eye(12, dtype=dtype, device=device)
+    return eye12[lat], eye12[lat + 6], torch.eye(6, dtype=dtype, device=device)[lat]
+
+
+class LateralErrorModel:
+    """Known dynamics of the learners' normalised lateral errors, through the plant's ``f``."""
+
+    action_dim = 1
+    u_max = 1.0
+
+    def __init__(self, sim: DockingSim, input_dim: int = 2) -> None:
+        if input_dim not in (2, 4):
+            raise ValueError(f"input_dim must be 2 or 4, got {input_dim}")
+        self.sim, self.state_dim = sim, input_dim
+        self.periodic = (False,) * input_dim
+        self.state_low, self.state_high = [-1.0] * input_dim, [1.0] * input_dim
+        p = sim.p
+        self.error_bound, self.rate_bound, self.thrust = p.error_bound, p.rate_bound, p.thrust_max
+        self._pos, self._vel, self._force = axis_onehots(sim.population, sim.dtype, sim.device)
+
+    def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``dx/dt`` (2P, n) of the normalised errors ``x`` (2P, n) under thrust ``u`` (2P, 1)."""
+        e, e_d = x[:, 0] * self.error_bound, x[:, 1] * self.rate_bound
+        state = -e[:, None] * self._pos - e_d[:, None] * self._vel        # chaser vs guidance
+        force = (u[:, 0] * self.thrust)[:, None] * self._force
+        xd = self.sim.f(state, force)
+        e_dd = -(xd * self._vel).sum(1)
+        rate = x[:, 1] * (self.rate_bound / self.error_bound)
+        accel = e_dd / self.rate_bound
+        parts = [rate, accel]
+        if self.state_dim == 4:
+            parts += [x[:, 3] * (self.rate_bound / self.error_bound), accel]
+        return torch.stack(parts, 1)
+
+
+class LateralTrials:
+    """Population environment of the lateral learners (module docstring).
+
+    Args:
+        sim: the docking simulator (``P`` simulations).
+        loops: the PD array of all six loops; its lateral commands are replaced by the learners'.
+        input_dim: 2 (thesis 7.2) or 4 (eq. 7.1).
+    """
+
+    metrics = TRIAL_METRICS
+
+    def __init__(self, sim: DockingSim, loops: PD, input_dim: int = 2) -> None:
+        if input_dim not in (2, 4):
+            raise ValueError(f"input_dim must be 2 or 4, got {input_dim}")
+        self.sim, self.loops, self.input_dim = sim, loops, input_dim
+        self.P = 2 * sim.population
+        self.dt = sim.p.controller_dt
+        self.dtype, self.device = sim.dtype, sim.device
+        self.trial = IntervalStats(self.P, sim.dtype, sim.device)
+        self.last: Step | None = None
+
+    @property
+    def x(self) -> torch.Tensor:
+        """Learner states (2P, input_dim): the normalised navigated errors of each axis."""
+        sim, p, lat = self.sim, self.sim.p, geometry.LATERAL
+        parts = [sim.e[:, lat] / p.error_bound, sim.e_d[:, lat] / p.rate_bound]
+        if self.input_dim == 4:
+            parts += [sim.e_p2p / p.error_bound, sim.e_p2p_d / p.rate_bound]
+        return torch.stack(parts, -1).reshape(self.P, self.input_dim)
+
+    @property
+    def time(self) -> float:
+        return self.sim.time
+
+    def step(self, u: torch.Tensor, active: torch.Tensor | None = None) -> Transition:
+        """Apply the learners' thrust fractions ``u`` (2P, 1) for one controller step (every
+        learner steps: the plant clock is shared, ``active`` is not used)."""
+        sim, n = self.sim, self.sim.population
+        cmd = self.loops.act(sim.e, sim.e_d)
+        cmd = torch.cat([cmd[:, :1], u.reshape(n, 2) * sim.p.thrust_max, cmd[:, 3:]], 1)
+        step = self.last = sim.step(cmd)
+        failed = step.failed.repeat_interleave(2)
+        ended = (step.failed | step.succeeded).repeat_interleave(2)
+        terminated = step.crossed.reshape(self.P)
+        reward = torch.where(terminated, torch.full_like(sim.reward.reshape(self.P), sim.penalty),
+                             sim.reward.reshape(self.P))
+        if step.plant_step:
+            err = step.errors
+            self.trial.add(err["e_real"].reshape(self.P, 1), err["e_real_d"].reshape(self.P, 1),
+                           err["force"].reshape(self.P, 1), sim.p.plant_dt)
+        metrics: dict[str, torch.Tensor] = {}
+        if bool(ended.any()):
+            metrics = dict(self.trial.values())
+            metrics["success"] = (~failed).to(self.dtype)
+            metrics = {k: v.clone() for k, v in metrics.items()}
+            self.trial.clear(ended)
+        return Transition(reward, ended, terminated, failed, metrics)
+
+    def state_dict(self) -> dict:
+        return {"sim": self.sim.state_dict(),
+                "trial": {k: v.clone() for k, v in vars(self.trial).items()}}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.sim.load_state_dict(state["sim"])
+        for k, v in state["trial"].items():
+            setattr(self.trial, k, v.to(self.device).clone())

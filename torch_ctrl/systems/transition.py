@@ -1,0 +1,25 @@
+"""What one environment step tells the trainer: how a trial ended, not only that it did.
+
+``terminated`` is the MDP's own end (a failure with a one-off penalty: the learner bootstraps
+from zero, ``delta = (R - V(x)) / dt``, then restarts); ``restarted`` says which learners start
+over, separately from the end kind (a pendulum trial's time limit restarts without a terminal
+update; a docking trial that succeeds at 400 s is only a record boundary: no restart, the state,
+traces and noise go on). ``metrics`` are the environment's own per-trial results, named by it
+(``env.metrics``), valid where ``ended`` (CONVENTIONS: how a trial ends).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+
+class Transition(NamedTuple):
+    """Result of one step of a population environment (all masks ``(P,)`` bool)."""
+
+    reward: torch.Tensor        # (P,) reward rate of the step; the one-off penalty where terminated
+    ended: torch.Tensor         # a trial closed at this step: ``metrics`` are valid there
+    terminated: torch.Tensor    # failure: the reward is a one-off penalty, learned then restarted
+    restarted: torch.Tensor     # the learner starts over: ``env.x`` holds its new start state
+    metrics: dict[str, torch.Tensor]  # the environment's trial metrics, each (P,)
