@@ -1,13 +1,24 @@
-"""Configuration helpers shared by every experiment.
+"""Configuration helpers shared by every experiment: one rule set for values, and the record of
+which keys a task reads.
 
 Range checks that types cannot express run right after Hydra composes the config and before
-anything is built (DESIGN section 4). Each failure names the offending key.
+anything is built (DESIGN section 4). Each failure names the offending key. One rule holds for
+every value read through ``require`` (and so through every ``require_*`` helper): NaN and
+infinities are refused, in lists too, and a boolean is accepted only by a key documented as
+``true or false`` (YAML's ``true`` is Python's ``1``; without this rule ``seed=true`` would be
+seed 1). ``is_finite_number`` is the one "is a finite number" predicate.
+
+Every key a task's ``validate`` reads goes through ``select``; inside ``track_reads()`` those keys
+are recorded, so ``experiments.validate`` can refuse the keys no task reads (an appended ``+key``,
+a group the task does not use).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 import torch
@@ -15,82 +26,181 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from torch_ctrl.errors import ConfigError
 
+BOOLEAN = "true or false"   # the documented domain of every boolean key
+
+_reads: contextvars.ContextVar[set[str] | None] = contextvars.ContextVar("reads", default=None)
+
+
+@contextlib.contextmanager
+def track_reads() -> Iterator[set[str]]:
+    """Record the dotted keys ``select`` reads inside the block (yields the growing set)."""
+    keys: set[str] = set()
+    token = _reads.set(keys)
+    try:
+        yield keys
+    finally:
+        _reads.reset(token)
+
+
+def is_finite_number(value: Any) -> bool:
+    """``value`` is a real number (``int`` or ``float``), not a boolean, not NaN, not infinite."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
+def is_integer(value: Any) -> bool:
+    """``value`` is an ``int`` and not a boolean."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
 
 def select(cfg: DictConfig, key: str) -> Any:
-    """Value at dotted ``key`` (``None`` when absent); ``ConfigError`` if it cannot be resolved."""
+    """Value at dotted ``key`` (``None`` when absent); ``ConfigError`` if it cannot be resolved.
+    The key counts as read (``track_reads``)."""
+    reads = _reads.get()
+    if reads is not None:
+        reads.add(key)
     try:
         return OmegaConf.select(cfg, key, throw_on_missing=True)
     except Exception as exc:  # omegaconf raises several kinds; all mean "cannot read this key"
         raise ConfigError(f"{key}: {exc}") from exc
 
 
+def _refused(value: Any, booleans: bool) -> bool:
+    """The shared rule: NaN, infinities and (unless ``booleans``) booleans, at any depth."""
+    if isinstance(value, bool):
+        return not booleans
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, (list, tuple, ListConfig)):
+        return any(_refused(v, booleans) for v in value)
+    if isinstance(value, (Mapping, DictConfig)):
+        return any(_refused(v, booleans) for v in value.values())
+    return False
+
+
 def require(cfg: DictConfig, key: str, test: Callable[[Any], bool], what: str) -> Any:
-    """Return ``cfg.key`` after checking ``test(value)``; raise ``ConfigError`` naming the key."""
+    """Return ``cfg.key`` after checking ``test(value)``; raise ``ConfigError`` naming the key.
+
+    ``what`` is the key's documented domain, used in the message. NaN and infinities always fail;
+    booleans fail unless ``what`` starts with ``true or false`` (``BOOLEAN``).
+    """
     value = select(cfg, key)
     if value is None:
         raise ConfigError(f"{key} is required ({what})")
     try:
-        ok = bool(test(value))
+        ok = not _refused(value, what.startswith(BOOLEAN)) and bool(test(value))
     except (TypeError, ValueError):
         ok = False
     if not ok:
-        raise ConfigError(f"{key}={value!r} is invalid: must be {what}")
+        raise ConfigError(f"{key}={_show(value)} is invalid: must be {what}")
     return value
 
 
-def _finite_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+def _show(value: Any) -> str:
+    if isinstance(value, (ListConfig, DictConfig)):
+        value = OmegaConf.to_container(value)
+    return repr(value)
+
+
+def _interval(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
+    low = (f"({gt}" if gt is not None else f"[{ge}") if gt is not None or ge is not None else None
+    high = (f"{lt})" if lt is not None else f"{le}]") if lt is not None or le is not None else None
+    if low and high:
+        return f" in {low}, {high}"
+    if low:
+        return f" > {gt}" if gt is not None else f" >= {ge}"
+    if high:
+        return f" < {lt}" if lt is not None else f" <= {le}"
+    return ""
+
+
+def in_range(value: Any, gt: float | None = None, ge: float | None = None,
+             lt: float | None = None, le: float | None = None, integer: bool = False) -> bool:
+    """``value`` is a finite number (an integer if ``integer``) inside the given bounds."""
+    if not (is_integer(value) if integer else is_finite_number(value)):
+        return False
+    return ((gt is None or value > gt) and (ge is None or value >= ge)
+            and (lt is None or value < lt) and (le is None or value <= le))
+
+
+def domain(gt: float | None = None, ge: float | None = None, lt: float | None = None,
+           le: float | None = None, integer: bool = False) -> str:
+    """The words for the domain ``in_range`` checks, for example ``a finite number in (0, 2)``."""
+    return ("an integer" if integer else "a finite number") + _interval(gt, ge, lt, le)
+
+
+def require_number(cfg: DictConfig, key: str, gt: float | None = None, ge: float | None = None,
+                   lt: float | None = None, le: float | None = None) -> float:
+    """``cfg.key`` must be a finite number inside the given bounds."""
+    return require(cfg, key, lambda v: in_range(v, gt, ge, lt, le), domain(gt, ge, lt, le))
+
+
+def require_int(cfg: DictConfig, key: str, ge: float | None = None, lt: float | None = None,
+                what: str = "") -> int:
+    """``cfg.key`` must be an integer ``>= ge`` (and ``< lt``); ``what`` explains the bound."""
+    return require(cfg, key, lambda v: in_range(v, ge=ge, lt=lt, integer=True),
+                   domain(ge=ge, lt=lt, integer=True) + (f" ({what})" if what else ""))
 
 
 def require_positive(cfg: DictConfig, key: str) -> float:
     """``cfg.key`` must be a finite number > 0."""
-    return require(cfg, key, lambda v: _finite_number(v) and v > 0, "a finite number > 0")
+    return require_number(cfg, key, gt=0)
 
 
 def require_nonnegative(cfg: DictConfig, key: str) -> float:
     """``cfg.key`` must be a finite number >= 0."""
-    return require(cfg, key, lambda v: _finite_number(v) and v >= 0, "a finite number >= 0")
+    return require_number(cfg, key, ge=0)
 
 
 def require_positive_int(cfg: DictConfig, key: str) -> int:
     """``cfg.key`` must be an integer >= 1."""
-    return require(cfg, key, lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
-                   "an integer >= 1")
+    return require_int(cfg, key, ge=1)
 
 
 def require_bool(cfg: DictConfig, key: str) -> bool:
     """``cfg.key`` must be ``true`` or ``false``."""
-    return require(cfg, key, lambda v: isinstance(v, bool), "true or false")
+    return require(cfg, key, lambda v: isinstance(v, bool), BOOLEAN)
 
 
 def require_choice(cfg: DictConfig, key: str, choices: tuple[str, ...]) -> str:
     """``cfg.key`` must be one of ``choices``."""
-    return require(cfg, key, lambda v: v in choices, f"one of {list(choices)}")
+    return require(cfg, key, lambda v: isinstance(v, str) and v in choices,
+                   f"one of {list(choices)}")
 
 
 def require_positive_list(cfg: DictConfig, key: str, length: int | None = None,
                           integer: bool = False) -> list:
-    """``cfg.key`` must be a list of positive numbers (of ``length`` items, if given)."""
+    """``cfg.key`` must be a non-empty list of positive numbers (of ``length`` items, if given)."""
     def ok(v: Any) -> bool:
-        if not isinstance(v, (list, tuple, ListConfig)):
+        if not isinstance(v, (list, tuple, ListConfig)) or len(v) == 0:
             return False
         if length is not None and len(v) != length:
             return False
-        return all(_finite_number(x) and x > 0 and (not integer or isinstance(x, int)) for x in v)
+        return all(in_range(x, gt=0, integer=integer) for x in v)
     kind = "integers" if integer else "numbers"
     n = f"{length} " if length is not None else ""
     return list(require(cfg, key, ok, f"a list of {n}positive {kind}"))
 
 
+def require_number_or_list(cfg: DictConfig, key: str, length: int, gt: float | None = None,
+                           ge: float | None = None) -> float | list:
+    """``cfg.key`` must be a finite number, or a list of ``length`` of them, inside the bounds."""
+    def ok(v: Any) -> bool:
+        if isinstance(v, (list, tuple, ListConfig)):
+            return len(v) == length and all(in_range(x, gt, ge) for x in v)
+        return in_range(v, gt, ge)
+    words = domain(gt, ge)
+    return require(cfg, key, ok, f"{words}, or a list of {length} of them")
+
+
 def check_common(cfg: DictConfig) -> None:
     """Top-level keys every experiment shares: ``seed``, ``population``, ``trials``, ``device``,
-    ``dtype``."""
-    require(cfg, "seed", lambda v: isinstance(v, int) and v >= 0, "an integer >= 0")
+    ``dtype``, ``threads``."""
+    require_int(cfg, "seed", ge=0)
     require_positive_int(cfg, "population")
     require_positive_int(cfg, "trials")
     require_choice(cfg, "dtype", ("float32", "float64"))
-    require(cfg, "threads", lambda v: isinstance(v, int) and v >= 0,
-            "an integer >= 0 (0: torch's default)")
+    require_int(cfg, "threads", ge=0, what="0: torch's default")
     device = require(cfg, "device", lambda v: isinstance(v, str), "a torch device string")
     try:
         dev = torch.device(device)
@@ -101,6 +211,28 @@ def check_common(cfg: DictConfig) -> None:
     if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
         raise ConfigError(f"device={device!r}: this machine has {torch.cuda.device_count()} "
                           f"CUDA device(s)")
+
+
+def leaves(cfg: DictConfig | Mapping, prefix: str = "") -> dict[str, Any]:
+    """``{"a.b": value}`` of every non-null leaf (lists are leaves), interpolations unresolved;
+    Hydra's own ``hydra`` node is left out."""
+    if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.to_container(cfg, resolve=False)
+    out: dict[str, Any] = {}
+    for k, v in cfg.items():
+        if not prefix and k == "hydra":
+            continue
+        if isinstance(v, Mapping):
+            out.update(leaves(v, f"{prefix}{k}."))
+        elif v is not None:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def is_read(key: str, reads: set[str]) -> bool:
+    """``key`` or one of its parents is in ``reads``."""
+    parts = key.split(".")
+    return any(".".join(parts[:i]) in reads for i in range(1, len(parts) + 1))
 
 
 def torch_dtype(cfg: DictConfig) -> torch.dtype:

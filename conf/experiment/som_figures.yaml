@@ -9,6 +9,9 @@ task: som_figures
 population: 1
 trials: 1            # unused: a figure run has no trials
 dtype: float64
+logger:
+  checkpoint_every: 0  # a figure run writes no checkpoints ...
+  progress_every: 0    # ... and no progress lines
 
 som_figures:
   source: pendulum   # visited states and values: pendulum (a thesis learner's last trial) | synthetic

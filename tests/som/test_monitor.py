@@ -4,6 +4,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from torch_ctrl.logging import RunLogger
+from torch_ctrl.viz.som import projection_figure
 from torch_ctrl.som.monitor import SOMMonitor, wrap_periodic
 from torch_ctrl.som.settings import SOMSettings
 from torch_ctrl.som.sources import swing_up_value, synthetic_swing_up
@@ -13,7 +14,8 @@ def test_monitor_fits_every_k_trials_and_logs_figure_embedding_and_scalars(tmp_p
     visited = synthetic_swing_up(600)
     logger = RunLogger(tmp_path, tensorboard=True)
     monitor = SOMMonitor(logger, SOMSettings(epochs=5), rows=3, cols=4, every=2,
-                         value=swing_up_value, periodic=(True, False), max_samples=250)
+                         value=swing_up_value, periodic=(True, False), max_samples=250,
+                         draw=projection_figure)
     trainer = SimpleNamespace(trajectory=[], completed=torch.zeros(2, dtype=torch.long))
     for part in visited.states.chunk(4):                  # four "trials" of a population of 2
         trainer.trajectory += [(torch.stack([x, -x]), torch.zeros(2, 1)) for x in part]

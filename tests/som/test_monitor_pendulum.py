@@ -6,6 +6,7 @@ from hydra import compose, initialize_config_dir
 
 from torch_ctrl.experiments.pendulum import build_run
 from torch_ctrl.logging import RunLogger
+from torch_ctrl.viz.som import projection_figure
 from torch_ctrl.som.monitor import SOMMonitor, approximator_value
 from torch_ctrl.som.settings import SOMSettings
 
@@ -21,7 +22,8 @@ def test_monitor_on_a_pendulum_run(tmp_path):
     trainer.record_trajectory = True
     monitor = SOMMonitor(logger, SOMSettings(epochs=5), rows=2, cols=4, every=1,
                          value=approximator_value(trainer.learner.value, learner=1),
-                         periodic=trainer.env.system.periodic, learner=1)
+                         periodic=trainer.env.system.periodic, learner=1,
+                         draw=projection_figure)
     trainer.learner_callbacks.append(monitor)
     trainer.run()
     assert [h["trial"] for h in monitor.history] == [1, 2]

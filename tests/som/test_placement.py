@@ -11,7 +11,8 @@ from torch_ctrl.approximators.scattered_nrbf import ScatteredNRBF
 from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments.pendulum import build_run
-from torch_ctrl.som.placement import SOMPlacement, callbacks_for, embed, unembed, validate
+from torch_ctrl.experiments._som_build import placement_callbacks
+from torch_ctrl.som.placement import SOMPlacement, embed, unembed, validate
 from torch_ctrl.som.settings import SOMSettings
 
 LOW, HIGH = [-math.pi, -4.0], [math.pi, 4.0]
@@ -152,10 +153,10 @@ def test_pendulum_run_population_contract():
     assert not torch.allclose(batch.learner.value.centres[0], batch.learner.value.centres[1])
 
 
-def test_callbacks_for_the_grid_nrbf_is_empty():
+def test_placement_callbacks_for_the_grid_nrbf_is_empty():
     cfg = make_cfg("trials=1", "population=1")
     trainer, _ = build_run(cfg)
-    assert callbacks_for(cfg, trainer) == [] and not trainer.record_trajectory
+    assert placement_callbacks(cfg, trainer) == [] and not trainer.record_trajectory
 
 
 @pytest.mark.parametrize("override,key", [

@@ -10,11 +10,12 @@ from collections.abc import Sequence
 
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, ListConfig
 
 from torch_ctrl.approximators import Approximator
-from torch_ctrl.config import (require, require_bool, require_choice, require_positive,
-                               require_positive_list, select)
+from torch_ctrl.config import (domain, in_range, require, require_bool, require_choice,
+                               require_nonnegative, require_number, require_number_or_list,
+                               require_positive, require_positive_list, select)
 from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
@@ -25,6 +26,8 @@ from torch_ctrl.som import placement
 
 APPROXIMATORS = ("torch_ctrl.approximators.NRBF", "torch_ctrl.approximators.MLP",
                  "torch_ctrl.approximators.scattered_nrbf.ScatteredNRBF")
+NORMALISE = ("none", "vario_eta")
+DISCRETISATIONS = ("euler", "unit")
 
 
 def generators(seed: int, population: int) -> list[torch.Generator]:
@@ -33,7 +36,8 @@ def generators(seed: int, population: int) -> list[torch.Generator]:
 
 
 def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
-    """Checks of an approximator group at ``key`` for an input of ``in_dim`` dimensions."""
+    """Checks of an approximator group at ``key`` for an input of ``in_dim`` dimensions,
+    including the learner defaults of its ``learning`` node (read through ``learner.*``)."""
     target = require(cfg, f"{key}._target_", lambda v: v in APPROXIMATORS,
                      f"one of {list(APPROXIMATORS)}")
     if target.endswith("ScatteredNRBF"):
@@ -42,28 +46,30 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
         placement.validate(cfg, key)
     elif target.endswith("NRBF"):
         require_positive_list(cfg, f"{key}.counts", length=in_dim, integer=True)
-        w = require(cfg, f"{key}.width", lambda v: v is not None, "a number or a list")
-        if isinstance(w, (int, float)):
-            require_positive(cfg, f"{key}.width")
-        else:
-            require_positive_list(cfg, f"{key}.width", length=in_dim)
-        require(cfg, f"{key}.init_scale", lambda v: v >= 0, "a number >= 0")
+        require_number_or_list(cfg, f"{key}.width", length=in_dim, gt=0)
+        require_nonnegative(cfg, f"{key}.init_scale")
     else:
         require_positive_list(cfg, f"{key}.hidden", integer=True)
         require_choice(cfg, f"{key}.output_init", ("zero", "uniform"))
         require_positive(cfg, f"{key}.output_scale")
-        if select(cfg, f"{key}.skip") is not None:
-            require_bool(cfg, f"{key}.skip")
+        require_bool(cfg, f"{key}.skip")
+    if select(cfg, f"{key}.learning") is not None:
+        require_nonnegative(cfg, f"{key}.learning.eta_v")
+        require_choice(cfg, f"{key}.learning.normalise", NORMALISE)
 
 
 def validate_model(cfg: DictConfig, state_dim: int, action_dim: int) -> None:
-    """Checks of the ``model`` group: ``known``, ``full`` (over (x, u)) or ``affine``."""
+    """Checks of the ``model`` group: ``known``, ``full`` (over (x, u)) or ``affine``, and the
+    noise default of its ``exploration`` node (read through ``policy.exploration``)."""
     kind = require_choice(cfg, "model.kind", ("known", "full", "affine"))
+    if select(cfg, "model.exploration") is not None:
+        require_choice(cfg, "model.exploration.discretisation", DISCRETISATIONS)
     if kind == "known":
         return
-    require(cfg, "model.eta_m", lambda v: v >= 0, "a number >= 0")
+    require_nonnegative(cfg, "model.eta_m")
     require_choice(cfg, "model.rule", ("lms", "nlms"))
-    require(cfg, "model.nlms_step", lambda v: 0 < v < 2, "a number in (0, 2) (NLMS stability)")
+    require(cfg, "model.nlms_step", lambda v: in_range(v, gt=0, lt=2),
+            domain(gt=0, lt=2) + " (NLMS stability)")
     validate_approximator(cfg, "model.network",
                           in_dim=state_dim + action_dim if kind == "full" else state_dim)
 
@@ -75,29 +81,25 @@ def validate_learner(cfg: DictConfig) -> None:
     if kappa > tau_v:
         raise ConfigError(f"learner.kappa={kappa} is invalid: the thesis requires "
                           f"0 < kappa <= learner.tau_v={tau_v}")
-    eta = require(cfg, "learner.eta_v", lambda v: v is not None, "a number or a list")
-    if isinstance(eta, (int, float)):
-        require(cfg, "learner.eta_v", lambda v: v >= 0, "a number >= 0")
-    else:
-        values = require(cfg, "learner.eta_v",
-                         lambda v: all(isinstance(e, (int, float)) and e >= 0 for e in v),
-                         "a list of numbers >= 0")
-        if len(values) != cfg.population:
-            raise ConfigError(f"learner.eta_v has {len(values)} entries but population="
-                              f"{cfg.population}: give one per learner or a single number")
+    eta = require(cfg, "learner.eta_v", lambda v: in_range(v, ge=0) or (
+        isinstance(v, ListConfig) and len(v) > 0 and all(in_range(e, ge=0) for e in v)),
+        "a finite number >= 0, or a list of them (one per learner)")
+    if isinstance(eta, ListConfig) and len(eta) != cfg.population:
+        raise ConfigError(f"learner.eta_v has {len(eta)} entries but population="
+                          f"{cfg.population}: give one per learner or a single number")
     require_choice(cfg, "learner.integrator", ("euler", "exact"))
     for key in ("learner.early_stop", "learner.test_trial", "policy.exploration.enabled"):
         require_bool(cfg, key)
-    require_choice(cfg, "learner.normalise", ("none", "vario_eta"))
-    require(cfg, "learner.vario_decay", lambda v: 0 < v < 1, "a number in (0, 1)")
+    require_choice(cfg, "learner.normalise", NORMALISE)
+    require_number(cfg, "learner.vario_decay", gt=0, lt=1)
     require_positive(cfg, "policy.c")
     ex = "policy.exploration"
     require_positive(cfg, f"{ex}.tau_n")
-    require(cfg, f"{ex}.sigma_0", lambda v: v >= 0, "a number >= 0")
-    v0 = require(cfg, f"{ex}.v0", lambda v: isinstance(v, (int, float)), "a number")
-    require(cfg, f"{ex}.v1", lambda v: v > v0, f"a number > {ex}.v0={v0}")
+    require_nonnegative(cfg, f"{ex}.sigma_0")
+    v0 = require_number(cfg, f"{ex}.v0")
+    require(cfg, f"{ex}.v1", lambda v: in_range(v, gt=v0), f"a finite number > {ex}.v0={v0}")
     require_choice(cfg, f"{ex}.schedule", ("value", "linear_decay"))
-    require_choice(cfg, f"{ex}.discretisation", ("euler", "unit"))
+    require_choice(cfg, f"{ex}.discretisation", DISCRETISATIONS)
 
 
 def build_approximator(node: DictConfig, population: int, low: Sequence[float],

@@ -14,32 +14,35 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import (flatten, require, require_bool, require_choice,
-                               require_nonnegative, require_positive, require_positive_int,
-                               torch_dtype)
+from torch_ctrl.config import (flatten, require_bool, require_choice, require_int,
+                               require_nonnegative, require_number, require_positive,
+                               require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
+from torch_ctrl.experiments import _som_build as som_build
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
-from torch_ctrl.som import placement
 from torch_ctrl.som import settings as som_settings
-from torch_ctrl.som.monitor import SOMMonitor, approximator_value
+from torch_ctrl.som.monitor import SOMMonitor
 from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz import pendulum as viz
 
+# the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
+USES = ("env", "approximator", "model", "policy", "learner", "init", "logger", "monitor", "resume")
 # config keys that may differ between a checkpoint and the run that resumes it
 RESUMABLE = ("trials", "resume", "logger.")
 
 
 def validate(cfg: DictConfig) -> None:
     """Range checks of every pendulum key; each failure names its key."""
+    require_choice(cfg, "env.name", ("pendulum",))
     for key in ("mass", "length", "gravity", "u_max", "omega_max", "dt", "trial_time",
                 "over_rotation", "up_angle", "success_time"):
         require_positive(cfg, f"env.{key}")
     require_nonnegative(cfg, "env.friction")
     require_nonnegative(cfg, "env.penalty_time")
-    require(cfg, "env.penalty_reward", lambda v: isinstance(v, (int, float)), "a number")
+    require_number(cfg, "env.penalty_reward")
     require_positive_int(cfg, "env.substeps")
     require_choice(cfg, "env.start", ("fixed", "random"))
     build.validate_approximator(cfg, "approximator", in_dim=2)
@@ -47,14 +50,14 @@ def validate(cfg: DictConfig) -> None:
     require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
     for key in ("checkpoint_every", "progress_every"):
-        require(cfg, f"logger.{key}", lambda v: isinstance(v, int) and not isinstance(v, bool)
-                and v >= 0, "an integer >= 0")
+        require_int(cfg, f"logger.{key}", ge=0)
     for key in ("tensorboard", "figures"):
         require_bool(cfg, f"logger.{key}")
-    if cfg.get("monitor") is not None:
+    if select(cfg, "monitor") is not None:
         validate_monitor(cfg)
-    if cfg.get("resume") is not None and not Path(cfg.resume).is_file():
-        raise ConfigError(f"resume={cfg.resume!r}: no such checkpoint file")
+    resume = select(cfg, "resume")
+    if resume is not None and not (isinstance(resume, str) and Path(resume).is_file()):
+        raise ConfigError(f"resume={resume!r}: no such checkpoint file")
 
 
 def validate_monitor(cfg: DictConfig) -> None:
@@ -64,18 +67,13 @@ def validate_monitor(cfg: DictConfig) -> None:
     for key in ("rows", "cols", "every", "max_samples"):
         require_positive_int(cfg, f"monitor.{key}")
     require_bool(cfg, "monitor.include_value")
-    require(cfg, "monitor.learner", lambda v: isinstance(v, int) and 0 <= v < cfg.population,
-            f"a learner index in [0, population={cfg.population})")
+    require_int(cfg, "monitor.learner", ge=0, lt=cfg.population,
+                what="a learner index of the population")
 
 
 def build_monitor(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer) -> SOMMonitor:
     """The SOM monitor callback of ``monitor=som`` (thesis section 4.3-4.4)."""
-    m = cfg.monitor
-    value = approximator_value(trainer.learner.value, m.learner)
-    return SOMMonitor(logger, som_settings.validate(cfg, "monitor.map"), m.rows, m.cols,
-                      m.every, value, periodic=Pendulum.periodic, learner=m.learner,
-                      include_value=m.include_value, max_samples=m.max_samples,
-                      seed=cfg.seed + m.learner)
+    return som_build.build_monitor(cfg, logger, trainer, Pendulum.periodic)
 
 
 def system_from(cfg: DictConfig) -> tuple[Pendulum, TrialSpec]:
@@ -107,7 +105,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
                         early_stop=cfg.learner.early_stop, callbacks=callbacks,
                         record_trajectory=record_trajectory)
-    trainer.learner_callbacks += placement.callbacks_for(cfg, trainer)  # approximator=nrbf_som
+    trainer.learner_callbacks += som_build.placement_callbacks(cfg, trainer)  # approximator=nrbf_som
     return trainer, gens
 
 

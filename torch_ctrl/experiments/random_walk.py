@@ -9,14 +9,14 @@ learners on the same seeds for ``cfg.trials`` episodes. Prediction learners are 
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from torch_ctrl.config import flatten, require, torch_dtype
+from torch_ctrl.config import (flatten, require, require_bool, require_choice, require_int,
+                               require_number, require_positive, require_positive_int, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -30,12 +30,8 @@ from torch_ctrl.tabular.uniforms import PerLearnerUniforms
 from torch_ctrl.viz.tabular import greedy_optimal_figure, rms_error_figure
 
 
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _unit(v) -> bool:
-    return _number(v) and 0.0 <= v <= 1.0
+# the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
+USES = ("env", "learner", "compare", "logger", "rms_tolerance")
 
 
 def learner_specs(cfg: DictConfig) -> dict[str, DictConfig]:
@@ -47,14 +43,15 @@ def learner_specs(cfg: DictConfig) -> dict[str, DictConfig]:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Range checks on ``env``, ``learner`` and ``compare.*``, each error naming its key."""
-    n = require(cfg, "env.n_states", lambda v: isinstance(v, int) and not isinstance(v, bool)
-                and v >= 1, "an integer >= 1")
+    """Range checks on ``env``, ``learner``, ``compare.*`` and ``logger``, each error naming its
+    key."""
+    require_choice(cfg, "env.name", ("random_walk",))
+    n = require_positive_int(cfg, "env.n_states")
     inner = state_names(n)[1:-1]
     require(cfg, "env.start", lambda v: v in inner, f"a non-terminal state, one of {list(inner)}")
-    require(cfg, "rms_tolerance", lambda v: _number(v) and v > 0, "a number > 0")
+    require_positive(cfg, "rms_tolerance")
     for key in ("env.left_reward", "env.right_reward"):
-        require(cfg, key, _number, "a finite number")
+        require_number(cfg, key)
     names: dict[str, str] = {}
     for path in learner_specs(cfg):
         name = require(cfg, f"{path}.name", lambda v: isinstance(v, str) and v != "",
@@ -62,14 +59,17 @@ def validate(cfg: DictConfig) -> None:
         if name in names:
             raise ConfigError(f"{path}.name={name!r} is invalid: {names[name]} has the same name")
         names[name] = path
-        algorithm = require(cfg, f"{path}.algorithm", lambda v: v in ALGORITHMS,
-                            f"one of {list(ALGORITHMS)}")
-        require(cfg, f"{path}.alpha", lambda v: _number(v) and 0.0 < v <= 1.0,
-                "a number in (0, 1]")
-        require(cfg, f"{path}.gamma", _unit, "a number in [0, 1]")
-        require(cfg, f"{path}.lam", _unit, "a number in [0, 1]")
+        algorithm = require_choice(cfg, f"{path}.algorithm", tuple(ALGORITHMS))
+        require_number(cfg, f"{path}.alpha", gt=0, le=1)
+        require_number(cfg, f"{path}.gamma", ge=0, le=1)
+        require_number(cfg, f"{path}.lam", ge=0, le=1)
         if algorithm != "td_lambda":
-            require(cfg, f"{path}.epsilon", _unit, "a number in [0, 1]")
+            require_number(cfg, f"{path}.epsilon", ge=0, le=1)
+    for key in ("tensorboard", "figures"):
+        require_bool(cfg, f"logger.{key}")
+    require_int(cfg, "logger.progress_every", ge=0)
+    require_int(cfg, "logger.checkpoint_every", ge=0, lt=1,
+                what="0: task random_walk writes no checkpoints")
 
 
 def exact_table(mdp: FiniteMDP, spec: DictConfig) -> tuple[torch.Tensor, torch.Tensor | None]:

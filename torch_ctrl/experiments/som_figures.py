@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import require_choice, require_positive_int
+from torch_ctrl.config import require_bool, require_choice, require_int, require_positive_int
 from torch_ctrl.experiments import pendulum
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -28,6 +28,10 @@ from torch_ctrl.viz.som import projection_figure
 
 FIGURES = ("clusters", "state_value", "state", "state_action")
 SOURCES = ("pendulum", "synthetic")
+# the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
+# (the pendulum groups with som_figures.source=pendulum only)
+USES = ("som", "som_figures", "logger", "env", "approximator", "model", "policy", "learner",
+        "init")
 
 
 def pendulum_swing_up(cfg: DictConfig, samples: int, trials: int) -> VisitedStates:
@@ -50,12 +54,19 @@ def pendulum_swing_up(cfg: DictConfig, samples: int, trials: int) -> VisitedStat
 
 
 def validate(cfg: DictConfig) -> None:
+    """Checks of ``som``, ``som_figures`` and ``logger``, and of the pendulum groups with
+    ``som_figures.source=pendulum`` (they are refused, unread, with ``synthetic``)."""
     som_settings.validate(cfg, "som")
     require_choice(cfg, "som_figures.source", SOURCES)
     for key in ("samples", "cluster_samples", "resolution", "pendulum_trials"):
         require_positive_int(cfg, f"som_figures.{key}")
     for name in FIGURES:
         som_settings.require_lattice(cfg, f"som_figures.{name}")
+    for key in ("tensorboard", "figures"):
+        require_bool(cfg, f"logger.{key}")
+    for key in ("checkpoint_every", "progress_every"):
+        require_int(cfg, f"logger.{key}", ge=0, lt=1,
+                    what="0: a figure run writes no checkpoints and no progress lines")
     if cfg.som_figures.source == "pendulum":
         pendulum.validate(cfg)
 

@@ -7,6 +7,9 @@ logs the projection with the value function behind it, the reference vectors to 
 embedding projector (metadata: each node's value and hit count) and the map's quality. It reads
 the states from ``trainer.trajectory`` (a list of ``(x (P, d), u (P, a))`` per step, kept when the
 trainer is built with ``record_trajectory=True``); ``fit_and_log`` does the work for any states.
+The figure is drawn by the ``draw`` function it is given (``torch_ctrl.viz.som.projection_figure``,
+passed by the builder ``torch_ctrl.experiments._som_build.build_monitor``), so this package never
+imports the drawing layer above it.
 """
 
 from __future__ import annotations
@@ -18,10 +21,10 @@ import torch
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som.projection import state_action_vectors
 from torch_ctrl.som.settings import SOMSettings, fit
-from torch_ctrl.som.views import project_map
-from torch_ctrl.viz.som import projection_figure
+from torch_ctrl.som.views import ProjectedView, project_map
 
 ValueFn = Callable[[torch.Tensor], torch.Tensor]
+DrawFn = Callable[[ProjectedView, str], object]   # returns a matplotlib Figure
 
 
 def approximator_value(approximator: torch.nn.Module, learner: int) -> ValueFn:
@@ -52,17 +55,20 @@ class SOMMonitor:
         include_value: train on ``[x; V(x)]`` (eq. 4.13) instead of ``x``.
         max_samples: at most this many states per fit (evenly subsampled).
         seed: seed of the map (random init / order of presentation).
+        draw: ``draw(view, title) -> Figure`` of the projection, logged as ``figures/som_monitor``
+            (``None``: no figure).
     """
 
     def __init__(self, logger: RunLogger, settings: SOMSettings, rows: int, cols: int,
                  every: int, value: ValueFn, periodic: Sequence[bool], learner: int = 0,
-                 include_value: bool = True, max_samples: int = 2000, seed: int = 0) -> None:
+                 include_value: bool = True, max_samples: int = 2000, seed: int = 0,
+                 draw: DrawFn | None = None) -> None:
         if every < 1 or max_samples < 1:
             raise ValueError(f"every={every} and max_samples={max_samples} must be >= 1")
         self.logger, self.settings, self.rows, self.cols = logger, settings, rows, cols
         self.every, self.value, self.periodic = every, value, tuple(periodic)
         self.learner, self.include_value = learner, include_value
-        self.max_samples, self.seed = max_samples, seed
+        self.max_samples, self.seed, self.draw = max_samples, seed, draw
         self._start = 0                       # first trajectory step of the current trials
         self.history: list[dict] = []
 
@@ -89,8 +95,9 @@ class SOMMonitor:
         som = fit(vectors, self.rows, self.cols, self.settings, self.seed)
         view = project_map(som, vectors, value=self.value, state_dim=dim, point_values=values,
                            value_column=dim if self.include_value else None)
-        title = f"visited states and map after trial {step}"
-        self.logger.figure("figures/som_monitor", projection_figure(view, title), step)
+        if self.draw is not None:
+            title = f"visited states and map after trial {step}"
+            self.logger.figure("figures/som_monitor", self.draw(view, title), step)
         hits = torch.bincount(som.winners(vectors)[0], minlength=som.lattice.size)
         node_values = self.value(som.weights[0, :, :dim])
         self.logger.embedding(som.weights[0], metadata=[[f"{float(v):.4g}", int(h)] for v, h in

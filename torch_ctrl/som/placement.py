@@ -26,7 +26,9 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.approximators.scattered_nrbf import WIDTH_RULES, ScatteredNRBF
-from torch_ctrl.config import require, require_choice, require_positive, require_positive_int
+from torch_ctrl.config import (require_bool, require_choice, require_int, require_nonnegative,
+                               require_number, require_number_or_list, require_positive,
+                               require_positive_int)
 from torch_ctrl.som.settings import SOMSettings, fit
 from torch_ctrl.som.settings import validate as validate_som
 
@@ -145,35 +147,14 @@ def validate(cfg: DictConfig, key: str = "approximator") -> SOMSettings:
     """Checks of an ``nrbf_som`` group at ``key`` (the network's keys and ``placement``); returns
     the map's settings. Each failure names its key."""
     for name in ("rows", "cols"):
-        require(cfg, f"{key}.{name}", lambda v: isinstance(v, int) and not isinstance(v, bool)
-                and v >= 2, "an integer >= 2")
-    w = require(cfg, f"{key}.width", lambda v: v is not None, "a number or a list")
-    if isinstance(w, (int, float)):
-        require_positive(cfg, f"{key}.width")
-    else:
-        require(cfg, f"{key}.width", lambda v: len(v) == 2 and all(
-            isinstance(e, (int, float)) and e > 0 for e in v), "a list of 2 numbers > 0")
+        require_int(cfg, f"{key}.{name}", ge=2)
+    require_number_or_list(cfg, f"{key}.width", length=2, gt=0)
     require_choice(cfg, f"{key}.width_rule", WIDTH_RULES)
-    require(cfg, f"{key}.init_scale", lambda v: isinstance(v, (int, float)) and v >= 0,
-            "a number >= 0")
+    require_nonnegative(cfg, f"{key}.init_scale")
     require_positive(cfg, f"{key}.ridge")
     p = f"{key}.placement"
     require_positive_int(cfg, f"{p}.every")
     require_positive_int(cfg, f"{p}.max_samples")
-    require(cfg, f"{p}.floor", lambda v: isinstance(v, (int, float)) and 0 <= v < 1,
-            "a number in [0, 1)")
-    require(cfg, f"{p}.warm_start", lambda v: isinstance(v, bool), "true or false")
+    require_number(cfg, f"{p}.floor", ge=0, lt=1)
+    require_bool(cfg, f"{p}.warm_start")
     return validate_som(cfg, f"{p}.som")
-
-
-def callbacks_for(cfg: DictConfig, trainer) -> list[SOMPlacement]:
-    """The per-learner trial-end hook of a run whose value function is a ``ScatteredNRBF``
-    (switching on the trainer's trajectory recording; attach to ``trainer.learner_callbacks``),
-    or ``[]`` for any other value function."""
-    if not isinstance(trainer.learner.value, ScatteredNRBF):
-        return []
-    settings = validate(cfg)
-    node = cfg.approximator.placement
-    trainer.record_trajectory = True
-    return [SOMPlacement(settings, every=node.every, max_samples=node.max_samples,
-                         floor=float(node.floor), warm_start=node.warm_start, seed=cfg.seed)]

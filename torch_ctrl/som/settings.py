@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import require, require_choice, require_positive_int
+from torch_ctrl.config import require_choice, require_number, require_positive_int
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.som import kernels
 from torch_ctrl.som.data import check_data
@@ -49,8 +49,8 @@ def validate(cfg: DictConfig, key: str = "som") -> SOMSettings:
     schedules = {}
     for name in ("alpha", "width"):
         kind = require_choice(cfg, f"{key}.{name}.schedule", SCHEDULES)
-        start = require(cfg, f"{key}.{name}.start", _number, "a finite number > 0")
-        end = require(cfg, f"{key}.{name}.end", _number, "a finite number >= 0")
+        start = require_number(cfg, f"{key}.{name}.start", gt=0)
+        end = require_number(cfg, f"{key}.{name}.end", ge=0)
         try:
             schedules[name] = Schedule(kind, float(start), float(end))
         except ValueError as exc:
@@ -64,11 +64,6 @@ def validate(cfg: DictConfig, key: str = "som") -> SOMSettings:
 def require_lattice(cfg: DictConfig, key: str) -> tuple[int, int]:
     """``cfg.key.rows`` and ``cfg.key.cols``: integers >= 1."""
     return require_positive_int(cfg, f"{key}.rows"), require_positive_int(cfg, f"{key}.cols")
-
-
-def _number(v: object) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and float(v) == float(v) \
-        and abs(float(v)) != float("inf")
 
 
 def fit(data: torch.Tensor, rows: int, cols: int, settings: SOMSettings, seed: int = 0,
