@@ -11,3 +11,8 @@ class CheckpointError(RuntimeError):
 
 class DivergenceError(RuntimeError):
     """Learning produced a non-finite value (weights, TD error, model); the run stopped."""
+
+
+class CheckpointMismatchError(CheckpointError, ConfigError):
+    """A checkpoint was written for another configuration (bad input: the message names each
+    differing key with both values and the command that resumes the checkpoint)."""

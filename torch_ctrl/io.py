@@ -1,8 +1,11 @@
 """Atomic, verified files: ``summary.json`` and checkpoints.
 
-A checkpoint is written to a temporary file and renamed into place, so a crash never leaves a
-half-written file under the real name. Its payload carries a SHA-256 digest of the tensors and the
-resolved config, so a damaged file or one from another configuration is refused, not loaded.
+A file is written to a temporary file, synced, renamed into place, and its directory synced, so
+a crash (or power loss) never leaves a half-written file under the real name nor loses the
+rename. A checkpoint's payload carries a SHA-256 digest of the tensors and the resolved config, so
+a damaged file or one from another configuration is refused, not loaded; both are read with
+``torch.load(weights_only=True)``: a checkpoint holds only tensors and plain data, and loading one
+never runs code.
 """
 
 from __future__ import annotations
@@ -11,13 +14,30 @@ import hashlib
 import io
 import json
 import os
+import shlex
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 
-from torch_ctrl.errors import CheckpointError
+from torch_ctrl.errors import CheckpointError, CheckpointMismatchError
+
+
+def _fsync_dir(path: Path) -> None:
+    """Sync a directory so that a rename inside it survives a crash (POSIX; a no-op where
+    directories cannot be opened)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -34,6 +54,7 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    _fsync_dir(path.parent)
 
 
 def write_json(path: Path, obj: Any) -> None:
@@ -61,17 +82,55 @@ def save_checkpoint(path: Path, state: dict[str, Any], config: dict) -> None:
     _atomic_write_bytes(Path(path), outer.getvalue())
 
 
+_ABSENT = object()
+
+
+def config_differences(saved: dict, config: dict) -> list[tuple[str, Any, Any]]:
+    """``(key, checkpoint's value, this run's value)`` of every key that differs (a missing key's
+    value is ``_ABSENT``), sorted by key."""
+    keys = sorted(set(saved) | set(config))
+    return [(k, saved.get(k, _ABSENT), config.get(k, _ABSENT)) for k in keys
+            if saved.get(k, _ABSENT) != config.get(k, _ABSENT)]
+
+
+def _override(value: Any) -> str:
+    """A flattened config value written as a Hydra command-line value."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return "null" if value == "null" else str(value).replace(" ", "")
+
+
+def _show(value: Any) -> str:
+    return "(absent)" if value is _ABSENT else repr(value)
+
+
+def resume_command(path: Path, differences: list[tuple[str, Any, Any]]) -> str:
+    """The command that resumes the checkpoint at ``path``: the overrides of the run that wrote it
+    (its ``.hydra/overrides.yaml``, when the checkpoint sits in a Hydra run directory), or else
+    the checkpoint's values of the differing keys."""
+    overrides_file = Path(path).parent / ".hydra" / "overrides.yaml"
+    if overrides_file.is_file():
+        overrides = [o for o in yaml.safe_load(overrides_file.read_text()) or []
+                     if not o.lstrip("+~").startswith("resume=")]
+    else:
+        overrides = [f"~{k}" if saved is _ABSENT else
+                     f"{'+' if now is _ABSENT else ''}{k}={_override(saved)}"
+                     for k, saved, now in differences]
+    return shlex.join(["python", "train.py", *overrides, f"resume={path}"])
+
+
 def load_checkpoint(path: Path, config: dict | None = None) -> dict[str, Any]:
     """Load and verify a checkpoint; with ``config``, refuse one written for another config.
 
-    Raises ``CheckpointError`` naming the problem (missing, damaged, digest mismatch, config
-    mismatch with the differing keys).
+    Raises ``CheckpointError`` naming the problem (missing, damaged, digest mismatch), and
+    ``CheckpointMismatchError`` for a config mismatch: it names each differing key with both
+    values and gives the command that resumes the checkpoint.
     """
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint {path} does not exist")
     try:
-        outer = torch.load(path, map_location="cpu", weights_only=False)
+        outer = torch.load(path, map_location="cpu", weights_only=True)
         payload = outer["payload"]
         digest = outer["sha256"]
     except Exception as exc:
@@ -79,10 +138,12 @@ def load_checkpoint(path: Path, config: dict | None = None) -> dict[str, Any]:
                               f"{exc}") from exc
     if hashlib.sha256(payload).hexdigest() != digest:
         raise CheckpointError(f"checkpoint {path} is damaged: its SHA-256 digest does not match")
-    inner = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=False)
+    inner = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
     if config is not None and config_digest(config) != outer["config_digest"]:
-        saved = inner["config"]
-        diff = sorted(k for k in set(saved) | set(config) if saved.get(k) != config.get(k))
-        raise CheckpointError(f"checkpoint {path} was written for another configuration "
-                              f"(differs in: {', '.join(diff) or 'unknown keys'})")
+        diff = config_differences(inner["config"], config)
+        lines = [f"  {k}: checkpoint {_show(saved)}, this run {_show(now)}"
+                 for k, saved, now in diff]
+        raise CheckpointMismatchError(
+            f"resume={path} was written for another configuration; {len(diff)} key(s) differ:\n"
+            + "\n".join(lines) + f"\nresume it with:\n  {resume_command(path, diff)}")
     return inner

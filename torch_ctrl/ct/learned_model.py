@@ -69,7 +69,9 @@ class LearnedModel:
 
     def update(self, x_prev: torch.Tensor, u_prev: torch.Tensor, x: torch.Tensor, dt: float,
                mask: torch.Tensor) -> torch.Tensor:
-        """One step of eq. 3.35-3.36 for learners in ``mask``; returns ``|delta_m|^2``: ``(P,)``."""
+        """One step of eq. 3.35-3.36 for learners in ``mask``; returns ``|delta_m|^2``: ``(P,)``.
+        Learners outside ``mask`` keep their weights exactly (``torch.where``, even where their
+        step is NaN)."""
         target = (x - x_prev) / dt
         with torch.enable_grad():
             pred = self.predict(x_prev, u_prev)
@@ -77,16 +79,17 @@ class LearnedModel:
             grads = torch.autograd.grad((pred * err).sum(), self.params)
         err_sq = (err ** 2).sum(-1)
         if self.rule == "lms":
-            scale = (dt * self.eta_m) * mask.to(err.dtype)
+            scale = (dt * self.eta_m) * torch.ones_like(err_sq)
         else:
             g_sq = sum(g.flatten(1).pow(2).sum(1) for g in grads)
             # exact ratio, no additive epsilon (one would under-estimate it for tiny errors)
             feature_sq = torch.where(err_sq > 0, g_sq / err_sq.clamp(min=torch.finfo(
                 err_sq.dtype).tiny), torch.ones_like(err_sq))
-            scale = self.nlms_step * mask.to(err.dtype) / (feature_sq + 1e-8)
+            scale = self.nlms_step * torch.ones_like(err_sq) / (feature_sq + 1e-8)
         with torch.no_grad():
             for p, g in zip(self.params, grads):
-                p.add_(scale.view((-1,) + (1,) * (p.dim() - 1)) * g)
+                shape = (-1,) + (1,) * (p.dim() - 1)
+                p.add_(torch.where(mask.view(shape), scale.view(shape) * g, 0.0))
         return err_sq
 
     def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:

@@ -104,9 +104,10 @@ class ValueLearner:
                 + (self.discount * est.value - est.value_prev) / self.dt)
 
     def update(self, delta: torch.Tensor, est: ValueEstimate, mask: torch.Tensor) -> None:
-        """Advance traces and weights of the learners in ``mask`` by one step (eq. 3.28-3.31)."""
-        m = mask.to(delta.dtype)
-        step = self.eta_v * delta * m
+        """Advance traces and weights of the learners in ``mask`` by one step (eq. 3.28-3.31).
+        Learners outside ``mask`` keep their state exactly, whatever values (even NaN) the step
+        computed for them (masks select with ``torch.where``, they do not multiply)."""
+        step = torch.where(mask, self.eta_v * delta, 0.0)
         c_old, c_new = self.trace_integral
         if self.normalise == "vario_eta":       # bias-corrected running mean of g^2 (as Adam)
             self.vario_steps += mask.to(self.vario_steps.dtype)
@@ -114,7 +115,7 @@ class ValueLearner:
         with torch.no_grad():
             for k, (p, e, g) in enumerate(zip(self.params, self.traces, est.grad_w_prev)):
                 shape = (-1,) + (1,) * (p.dim() - 1)
-                mm = m.view(shape)
+                mm = mask.view(shape)
                 e_new = self.trace_decay * e + self.trace_gain * g
                 if self.integrator == "euler":
                     dw = self.dt * e_new          # w += dt eta delta e(t), eq. 3.31
@@ -122,11 +123,11 @@ class ValueLearner:
                     dw = c_old * e + c_new * g    # exact integral of e over the step
                 if self.normalise == "vario_eta":
                     v = self.grad_sq[k]
-                    v.copy_(mm * (self.vario_decay * v + (1 - self.vario_decay) * g * g)
-                            + (1 - mm) * v)
+                    v.copy_(torch.where(mm, self.vario_decay * v + (1 - self.vario_decay) * g * g,
+                                        v))
                     dw = dw / ((v / debias.view(shape)).sqrt() + self.vario_eps)
-                e.copy_(mm * e_new + (1 - mm) * e)
-                p.add_(step.view(shape) * dw)
+                e.copy_(torch.where(mm, e_new, e))
+                p.add_(torch.where(mm, step.view(shape) * dw, 0.0))
 
     def state_dict(self) -> dict[str, list[torch.Tensor] | torch.Tensor]:
         """The learner's own state (traces and vario-eta statistics; the weights live in the
@@ -134,6 +135,8 @@ class ValueLearner:
         return {"traces": self.traces, "grad_sq": self.grad_sq, "vario_steps": self.vario_steps}
 
     def load_state_dict(self, state: dict) -> None:
+        """Copy ``state`` into the learner's own tensors (the loaded tensors are not kept, so
+        updating the learner never changes them)."""
         for mine, saved in zip(self.traces + self.grad_sq,
                                list(state["traces"]) + list(state["grad_sq"])):
             mine.copy_(saved)

@@ -226,7 +226,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
         if cfg.logger.figures:
             _figures(cfg, logger, trainer, test)
-    summary["objective"] = summary["success_rate"]
+    summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
+    summary["objective_direction"] = "maximize"
     logger.hparams(flatten(cfg), {"success_rate": summary["success_rate"]})
     logger.close()
     write_json(run_dir / "summary.json", summary)

@@ -171,6 +171,7 @@ def log_episodes(logger: RunLogger, name: str, record: EpisodeRecord) -> None:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     torch.set_num_threads(1)
+    t0 = time.perf_counter()
     env = cfg.env
     mdp = random_walk_mdp(env.n_states, env.start, float(env.left_reward),
                           float(env.right_reward)).to(torch_dtype(cfg), cfg.device)
@@ -218,8 +219,13 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                   **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
                                           "episodes_to_optimal", "episodes_to_rms_tolerance")
                      if k in main},
-                  "objective": main["final_rms_error"]["mean"], "learners": learners}
+                  "objective": main["final_rms_error"]["mean"], "objective_direction": "minimize",
+                  "learners": learners}
         write_json(run_dir / "summary.json", result)
+        rms = main["final_rms_error"]
+        print(f"{cfg.learner.name}: final RMS error {rms['mean']:.4f} +- {rms['std']:.4f} over "
+              f"{population} learners after {episodes} episodes | {len(learners)} learner(s) "
+              f"in {time.perf_counter() - t0:.1f} s", flush=True)
         logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),
                        {"objective": result["objective"]})
     finally:

@@ -131,6 +131,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         logger.close()
     qe = figures["clusters"]["quantization_error"]
     summary = {"task": "som_figures", "source": fc.source, "figures": figures,
-               "objective": sum(qe) / len(qe)}
+               "objective": sum(qe) / len(qe), "objective_direction": "minimize"}
     write_json(run_dir / "summary.json", summary)
+    kept = ", ".join(f"{name} {100 * figures[name]['variance_kept']:.0f}%" for name in FIGURES)
+    print(f"som_figures ({fc.source}): figure 4.1 quantization error {summary['objective']:.4f} "
+          f"(mean of {len(qe)} maps) | variance kept: {kept}", flush=True)
     return summary
