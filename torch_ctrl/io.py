@@ -112,11 +112,12 @@ def resume_command(path: Path, differences: list[tuple[str, Any, Any]]) -> str:
     if overrides_file.is_file():
         overrides = [o for o in yaml.safe_load(overrides_file.read_text()) or []
                      if not o.lstrip("+~").startswith("resume=")]
-    else:
-        overrides = [f"~{k}" if saved is _ABSENT else
-                     f"{'+' if now is _ABSENT else ''}{k}={_override(saved)}"
-                     for k, saved, now in differences]
-    return shlex.join(["python", "train.py", *overrides, f"resume={path}"])
+        return shlex.join(["python", "train.py", *overrides, f"resume={path}"])
+    overrides = [f"~{k}" if saved is _ABSENT else
+                 f"{'+' if now is _ABSENT else ''}{k}={_override(saved)}"
+                 for k, saved, now in differences]
+    return ("python train.py <your other overrides> "
+            + shlex.join([*overrides, f"resume={path}"]))
 
 
 def load_checkpoint(path: Path, config: dict | None = None) -> dict[str, Any]:

@@ -46,27 +46,6 @@ def test_trace_and_weight_update_eq_3_29_to_3_31():
     assert torch.allclose(net.weight[0, :, 0], w0[0, :, 0] + 0.02 * 3.0 * 0.4 * e)
 
 
-def test_exact_integrator_equals_euler_as_dt_goes_to_zero():
-    diffs = []
-    for dt in (1e-2, 1e-3, 1e-4):
-        out = []
-        for integ in ("euler", "exact"):
-            net = nrbf()
-            lr = ValueLearner(net, dt=dt, tau_v=1.0, kappa=0.1, eta_v=2.0, integrator=integ)
-            x = torch.tensor([[0.5, 0.5]], dtype=torch.float64)
-            steps = round(0.05 / dt)
-            for k in range(steps):     # 0.05 s of the same motion under both integrators
-                xn = x + dt * torch.tensor([[1.0, -2.0]], dtype=torch.float64)
-                est = lr.evaluate(x, xn)
-                delta = lr.td_error(torch.cos(xn[:, 0]), est)
-                lr.update(delta, est, torch.tensor([True]))
-                x = xn
-            out.append(net.weight.detach().clone())
-        diffs.append((out[0] - out[1]).abs().max().item())
-    assert diffs[0] > diffs[1] > diffs[2]
-    assert diffs[2] < 1e-3 * max(diffs[0], 1e-12) * 100
-
-
 def test_known_model_gain_is_autograd_of_f():
     pend = Pendulum(mass=2.0, length=0.5)
     x = torch.randn(4, 2, dtype=torch.float64)

@@ -13,7 +13,8 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tests.conftest import make_cfg
 from train import train
 from torch_ctrl.experiments.pendulum import build_run
-from torch_ctrl.errors import CheckpointError, DivergenceError
+from torch_ctrl.errors import (CheckpointError, CheckpointMismatchError, ConfigError,
+                               DivergenceError)
 from torch_ctrl.io import load_checkpoint
 
 TINY = ["population=2", "trials=2", "env.trial_time=1.0", "logger.progress_every=0"]
@@ -24,13 +25,17 @@ FIGURES = {"figures/value_function", "figures/t_up", "figures/test_trial", "figu
 
 
 def test_run_writes_summary_tensorboard_figures_and_checkpoint(tmp_path):
-    summary = train(make_cfg(*TINY), tmp_path)
+    train(make_cfg(*TINY), tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
-    assert on_disk == json.loads(json.dumps(summary))
-    for key in ("population", "trials", "success_rate", "first_success_trial",
-                "first_success_trial_median", "t_up", "learner_steps_per_s", "wall_s"):
-        assert key in on_disk
-    assert len(on_disk["t_up"]) == 2 and len(on_disk["t_up"][0]) == 2
+    history = load_checkpoint(tmp_path / "checkpoint.pt")["state"]["trainer"]["history"]
+    # the summary agrees with the run's history as the checkpoint holds it (an independent copy)
+    assert on_disk["t_up"] == [[round(v, 4) for v in row] for row in history["t_up"].tolist()]
+    ever = (history["success"] == 1).any(1)
+    assert on_disk["success_rate"] == ever.double().mean().item()
+    assert on_disk["first_success_trial"] == [None] * 2      # 1 s trials cannot reach t_up > 10
+    assert (on_disk["objective"], on_disk["objective_direction"]) == (
+        on_disk["success_rate"], "maximize")
+    assert on_disk["trials_run"] == 2 and 0 < on_disk["wall_s"] < 600
     assert on_disk["learner_steps_per_s"] > 0
     acc = EventAccumulator(str(tmp_path / "tb"), size_guidance={"scalars": 0, "images": 0})
     acc.Reload()
@@ -101,8 +106,12 @@ def test_resume_from_a_mid_run_checkpoint_is_exact(extra):
 def test_damaged_or_mismatched_checkpoint_is_refused(tmp_path):
     train(make_cfg(*TINY), tmp_path / "a")
     ck = tmp_path / "a" / "checkpoint.pt"
-    with pytest.raises(CheckpointError, match="another configuration.*approximator.counts"):
+    with pytest.raises(CheckpointMismatchError) as info:
         train(make_cfg(*TINY, "approximator.counts=[9,9]", f"resume={ck}"), tmp_path / "b")
+    message = str(info.value)
+    assert "1 key(s) differ" in message and isinstance(info.value, ConfigError)
+    assert "approximator.counts: checkpoint '[15, 15]', this run '[9, 9]'" in message
+    assert f"'approximator.counts=[15,15]' resume={ck}" in message
     data = bytearray(ck.read_bytes())
     data[len(data) // 2] ^= 0xFF
     broken = tmp_path / "broken.pt"

@@ -7,6 +7,8 @@ from hydra import compose, initialize_config_dir
 import train
 from torch_ctrl import experiments
 from torch_ctrl.errors import ConfigError
+from torch_ctrl.som import settings as som_settings
+from torch_ctrl.som.sources import four_clusters
 
 CONF = str(Path(__file__).resolve().parents[2] / "conf")
 
@@ -27,7 +29,6 @@ def test_presets_compose_and_validate(som):
     ("som.kernel=cone", "som.kernel='cone' is invalid"),
     ("som.alpha.start=2", "som.alpha.start=2.0 is invalid"),
     ("som.alpha.schedule=exponential", "som.alpha: schedule 'exponential' needs end > 0"),
-    ("som.width.end=0.1", None),
     ("som.epochs=0", "som.epochs=0 is invalid"),
     ("som_figures.state.rows=0", "som_figures.state.rows=0 is invalid"),
     ("som_figures.source=robot", "som_figures.source='robot' is invalid"),
@@ -35,24 +36,32 @@ def test_presets_compose_and_validate(som):
 ])
 def test_bad_values_fail_naming_the_key(override, message):
     cfg = config(override)
-    if message is None:
-        experiments.validate(cfg)
-        return
     with pytest.raises(ConfigError, match=message.replace("(", r"\(")):
         experiments.validate(cfg)
+
+
+def test_a_good_width_end_reaches_the_settings():
+    cfg = config("som.width.end=0.05", "som.width.schedule=exponential")
+    experiments.validate(cfg)
+    settings = som_settings.validate(cfg, "som")
+    assert (settings.width.kind, settings.width.end) == ("exponential", 0.05)
 
 
 def test_run_writes_all_figures_and_summary(tmp_path):
     cfg = config("som_figures.samples=300", "som_figures.cluster_samples=80",
                  "som_figures.resolution=10", "som.epochs=5", "population=2",
                  "logger.tensorboard=false")
-    summary = train.train(cfg, tmp_path)
+    train.train(cfg, tmp_path)
     names = {p.name for p in (tmp_path / "figures").glob("*.png")}
     assert names == {"som_clusters.png", "som_state_value.png", "som_state_value_projected.png",
                      "som_state.png", "som_state_action.png"}
     saved = json.loads((tmp_path / "summary.json").read_text())
-    assert saved["objective"] == pytest.approx(summary["objective"])
     figures = saved["figures"]
+    # the objective reproduced from the parts: figure 4.1's maps trained again on the same data
+    clusters, _ = four_clusters(80, seed=cfg.seed)
+    som = som_settings.fit(clusters, 2, 2, som_settings.validate(cfg, "som"), cfg.seed, 2)
+    assert saved["objective"] == pytest.approx(som.quantization_error(clusters).mean().item())
+    assert saved["objective_direction"] == "minimize"
     assert len(figures["clusters"]["quantization_error"]) == 2
     assert figures["state"]["variance_kept"] == pytest.approx(1.0)  # data in R^2
     # four nodes on four well separated clusters: each node near a cluster (spread 0.5 in R^10)

@@ -70,9 +70,8 @@ def test_missing_epsilon_is_named():
 
 def test_tiny_run_writes_summary_tensorboard_and_figures(tmp_path):
     cfg = _compose("experiment=random_walk_watkins", *TINY)
-    summary = train.train(cfg, tmp_path)
+    train.train(cfg, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
-    assert on_disk["objective"] == pytest.approx(summary["objective"])
     assert len(on_disk["q_mean"]) == 2 and len(on_disk["q_mean"][1]) == 5
     assert len(on_disk["value_mean"]) == 5
     assert set(on_disk["learners"]) == {"watkins", "q_learning"}
@@ -87,6 +86,12 @@ def test_tiny_run_writes_summary_tensorboard_and_figures(tmp_path):
             steps = [e.step for e in events.Scalars(f"{tag}/{name}")]
             assert steps == list(range(1, 21))
     assert "figures/rms_error" in events.Tags()["images"]
+    # the objective is the main learner's final RMS error, mean over learners: the last point of
+    # its TensorBoard curve (logged from the per-episode record, not from the summary)
+    final = events.Scalars("losses/rms_error/watkins")[-1].value
+    assert on_disk["objective"] == pytest.approx(final, rel=1e-6)
+    assert on_disk["objective"] == on_disk["learners"]["watkins"]["final_rms_error"]["mean"]
+    assert on_disk["objective_direction"] == "minimize"
 
 
 def test_td0_run_has_values_but_no_q_table(tmp_path):
