@@ -65,7 +65,10 @@ def job_output(run_dir: Path):
             yield
 
 
-@hydra.main(version_base="1.3", config_path="conf", config_name="config")
+CONF = str(Path(__file__).resolve().parent / "conf")   # absolute: also when imported (tests)
+
+
+@hydra.main(version_base="1.3", config_path=CONF, config_name="config")
 def main(cfg: DictConfig) -> float | None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     with job_output(run_dir):

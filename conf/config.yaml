@@ -10,6 +10,7 @@ defaults:
   - monitor: null       # monitor=som: watch a learner through a self-organising map
   - _self_
   - experiment: pendulum_thesis
+  - override hydra/help: torch_ctrl   # python train.py --help (conf/hydra/help/torch_ctrl.yaml)
 
 task: pendulum        # which module of torch_ctrl/experiments runs
 seed: 0               # learner i of the population uses seed + i

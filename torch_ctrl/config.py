@@ -28,14 +28,16 @@ from torch_ctrl.errors import ConfigError
 
 BOOLEAN = "true or false"   # the documented domain of every boolean key
 
-_reads: contextvars.ContextVar[set[str] | None] = contextvars.ContextVar("reads", default=None)
+_reads: contextvars.ContextVar[tuple[set[str], ...]] = contextvars.ContextVar("reads",
+                                                                               default=())
 
 
 @contextlib.contextmanager
 def track_reads() -> Iterator[set[str]]:
-    """Record the dotted keys ``select`` reads inside the block (yields the growing set)."""
+    """Record the dotted keys ``select`` reads inside the block (yields the growing set; blocks
+    nest, each records every read inside it)."""
     keys: set[str] = set()
-    token = _reads.set(keys)
+    token = _reads.set((*_reads.get(), keys))
     try:
         yield keys
     finally:
@@ -56,8 +58,7 @@ def is_integer(value: Any) -> bool:
 def select(cfg: DictConfig, key: str) -> Any:
     """Value at dotted ``key`` (``None`` when absent); ``ConfigError`` if it cannot be resolved.
     The key counts as read (``track_reads``)."""
-    reads = _reads.get()
-    if reads is not None:
+    for reads in _reads.get():
         reads.add(key)
     try:
         return OmegaConf.select(cfg, key, throw_on_missing=True)

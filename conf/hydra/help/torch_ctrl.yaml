@@ -1,0 +1,61 @@
+# python train.py --help: what the program does, the groups and their options, the most used keys,
+# where the docs are (issue 14). Hydra fills in $APP_CONFIG_GROUPS.
+app_name: torch_ctrl
+
+header: |
+  torch_ctrl: continuous-time reinforcement learning after the thesis "Reinforcement learning
+  applied to the docking of the Automated Transfer Vehicle". `python train.py` trains a population
+  of learners on the task of an experiment preset and writes into its run directory
+  (outputs/DATE/TIME/, multirun/DATE/TIME/N/ for sweeps): summary.json, TensorBoard events (tb/),
+  figures/, checkpoint.pt, .hydra/config.yaml.
+
+footer: |
+  == More ==
+  Every key: docs/config.md; the command line: docs/cli.md; per task: docs/pendulum.md,
+  docs/docking.md, docs/tabular.md, docs/som.md, docs/mlp.md.
+  The composed config of a command:   python train.py <overrides> --cfg job --resolve
+  A key the task does not read, or a bad value, stops before the run (exit 2, the key named).
+  Use --hydra-help for Hydra's own options (launchers, sweepers, output directories).
+
+template: |
+  ${hydra.help.header}
+  == Usage ==
+    python train.py [group=option ...] [key=value ...]       one run
+    python train.py -m key=a,b,c [hydra/launcher=joblib]      a sweep (one job per value)
+    python train.py -m hydra/sweeper=TASK key='interval(lo,hi)'     an optuna search, TASK one of
+                   pendulum, random_walk, som_figures, docking (each sets its objective's direction)
+
+  == Experiments (experiment=NAME, conf/experiment/) ==
+    pendulum_thesis       pendulum swing-up of thesis chapter 5 (the default)
+    random_walk_td0       tabular TD(0) on the random walk (thesis 2.6)
+    random_walk_q         one-step Q-learning on the random walk (thesis 2.6)
+    random_walk_watkins   Watkins' Q(lambda) against Q-learning (thesis 2.6)
+    random_walk_control   every tabular control learner on the same seeds
+    docking_pd            ATV-ISS docking, lateral PD control (thesis chapter 7)
+    docking_neurofuzzy    ATV-ISS docking, neuro-fuzzy n-step TD controllers (thesis 7.1)
+    som_figures           self-organising maps and projections of thesis figures 4.1-4.5
+
+  == Groups (group=option; group=null drops one a task does not use) ==
+    experiment     a preset of groups and keys reproducing one experiment (the list above)
+    env            the system: pendulum, random_walk, docking
+    approximator   value function: nrbf (grid, appendix B), mlp (appendix C), nrbf_som (SOM-placed)
+    model          dynamics model for the policy gain: known, nrbf, affine, mlp (learned, 3.3.2)
+    policy         controller: value_gradient (eq. 3.20), pd, neurofuzzy (docking)
+    learner        ct_td (continuous-time TD, eq. 3.27-3.31) or a tabular learner
+    init           initial value weights: zero
+    logger         tensorboard (events, figures, checkpoints, progress) or none
+    monitor        som: watch a learner through a self-organising map (thesis 4.3-4.4)
+    som            map training of som_figures: batch, online
+
+  == Options of each group (from conf/) ==
+  $APP_CONFIG_GROUPS
+
+  == Most used keys ==
+    population=32          independent learners in one batch (learner i uses seed + i)
+    trials=50              trials per learner
+    seed=0                 first seed
+    learner.eta_v=25       value learning rate (a number, or one per learner: [25,50,100])
+    dtype=float64          exact comparisons (float32 by default); device=cuda for a GPU
+    resume=PATH            continue a run from its checkpoint.pt
+
+  ${hydra.help.footer}

@@ -1,0 +1,9 @@
+# Optuna search for task pendulum: maximize its objective, the success rate (docs/cli.md).
+#   python train.py -m hydra/sweeper=pendulum <experiment=...> <key>='interval(lo,hi)' ...
+defaults:
+  - optuna
+
+direction: maximize
+study_name: pendulum
+n_trials: 20
+n_jobs: 1

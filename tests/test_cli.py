@@ -1,0 +1,165 @@
+"""The command line tells the truth (issue 14): every key is read or refused (exit 2 naming it),
+a mismatching checkpoint says how to resume it, ``--help`` names every group, sweep jobs are
+labelled. ``main`` runs in-process (Hydra parses ``sys.argv``); one test runs a subprocess."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from omegaconf import OmegaConf
+
+import train
+from tests.conftest import CONF, make_cfg
+from torch_ctrl import experiments
+from torch_ctrl.config import is_read, leaves, track_reads
+from torch_ctrl.errors import ConfigError
+
+ROOT = Path(CONF).parent
+PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml"))
+GROUPS = sorted(p.name for p in Path(CONF).iterdir() if p.is_dir() and p.name != "hydra")
+TINY_PENDULUM = ["population=2", "trials=2", "env.trial_time=1.0", "logger=none"]
+TINY_WALK = ["experiment=random_walk_td0", "population=3", "trials=10", "logger=none"]
+# a group each task does not use
+UNUSED = {"pendulum": "+som=batch", "random_walk": "approximator=nrbf",
+          "som_figures": "monitor=som", "docking": "approximator=nrbf"}
+DOCKING = pytest.mark.xfail(strict=True, reason="the docking task declares no USES yet (lead)")
+
+
+def cli(monkeypatch, capsys, run_dir: Path, *args: str) -> tuple[int, str, str]:
+    """``python train.py *args`` in-process: (exit code, stdout, stderr)."""
+    monkeypatch.setattr(sys, "argv", ["train.py", *args, f"hydra.run.dir={run_dir}",
+                                      "hydra/job_logging=disabled",
+                                      "hydra/hydra_logging=disabled"])
+    code = 0
+    try:
+        train.main()
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def preset_param(preset: str):
+    return pytest.param(preset, marks=DOCKING) if preset.startswith("docking") else preset
+
+
+@pytest.mark.parametrize("preset", [preset_param(p) for p in PRESETS])
+def test_every_preset_refuses_appended_keys_and_unused_groups(preset):
+    task = make_cfg(f"experiment={preset}").task
+    for extra, named in (("+learner.eta=5", "learner.eta=5"), ("+env.foo=1", "env.foo=1"),
+                         (UNUSED[task], UNUSED[task].lstrip("+").split("=")[0] + ":")):
+        with pytest.raises(ConfigError, match=f"{named}.*task {task} does not"):
+            experiments.validate(make_cfg(f"experiment={preset}", extra))
+
+
+@pytest.mark.parametrize("preset", [preset_param(p) for p in PRESETS])
+def test_a_preset_config_holds_only_what_its_task_reads(preset):
+    cfg = make_cfg(f"experiment={preset}")
+    module = experiments.get(cfg.task)
+    with track_reads() as reads:
+        experiments.validate(cfg)
+    nodes = {key.split(".")[0] for key in leaves(cfg)}
+    assert nodes <= set(experiments.COMMON) | set(module.USES)
+    assert [key for key in leaves(cfg) if not is_read(key, reads)] == []
+
+
+def test_unused_group_exits_2_naming_it(monkeypatch, capsys, tmp_path):
+    code, _, err = cli(monkeypatch, capsys, tmp_path, *TINY_WALK, "approximator=mlp")
+    assert code == 2
+    assert "approximator: task random_walk does not use this group" in err
+    assert not (tmp_path / "summary.json").exists()
+
+
+@DOCKING
+def test_docking_with_an_approximator_exits_2(monkeypatch, capsys, tmp_path):
+    code, _, err = cli(monkeypatch, capsys, tmp_path, "experiment=docking_pd", "approximator=mlp")
+    assert code == 2 and "approximator" in err
+
+
+def test_appended_key_nothing_reads_exits_2(monkeypatch, capsys, tmp_path):
+    code, _, err = cli(monkeypatch, capsys, tmp_path, *TINY_PENDULUM, "+learner.eta=5")
+    assert code == 2 and "learner.eta=5: task pendulum does not read this key" in err
+    assert "eta_v" in err                        # the keys it does read, for the typo
+
+
+def test_resume_for_a_task_that_cannot_resume_exits_2(monkeypatch, capsys, tmp_path):
+    ck = tmp_path / "checkpoint.pt"
+    ck.write_bytes(b"not used")
+    code, _, err = cli(monkeypatch, capsys, tmp_path / "run", *TINY_WALK, f"resume={ck}")
+    assert code == 2 and "task random_walk cannot resume" in err
+
+
+@pytest.mark.parametrize("override, key", [
+    ("learner.eta_v=true", "learner.eta_v"), ("seed=true", "seed"),
+    ("policy.exploration.sigma_0=inf", "policy.exploration.sigma_0"),
+    ("approximator.init_scale=inf", "approximator.init_scale"),
+    ("learner.eta_v=[50,nan]", "learner.eta_v"), ("env.friction=nan", "env.friction"),
+])
+def test_booleans_nan_and_infinities_exit_2_naming_the_key(monkeypatch, capsys, tmp_path,
+                                                            override, key):
+    code, _, err = cli(monkeypatch, capsys, tmp_path, *TINY_PENDULUM, override)
+    assert code == 2 and f"{key}=" in err and "is invalid" in err
+
+
+@pytest.mark.parametrize("model, override", [("nrbf", "model.nlms_step=true"),
+                                             ("nrbf", "model.eta_m=inf"),
+                                             ("affine", "model.network.init_scale=inf")])
+def test_learned_model_numbers_are_checked_at_compose_time(model, override):
+    with pytest.raises(ConfigError, match=override.split("=")[0].replace(".", r"\.")):
+        experiments.validate(make_cfg(f"model={model}", override))
+
+
+def test_mismatching_checkpoint_names_both_values_and_the_command(monkeypatch, capsys,
+                                                                  tmp_path):
+    first = tmp_path / "first"
+    code, out, _ = cli(monkeypatch, capsys, first, *TINY_PENDULUM, "learner.tau_v=2.0")
+    assert code == 0 and "summary:" in out
+    ck = first / "checkpoint.pt"
+    code, _, err = cli(monkeypatch, capsys, tmp_path / "second", *TINY_PENDULUM,
+                       f"resume={ck}")
+    assert code == 2
+    assert "learner.tau_v: checkpoint 2.0, this run 1.0" in err
+    command = err.split("resume it with:\n")[1].strip()
+    saved = yaml.safe_load((first / ".hydra" / "overrides.yaml").read_text())
+    assert command == "python train.py " + " ".join(saved) + f" resume={ck}"
+    code, out, _ = cli(monkeypatch, capsys, tmp_path / "third",
+                       *command.split()[2:], "trials=3")
+    assert code == 0 and f"resumed from {ck} at trial 2" in out
+
+
+def test_help_names_every_group_option_and_the_docs():
+    out = subprocess.run([sys.executable, "train.py", "--help"], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    for group in GROUPS:
+        options = sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml"))
+        assert f"{group}: {', '.join(options)}" in out.stdout, group
+        assert any(line.split()[:1] == [group] for line in out.stdout.splitlines()), group
+    for preset in PRESETS:
+        assert any(line.split()[:1] == [preset] for line in out.stdout.splitlines()), preset
+    for text in ("docs/config.md", "docs/cli.md", "--cfg job --resolve", "population=",
+                 "hydra/sweeper="):
+        assert text in out.stdout, text
+
+
+def test_sweeper_presets_set_each_tasks_direction():
+    for task, direction in (("pendulum", "maximize"), ("random_walk", "minimize"),
+                            ("som_figures", "minimize"), ("docking", "minimize")):
+        node = OmegaConf.load(Path(CONF) / "hydra" / "sweeper" / f"{task}.yaml")
+        assert node.direction == direction and node.defaults == ["optuna"]
+
+
+def test_sweep_jobs_are_labelled_and_keep_their_own_output(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "train.py", "-m", *TINY_WALK, "learner.alpha=0.1,0.3",
+         f"hydra.sweep.dir={tmp_path}"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = [line for line in out.stdout.splitlines() if "final RMS error" in line]
+    assert sorted(line.split("]")[0] for line in lines) == ["[job 0", "[job 1"]
+    for job in (0, 1):
+        log = (tmp_path / str(job) / "stdout.log").read_text()
+        assert "final RMS error" in log and "[job" not in log
