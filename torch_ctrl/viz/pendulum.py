@@ -137,16 +137,15 @@ def model_gain(gain_fn, omega_max: float, true_gain: float, resolution: int = 40
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     low = min(0.0, float(g.min()))
     high = max(float(g.max()), true_gain) * 1.02
-    cs = ax[0].contourf(th.numpy(), om.numpy(), g.T.numpy(), levels=np.linspace(low, high, 31),
-                        cmap="viridis")
-    bar = fig.colorbar(cs, ax=ax[0], label=f"learned gain [{GAIN_UNITS}]")
+    cs = ax[0].contourf(th.numpy(), om.numpy(), g.T.numpy(),
+                        levels=MaxNLocator(nbins=24).tick_values(low, high), cmap="viridis")
+    bar = fig.colorbar(cs, ax=ax[0], label=f"learned gain [{GAIN_UNITS}]\n(white line: true gain)")
     bar.ax.axhline(true_gain, color="white", lw=2)
-    bar.ax.text(1.3, true_gain, f"true {true_gain:g}", transform=bar.ax.get_yaxis_transform(),
-                va="center", fontsize=8)
     ax[0].set(xlabel="theta [rad]", ylabel="omega [rad/s]", title="learned model gain")
     err = (g - true_gain).T.numpy()
     span = max(float(np.abs(err).max()), 1e-12)
-    cs = ax[1].contourf(th.numpy(), om.numpy(), err, levels=np.linspace(-span, span, 31),
+    cs = ax[1].contourf(th.numpy(), om.numpy(), err,
+                        levels=MaxNLocator(nbins=24, symmetric=True).tick_values(-span, span),
                         cmap="RdBu_r")
     fig.colorbar(cs, ax=ax[1], label=f"learned - true [{GAIN_UNITS}]")
     ax[1].set(xlabel="theta [rad]", title=f"error against the true gain {true_gain:g}")
