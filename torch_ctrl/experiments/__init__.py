@@ -1,7 +1,7 @@
 """Experiments: one module per kind of run (``cfg.task``), each with
 
-- ``USES``: the top-level config nodes it reads besides the shared ``COMMON`` keys (its groups,
-  such as ``env``, ``learner``, ``logger``, its own top-level keys, and ``resume`` if it can resume);
+- ``USES``: the top-level config nodes it reads besides the shared ``COMMON`` keys (its groups
+  such as ``env``, ``learner``, ``logger``; its own top-level keys; ``resume`` if it resumes);
 - ``validate(cfg) -> None``: range checks right after compose, raising ``ConfigError`` that names
   the key, before anything is built; it reads every key the run uses through
   ``torch_ctrl.config.require`` / ``select``;

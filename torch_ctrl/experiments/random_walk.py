@@ -15,8 +15,9 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from torch_ctrl.config import (flatten, require, require_bool, require_choice, require_int,
-                               require_number, require_positive, require_positive_int, torch_dtype)
+from torch_ctrl.config import (flatten, is_integer, require, require_bool, require_choice,
+                               require_int, require_number, require_positive,
+                               require_positive_int, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -68,8 +69,8 @@ def validate(cfg: DictConfig) -> None:
     for key in ("tensorboard", "figures"):
         require_bool(cfg, f"logger.{key}")
     require_int(cfg, "logger.progress_every", ge=0)
-    require_int(cfg, "logger.checkpoint_every", ge=0, lt=1,
-                what="0: task random_walk writes no checkpoints")
+    require(cfg, "logger.checkpoint_every", lambda v: is_integer(v) and v == 0,
+            "0 (task random_walk writes no checkpoints)")
 
 
 def exact_table(mdp: FiniteMDP, spec: DictConfig) -> tuple[torch.Tensor, torch.Tensor | None]:

@@ -15,7 +15,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import require_bool, require_choice, require_int, require_positive_int
+from torch_ctrl.config import (is_integer, require, require_bool, require_choice,
+                               require_positive_int)
 from torch_ctrl.experiments import pendulum
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -65,8 +66,8 @@ def validate(cfg: DictConfig) -> None:
     for key in ("tensorboard", "figures"):
         require_bool(cfg, f"logger.{key}")
     for key in ("checkpoint_every", "progress_every"):
-        require_int(cfg, f"logger.{key}", ge=0, lt=1,
-                    what="0: a figure run writes no checkpoints and no progress lines")
+        require(cfg, f"logger.{key}", lambda v: is_integer(v) and v == 0,
+                "0 (a figure run writes no checkpoints and no progress lines)")
     if cfg.som_figures.source == "pendulum":
         pendulum.validate(cfg)
 
