@@ -76,7 +76,8 @@ def test_unused_group_exits_2_naming_it(monkeypatch, capsys, tmp_path):
 
 @DOCKING
 def test_docking_with_an_approximator_exits_2(monkeypatch, capsys, tmp_path):
-    code, _, err = cli(monkeypatch, capsys, tmp_path, "experiment=docking_pd", "approximator=mlp")
+    code, _, err = cli(monkeypatch, capsys, tmp_path, "experiment=docking_pd", "approximator=mlp",
+                       "env.duration=400", "logger=none")
     assert code == 2 and "approximator" in err
 
 
