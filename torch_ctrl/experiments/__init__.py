@@ -32,7 +32,6 @@ from torch_ctrl.config import check_common, is_read, leaves, require, track_read
 from torch_ctrl.errors import ConfigError
 
 COMMON = ("task", "seed", "population", "trials", "device", "dtype", "threads")
-DIRECTIONS = ("maximize", "minimize")
 
 
 def tasks() -> list[str]:
