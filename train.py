@@ -51,6 +51,9 @@ class JobOutput:
         self.log.flush()
         self.stream.flush()
 
+    def __getattr__(self, name: str):          # isatty, fileno, encoding ... of the terminal
+        return getattr(self.stream, name)
+
 
 @contextlib.contextmanager
 def job_output(run_dir: Path):
