@@ -8,6 +8,8 @@ record for them.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from omegaconf import DictConfig
 
 from torch_ctrl.approximators.scattered_nrbf import ScatteredNRBF
@@ -16,10 +18,11 @@ from torch_ctrl.som import placement
 from torch_ctrl.som import settings as som_settings
 from torch_ctrl.som.monitor import SOMMonitor, approximator_value
 from torch_ctrl.som.placement import SOMPlacement
+from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz.som import projection_figure
 
 
-def placement_callbacks(cfg: DictConfig, trainer) -> list[SOMPlacement]:
+def placement_callbacks(cfg: DictConfig, trainer: CTTrainer) -> list[SOMPlacement]:
     """The per-learner trial-end hook of a run whose value function is a ``ScatteredNRBF``
     (``approximator=nrbf_som``; attach to ``trainer.learner_callbacks``), or ``[]`` for any other
     value function. Switches on the trainer's trajectory recording, which placement reads."""
@@ -32,7 +35,8 @@ def placement_callbacks(cfg: DictConfig, trainer) -> list[SOMPlacement]:
                          floor=float(node.floor), warm_start=node.warm_start, seed=cfg.seed)]
 
 
-def build_monitor(cfg: DictConfig, logger: RunLogger, trainer, periodic) -> SOMMonitor:
+def build_monitor(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer,
+                  periodic: Sequence[bool]) -> SOMMonitor:
     """The SOM monitor hook of ``monitor=som`` watching learner ``monitor.learner`` of ``trainer``
     (whose state dimensions ``periodic`` are angles); it draws with ``projection_figure``."""
     m = cfg.monitor
