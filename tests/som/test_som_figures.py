@@ -47,11 +47,13 @@ def test_a_good_width_end_reaches_the_settings():
     assert (settings.width.kind, settings.width.end) == ("exponential", 0.05)
 
 
-def test_run_writes_all_figures_and_summary(tmp_path):
+def test_run_writes_all_figures_and_summary(tmp_path, capsys):
     cfg = config("som_figures.samples=300", "som_figures.cluster_samples=80",
                  "som_figures.resolution=10", "som.epochs=5", "population=2",
                  "logger.tensorboard=false")
     train.train(cfg, tmp_path)
+    result = capsys.readouterr().out.strip().splitlines()[-1]
+    assert result.startswith("som_figures (pendulum): figure 4.1 quantization error")
     names = {p.name for p in (tmp_path / "figures").glob("*.png")}
     assert names == {"som_clusters.png", "som_state_value.png", "som_state_value_projected.png",
                      "som_state.png", "som_state_action.png"}
