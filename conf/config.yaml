@@ -11,6 +11,7 @@ defaults:
   - controller: null    # docking's learning controller layout (experiment=docking_ctrl: per_axis)
   - _self_
   - experiment: pendulum_thesis
+  - override hydra/help: torch_ctrl   # python train.py --help (conf/hydra/help/torch_ctrl.yaml)
 
 task: pendulum        # which module of torch_ctrl/experiments runs
 seed: 0               # learner i of the population uses seed + i

@@ -5,16 +5,12 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from torch_ctrl.config import (require, require_choice, require_nonnegative, require_positive,
-                               require_positive_int, require_positive_list)
+from torch_ctrl.config import (is_finite_number, require, require_bool, require_choice,
+                               require_nonnegative, require_positive, require_positive_int,
+                               require_positive_list)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.systems.docking.params import LOOPS, DockingParams, Loop
 from torch_ctrl.systems.docking.rewards import REWARDS
-
-
-def is_number(v) -> bool:
-    """A real number, not a boolean."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _multiple(value: float, step: float) -> bool:
@@ -35,11 +31,11 @@ def validate(cfg: DictConfig) -> None:
             lambda v: len(v) == 2 and all(0 < float(x) < 1 for x in v),
             "a list of 2 numbers strictly between 0 and 1")
     require_positive_int(cfg, "env.disturbance.harmonics")
-    require(cfg, "env.disturbance.random_phase", lambda v: isinstance(v, bool), "true or false")
+    require_bool(cfg, "env.disturbance.random_phase")
     require_nonnegative(cfg, "env.sensor.position_noise")
     require_nonnegative(cfg, "env.sensor.angle_noise")
-    require(cfg, "env.sensor.alpha", lambda v: is_number(v) and 0 < v <= 1, "a number in (0, 1]")
-    require(cfg, "env.sensor.beta", lambda v: is_number(v) and 0 <= v < 2, "a number in [0, 2)")
+    require(cfg, "env.sensor.alpha", lambda v: is_finite_number(v) and 0 < v <= 1, "a number in (0, 1]")
+    require(cfg, "env.sensor.beta", lambda v: is_finite_number(v) and 0 <= v < 2, "a number in [0, 2)")
     require_choice(cfg, "env.reward", tuple(REWARDS))
     for loop in LOOPS:
         require_positive(cfg, f"env.loops.{loop}.bandwidth")

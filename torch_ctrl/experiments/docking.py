@@ -27,8 +27,8 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from torch_ctrl.config import (flatten, require, require_bool, require_choice,
-                               require_positive, require_positive_int)
+from torch_ctrl.config import (flatten, is_finite_number, require, require_bool,
+                               require_choice, require_positive, require_positive_int, select)
 from torch_ctrl.errors import ConfigError, DivergenceError
 from torch_ctrl.experiments import _ct_build, _docking_build
 from torch_ctrl.experiments import _docking_config as docking_config
@@ -41,6 +41,14 @@ from torch_ctrl.trainers.ct_trainer import CTTrainer
 POLICIES = ("pd", "neurofuzzy", "value_gradient")
 INITS = ("zero", "random", "pd")
 RESUMABLE = ("resume", "logger.", "env.duration")   # may differ between checkpoint and resume
+
+
+def uses(cfg: DictConfig) -> tuple[str, ...]:
+    """The config nodes a docking run reads: the learner's groups only for ``value_gradient``."""
+    base = ("env", "policy", "logger", "resume")
+    if OmegaConf.select(cfg, "policy.name") == "value_gradient":
+        return base + ("approximator", "model", "learner", "init", "controller")
+    return base
 
 
 # ---------------------------------------------------------------------------------- config
@@ -67,8 +75,9 @@ def validate(cfg: DictConfig) -> None:
                 "an integer >= 0 (windows; 0: never)")
     for key in ("tensorboard", "figures"):
         require_bool(cfg, f"logger.{key}")
-    if cfg.get("resume") is not None and not Path(cfg.resume).is_file():
-        raise ConfigError(f"resume={cfg.resume!r}: no such checkpoint file")
+    resume = select(cfg, "resume")
+    if resume is not None and not (isinstance(resume, str) and Path(resume).is_file()):
+        raise ConfigError(f"resume={resume!r}: no such checkpoint file")
 
 
 def _validate_neurofuzzy(cfg: DictConfig) -> None:
@@ -78,23 +87,23 @@ def _validate_neurofuzzy(cfg: DictConfig) -> None:
         require(cfg, f"policy.{key}", _increasing, "a strictly increasing list of >= 2 numbers")
     require(cfg, "policy.action_offsets", lambda v: 0.0 in [float(x) for x in v],
             "a list of numbers containing 0 (the PD candidate)")
-    require(cfg, "policy.init_q", lambda v: docking_config.is_number(v) and math.isfinite(v),
+    require(cfg, "policy.init_q", lambda v: is_finite_number(v) and math.isfinite(v),
             "a finite number")
     require_positive(cfg, "policy.init_penalty")  # > 0: the greedy start is the PD law
     require_positive_int(cfg, "policy.n_steps")
     require_positive(cfg, "policy.discount_time")
     require_positive(cfg, "policy.learning_rate")
-    require(cfg, "policy.epsilon", lambda v: docking_config.is_number(v) and 0 <= v <= 1,
+    require(cfg, "policy.epsilon", lambda v: is_finite_number(v) and 0 <= v <= 1,
             "a number in [0, 1]")
     require_positive(cfg, "policy.explore_until")
 
 
 def _per_axis(v) -> list[float] | None:
     """A number or a list of 2 finite numbers (y, z), as a list; ``None`` if neither."""
-    values = [v, v] if docking_config.is_number(v) else (list(v) if isinstance(v, list) or
+    values = [v, v] if is_finite_number(v) else (list(v) if isinstance(v, list) or
                                                         OmegaConf.is_list(v) else None)
     if values is None or len(values) != 2 or not all(
-            docking_config.is_number(x) and math.isfinite(x) for x in values):
+            is_finite_number(x) and math.isfinite(x) for x in values):
         return None
     return [float(x) for x in values]
 
@@ -106,7 +115,7 @@ def _validate_ct(cfg: DictConfig) -> None:
     require_choice(cfg, "controller.kind", ("per_axis",))
     n = require(cfg, "controller.input", lambda v: v in (2, 4) and not isinstance(v, bool),
                 "2 (e_rtrans and its rate, thesis 7.2) or 4 (with e_p2p and its rate, eq. 7.1)")
-    require(cfg, "controller.value_range", lambda v: docking_config.is_number(v) and v >= 1
+    require(cfg, "controller.value_range", lambda v: is_finite_number(v) and v >= 1
             and math.isfinite(v), "a number >= 1 (the value grid's half-width in bounds)")
     if cfg.get("approximator") is None or cfg.get("learner") is None:
         raise ConfigError("policy=value_gradient needs the approximator and learner groups")
@@ -121,8 +130,6 @@ def _validate_ct(cfg: DictConfig) -> None:
     scalar = OmegaConf.merge(cfg, {"policy": {"exploration": {
         "v0": min(_per_axis(v0)), "v1": max(_per_axis(v1)) + 1.0}}})
     _ct_build.validate_learner(scalar)
-    require_choice(cfg, "policy.squash", ("atan", "clip"))
-    require_choice(cfg, "learner.on_divergence", ("freeze", "stop"))
     dt, kappa = float(cfg.env.controller_dt), float(cfg.learner.kappa)
     if cfg.learner.integrator == "euler" and dt >= kappa:
         raise ConfigError(f"learner.integrator=euler with env.controller_dt={dt} >= "
@@ -138,10 +145,10 @@ def _validate_ct(cfg: DictConfig) -> None:
             require_positive(cfg, f"init.{key}")
         require(cfg, "init.grid_points", lambda v: isinstance(v, int)
                 and not isinstance(v, bool) and v >= 3, "an integer >= 3")
-        require(cfg, "init.value_weight", lambda v: docking_config.is_number(v) and v > 0
+        require(cfg, "init.value_weight", lambda v: is_finite_number(v) and v > 0
                 and math.isfinite(v), "a number > 0")
-        require(cfg, "init.fit_seed", lambda v: isinstance(v, int) and not isinstance(v, bool),
-                "an integer")
+        require(cfg, "init.fit_seed", lambda v: isinstance(v, int) and not isinstance(v, bool)
+                and v >= 0, "an integer >= 0")
 
 
 # ---------------------------------------------------------------------------------- run

@@ -9,14 +9,15 @@ learners on the same seeds for ``cfg.trials`` episodes. Prediction learners are 
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from torch_ctrl.config import flatten, require, torch_dtype
+from torch_ctrl.config import (flatten, is_integer, require, require_bool, require_choice,
+                               require_int, require_number, require_positive,
+                               require_positive_int, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -30,12 +31,8 @@ from torch_ctrl.tabular.uniforms import PerLearnerUniforms
 from torch_ctrl.viz.tabular import greedy_optimal_figure, rms_error_figure
 
 
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _unit(v) -> bool:
-    return _number(v) and 0.0 <= v <= 1.0
+# the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
+USES = ("env", "learner", "compare", "logger", "rms_tolerance")
 
 
 def learner_specs(cfg: DictConfig) -> dict[str, DictConfig]:
@@ -47,14 +44,15 @@ def learner_specs(cfg: DictConfig) -> dict[str, DictConfig]:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Range checks on ``env``, ``learner`` and ``compare.*``, each error naming its key."""
-    n = require(cfg, "env.n_states", lambda v: isinstance(v, int) and not isinstance(v, bool)
-                and v >= 1, "an integer >= 1")
+    """Range checks on ``env``, ``learner``, ``compare.*`` and ``logger``, each error naming its
+    key."""
+    require_choice(cfg, "env.name", ("random_walk",))
+    n = require_positive_int(cfg, "env.n_states")
     inner = state_names(n)[1:-1]
     require(cfg, "env.start", lambda v: v in inner, f"a non-terminal state, one of {list(inner)}")
-    require(cfg, "rms_tolerance", lambda v: _number(v) and v > 0, "a number > 0")
+    require_positive(cfg, "rms_tolerance")
     for key in ("env.left_reward", "env.right_reward"):
-        require(cfg, key, _number, "a finite number")
+        require_number(cfg, key)
     names: dict[str, str] = {}
     for path in learner_specs(cfg):
         name = require(cfg, f"{path}.name", lambda v: isinstance(v, str) and v != "",
@@ -62,14 +60,17 @@ def validate(cfg: DictConfig) -> None:
         if name in names:
             raise ConfigError(f"{path}.name={name!r} is invalid: {names[name]} has the same name")
         names[name] = path
-        algorithm = require(cfg, f"{path}.algorithm", lambda v: v in ALGORITHMS,
-                            f"one of {list(ALGORITHMS)}")
-        require(cfg, f"{path}.alpha", lambda v: _number(v) and 0.0 < v <= 1.0,
-                "a number in (0, 1]")
-        require(cfg, f"{path}.gamma", _unit, "a number in [0, 1]")
-        require(cfg, f"{path}.lam", _unit, "a number in [0, 1]")
+        algorithm = require_choice(cfg, f"{path}.algorithm", tuple(ALGORITHMS))
+        require_number(cfg, f"{path}.alpha", gt=0, le=1)
+        require_number(cfg, f"{path}.gamma", ge=0, le=1)
+        require_number(cfg, f"{path}.lam", ge=0, le=1)
         if algorithm != "td_lambda":
-            require(cfg, f"{path}.epsilon", _unit, "a number in [0, 1]")
+            require_number(cfg, f"{path}.epsilon", ge=0, le=1)
+    for key in ("tensorboard", "figures"):
+        require_bool(cfg, f"logger.{key}")
+    require_int(cfg, "logger.progress_every", ge=0)
+    require(cfg, "logger.checkpoint_every", lambda v: is_integer(v) and v == 0,
+            "0 (task random_walk writes no checkpoints)")
 
 
 def exact_table(mdp: FiniteMDP, spec: DictConfig) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -171,6 +172,7 @@ def log_episodes(logger: RunLogger, name: str, record: EpisodeRecord) -> None:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     torch.set_num_threads(1)
+    t0 = time.perf_counter()
     env = cfg.env
     mdp = random_walk_mdp(env.n_states, env.start, float(env.left_reward),
                           float(env.right_reward)).to(torch_dtype(cfg), cfg.device)
@@ -218,8 +220,13 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                   **{k: main[k] for k in ("value_mean", "value_std", "q_mean", "q_std",
                                           "episodes_to_optimal", "episodes_to_rms_tolerance")
                      if k in main},
-                  "objective": main["final_rms_error"]["mean"], "learners": learners}
+                  "objective": main["final_rms_error"]["mean"], "objective_direction": "minimize",
+                  "learners": learners}
         write_json(run_dir / "summary.json", result)
+        rms = main["final_rms_error"]
+        print(f"{cfg.learner.name}: final RMS error {rms['mean']:.4f} +- {rms['std']:.4f} over "
+              f"{population} learners after {episodes} episodes | {len(learners)} learner(s) "
+              f"in {time.perf_counter() - t0:.1f} s", flush=True)
         logger.hparams(flatten(OmegaConf.to_container(cfg, resolve=True)),
                        {"objective": result["objective"]})
     finally:

@@ -15,7 +15,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import require_choice, require_positive_int
+from torch_ctrl.config import (is_integer, require, require_bool, require_choice,
+                               require_positive_int)
 from torch_ctrl.experiments import pendulum
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -28,6 +29,10 @@ from torch_ctrl.viz.som import projection_figure
 
 FIGURES = ("clusters", "state_value", "state", "state_action")
 SOURCES = ("pendulum", "synthetic")
+# the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
+# (the pendulum groups with som_figures.source=pendulum only)
+USES = ("som", "som_figures", "logger", "env", "approximator", "model", "policy", "learner",
+        "init")
 
 
 def pendulum_swing_up(cfg: DictConfig, samples: int, trials: int) -> VisitedStates:
@@ -50,12 +55,19 @@ def pendulum_swing_up(cfg: DictConfig, samples: int, trials: int) -> VisitedStat
 
 
 def validate(cfg: DictConfig) -> None:
+    """Checks of ``som``, ``som_figures`` and ``logger``, and of the pendulum groups with
+    ``som_figures.source=pendulum`` (they are refused, unread, with ``synthetic``)."""
     som_settings.validate(cfg, "som")
     require_choice(cfg, "som_figures.source", SOURCES)
     for key in ("samples", "cluster_samples", "resolution", "pendulum_trials"):
         require_positive_int(cfg, f"som_figures.{key}")
     for name in FIGURES:
         som_settings.require_lattice(cfg, f"som_figures.{name}")
+    for key in ("tensorboard", "figures"):
+        require_bool(cfg, f"logger.{key}")
+    for key in ("checkpoint_every", "progress_every"):
+        require(cfg, f"logger.{key}", lambda v: is_integer(v) and v == 0,
+                "0 (a figure run writes no checkpoints and no progress lines)")
     if cfg.som_figures.source == "pendulum":
         pendulum.validate(cfg)
 
@@ -120,6 +132,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         logger.close()
     qe = figures["clusters"]["quantization_error"]
     summary = {"task": "som_figures", "source": fc.source, "figures": figures,
-               "objective": sum(qe) / len(qe)}
+               "objective": sum(qe) / len(qe), "objective_direction": "minimize"}
     write_json(run_dir / "summary.json", summary)
+    kept = ", ".join(f"{name} {100 * figures[name]['variance_kept']:.0f}%" for name in FIGURES)
+    print(f"som_figures ({fc.source}): figure 4.1 quantization error {summary['objective']:.4f} "
+          f"(mean of {len(qe)} maps) | variance kept: {kept}", flush=True)
     return summary
