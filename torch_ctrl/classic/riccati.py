@@ -31,7 +31,8 @@ def solve_dare(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tenso
     for ``a`` (..., n, n), ``b`` (..., n, m), ``q`` (..., n, n), ``r`` (..., m, m) and the optional
     cross weight ``s`` (..., n, m) (the cost ``x^T Q x + 2 x^T S u + u^T R u``). The cross term is
     removed first (``A - B R^{-1} S^T``, ``Q - S R^{-1} S^T``), then SDA runs in float64.
-    Raises ``ValueError`` if it has not converged after ``max_iter`` doublings.
+    Raises ``ValueError`` if an iterate is not finite or it has not converged after ``max_iter``
+    doublings.
     """
     a, b, q, r = (t.double() for t in (a, b, q, r))
     if s is not None:
@@ -48,12 +49,14 @@ def solve_dare(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tenso
         h_next = h + a.transpose(-1, -2) @ h @ w_inv_a
         g = g + a @ w_inv_g @ a.transpose(-1, -2)
         a = a @ w_inv_a
+        if not bool(torch.isfinite(h_next).all()):
+            break
         done = (h_next - h).abs().amax() <= tol * h_next.abs().amax().clamp_min(1e-300)
         h = h_next
         if bool(done):
             return 0.5 * (h + h.transpose(-1, -2))
-    raise ValueError(f"solve_dare: no convergence in {max_iter} doublings (is (A, B) "
-                     "stabilisable and (A, Q) detectable?)")
+    raise ValueError(f"solve_dare: no convergence (non-finite or {max_iter} doublings): is "
+                     "(A, B) stabilisable and (A, Q) detectable?")
 
 
 def dlqr(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tensor,
