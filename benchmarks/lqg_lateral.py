@@ -11,7 +11,9 @@ measurement of ``e_rtrans`` or ``e_p2p`` (``raw_error``: rebuilt here from the s
 draw; the simulator keeps no copy). Same seeds, so every
 controller sees the same disturbance and sensor noise. Prints a markdown table (mean ± standard
 deviation over learners = seeds) of the whole run and of its last 400 s (true ``e_p2p``, both
-axes), then ``lqg_rms_at_pd_fuel_ratio: value`` (``frontier_line``). The saddle cost is the mean of
+axes), then ``lqg_rms_at_pd_fuel_ratio: value`` (``frontier_line``). The estimate error is the RMS, at
+the sensor instants, of the controller's input error minus the truth: the Kalman estimate for LQG,
+the alpha-beta navigation's ``e_rtrans`` for PD. The saddle cost is the mean of
 ``-r`` of eq. 7.5 per axis and second on the true error: the state part of LQG's own cost.
 """
 
@@ -44,15 +46,20 @@ class RawSensorSim(DockingSim):
         return self.last_noise
 
 
+def true_error(sim: RawSensorSim, err: dict[str, torch.Tensor], measurement: str) -> torch.Tensor:
+    """The true lateral error (P, 2) now: ``p2p`` ``-delta_p`` or ``rtrans`` ``-delta_p + d_c rho``.
+    Rows of learners that restarted this instant are not meaningful (``sim.z`` is after the
+    restart; their estimate is reset right after)."""
+    e = err["e_real"]
+    return e + sim.p.port_arm * sim.z[:, 4:6] if measurement == "rtrans" else e
+
+
 def raw_error(sim: RawSensorSim, err: dict[str, torch.Tensor], measurement: str) -> torch.Tensor:
     """The sensor's raw lateral error (P, 2) at this sensor instant: ``p2p`` ``-(delta_p + v_p)``
-    or ``rtrans`` ``-(delta_p + v_p) + d_c (rho + v_rho)``. Rows of learners that restarted this
-    instant are not meaningful (their estimate is reset right after)."""
+    or ``rtrans`` ``-(delta_p + v_p) + d_c (rho + v_rho)``."""
     v = sim.last_noise
-    e = err["e_real"] - v[:, 1:3]
-    if measurement == "rtrans":
-        e = e + sim.p.port_arm * (sim.z[:, 4:6] + v[:, 4:6])
-    return e
+    e = true_error(sim, err, measurement) - v[:, 1:3]
+    return e + sim.p.port_arm * v[:, 4:6] if measurement == "rtrans" else e
 
 
 def run(p: DockingParams, population: int, seed: int, bandwidth: float,
@@ -64,6 +71,8 @@ def run(p: DockingParams, population: int, seed: int, bandwidth: float,
     last = IntervalStats(population, sim.dtype, sim.device)
     failures = torch.zeros(population, dtype=torch.long)
     cost = torch.zeros(population, dtype=torch.float64)
+    estimate_sq = torch.zeros(population, dtype=torch.float64)
+    estimates = 0
     last_start = p.duration - p.success_time + 1e-9
     for _ in range(round(p.duration / p.controller_dt)):
         u = pd.act(sim.e, sim.e_d)
@@ -73,9 +82,15 @@ def run(p: DockingParams, population: int, seed: int, bandwidth: float,
         if not step.plant_step:
             continue
         err = step.errors
-        if lqg is not None and sim.plant_tick % p.sensor_every == 0:
-            lqg.observe(raw_error(sim, err, measurement))
-            lqg.reset(step.failed)
+        if sim.plant_tick % p.sensor_every == 0:
+            if lqg is not None:
+                lqg.observe(raw_error(sim, err, measurement))
+                estimate = lqg.estimate[..., 0]
+                lqg.reset(step.failed)
+            else:   # PD's input: the navigated R-transformed error
+                estimate, measurement = err["e_rtrans"], "rtrans"
+            estimate_sq += ((estimate - true_error(sim, err, measurement)) ** 2).mean(1)
+            estimates += 1
         failures += step.failed.long()
         cost += -saddle(err["e_real"], err["e_real_d"]).mean(1) * p.plant_dt
         for stats in (whole, last) if sim.time > last_start else (whole,):
@@ -84,6 +99,7 @@ def run(p: DockingParams, population: int, seed: int, bandwidth: float,
     out.update({f"last_{k}": v.numpy() for k, v in last.values().items()})
     out["failures"] = failures.numpy()
     out["saddle_cost"] = (cost / p.duration).numpy()
+    out["estimate_rms"] = (estimate_sq / max(estimates, 1)).sqrt().numpy()
     return out
 
 
@@ -120,8 +136,8 @@ def main() -> None:
           f"{p.sensor_period:g} s; true e_p2p, both lateral axes; mean ± std over seeds.\n")
     print("| controller | design | K_p, K_d (y) | RMS e_p2p (mm) | RMS de_p2p/dt (mm/s) "
           "| saddle cost (1/s) | fuel per 400 s (N s) | last 400 s RMS (mm) | max e_p2p (mm) "
-          "| failures | wall (s) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| estimate error (mm) | failures | wall (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     results = []
     for kind, label, bw, design, measurement in rows:
         wall = time.perf_counter()
@@ -136,7 +152,8 @@ def main() -> None:
         print(f"| {kind} | {label} | {kp:.0f}, {kd:.0f} | {ms('run_rms_e_p2p', 1e3)} "
               f"| {ms('run_rms_e_p2p_rate', 1e3)} | {ms('saddle_cost', 1.0, 4)} "
               f"| {ms('run_fuel_per_400s', 1.0, 0)} | {ms('last_rms_e_p2p', 1e3)} "
-              f"| {m['run_max_e_p2p'].max() * 1e3:.1f} | {int(m['failures'].sum())} "
+              f"| {m['run_max_e_p2p'].max() * 1e3:.1f} | {ms('estimate_rms', 1e3)} "
+              f"| {int(m['failures'].sum())} "
               f"| {wall:.1f} |", flush=True)
         results.append((kind, m["run_rms_e_p2p"].mean(), m["run_fuel_per_400s"].mean()))
     print("\n" + frontier_line(results, p.loops["lateral"].bandwidth, args.bandwidths))
@@ -156,6 +173,8 @@ def frontier_line(results: list[tuple[str, float, float]], bandwidth: float,
         for (f0, r0), (f1, r1) in zip(pts, pts[1:]):
             if f0 <= pd_fuel <= f1:
                 best = min(best, r0 + (r1 - r0) * (pd_fuel - f0) / (f1 - f0))
+    if not np.isfinite(best):
+        return "lqg_rms_at_pd_fuel_ratio: - (no LQG rows bracket PD's fuel)"
     return f"lqg_rms_at_pd_fuel_ratio: {best / pd_rms:.4f}"
 
 
