@@ -8,13 +8,13 @@ Drives the full ``DockingSim`` as ``experiments/docking.py`` does (range and att
 PD) with the lateral loops on PD (``env.loops.lateral`` damping, a sweep of the bandwidth) or on
 LQG (``torch_ctrl.classic.lqg``, a sweep of ``R``, both state weights) fed the raw sensor
 measurement of ``e_rtrans`` or ``e_p2p`` (``raw_error``: rebuilt here from the simulator's noise
-draw; the simulator keeps no copy). Same seeds, so every
-controller sees the same disturbance and sensor noise. Prints a markdown table (mean ± standard
-deviation over learners = seeds) of the whole run and of its last 400 s (true ``e_p2p``, both
-axes), then ``lqg_rms_at_pd_fuel_ratio: value`` (``frontier_line``). The estimate error is the RMS, at
-the sensor instants, of the controller's input error minus the truth: the Kalman estimate for LQG,
-the alpha-beta navigation's ``e_rtrans`` for PD. The saddle cost is the mean of
-``-r`` of eq. 7.5 per axis and second on the true error: the state part of LQG's own cost.
+draw; the simulator keeps no copy). Same seeds, so every controller sees the same disturbance and
+sensor noise. Prints a markdown table (mean ± standard deviation over learners = seeds) of the
+whole run and of its last 400 s (true ``e_p2p``, both axes), then
+``lqg_rms_at_pd_fuel_ratio: value`` (``frontier_line``). The estimate error is the RMS, at the
+sensor instants, of the controller's input error minus the truth: the Kalman estimate for LQG, the
+alpha-beta navigation's ``e_rtrans`` for PD. The saddle cost is the mean of ``-r`` of eq. 7.5 per
+axis and second on the true error: the state part of LQG's own cost.
 """
 
 from __future__ import annotations
@@ -148,7 +148,9 @@ def main() -> None:
             kp, kd = p.mass * bw ** 2, 2 * p.loops["lateral"].damping * bw * p.mass
         else:
             kp, kd = design.gain[0].tolist()
-        ms = lambda k, s=1.0, d=2: f"{(m[k] * s).mean():.{d}f} ± {(m[k] * s).std():.{d}f}"  # noqa: E731
+        def ms(key: str, scale: float = 1.0, digits: int = 2) -> str:
+            v = m[key] * scale
+            return f"{v.mean():.{digits}f} ± {v.std():.{digits}f}"
         print(f"| {kind} | {label} | {kp:.0f}, {kd:.0f} | {ms('run_rms_e_p2p', 1e3)} "
               f"| {ms('run_rms_e_p2p_rate', 1e3)} | {ms('saddle_cost', 1.0, 4)} "
               f"| {ms('run_fuel_per_400s', 1.0, 0)} | {ms('last_rms_e_p2p', 1e3)} "

@@ -68,13 +68,15 @@ def test_zoh_noise_of_a_double_integrator_is_closed_form():
 
 @pytest.mark.parametrize("q12", [0.0, 210.0])
 def test_sampled_lqr_of_double_integrator_tends_to_the_continuous_closed_form(q12):
-    """m x_dd = u, Q = [[q1, q12], [q12, q2]], R = r: K = (sqrt(q1/r), sqrt((2 m sqrt(q1 r) + q2)/r)),
-    independent of q12 (x x_d = d(x^2/2)/dt only adds a boundary term). Sampled at dt -> 0."""
+    """m x_dd = u, Q = [[q1, q12], [q12, q2]], R = r:
+    K = (sqrt(q1/r), sqrt((2 m sqrt(q1 r) + q2)/r)), independent of q12 (x x_d = d(x^2/2)/dt
+    only adds a boundary term). Sampled at dt -> 0."""
     m, q1, q2, r = 20000.0, 42.0, 4200.0, 6.6e-5
     a = torch.tensor([[0.0, 1.0], [0.0, 0.0]], **f64)
     b = torch.tensor([[0.0], [1.0 / m]], **f64)
     q = torch.tensor([[q1, q12], [q12, q2]], **f64)
-    exact = torch.tensor([math.sqrt(q1 / r), math.sqrt((2 * m * math.sqrt(q1 * r) + q2) / r)], **f64)
+    exact = torch.tensor([math.sqrt(q1 / r), math.sqrt((2 * m * math.sqrt(q1 * r) + q2) / r)],
+                         **f64)
     k, _ = riccati.dlqr(*riccati.zoh_cost(a, b, q, scalar(r), 1e-3))
     assert torch.allclose(k[0], exact, rtol=2e-3, atol=0)
     k_coarse, _ = riccati.dlqr(*riccati.zoh_cost(a, b, q, scalar(r), 1.0))

@@ -14,8 +14,10 @@ the last term (the ISS port's motion, ``g = 2.5 w`` at the hold point) is the di
 
 **Cost** (eq. 7.5): ``integral x^T Q x + R F^2 dt`` with ``Q`` the quadratic form of the saddle
 reward, ``-r = 42 (e^2 + 10 e e_d + 100 e_d^2) = x^T Q x`` (taken from ``rewards.saddle`` by its
-Hessian), and ``R`` (``control_weight``, per N^2) the one free weight. In continuous time the cross
-term ``420 e e_d = d(210 e^2)/dt`` only adds a boundary term; for a plant without stiffness,
+Hessian; ``state_weight`` may replace it, ``error_weight`` keeps ``42 e^2`` alone, the weight of
+the RMS-against-fuel frontier), and ``R`` (``control_weight``, per N^2) the one free weight. In
+continuous time the cross term ``420 e e_d = d(210 e^2)/dt`` only adds a boundary term; for a
+plant without stiffness,
 ``K = (sqrt(q_11/R), sqrt((2 m sqrt(q_11 R) + q_22)/R))`` (tested). A PD-like reference:
 ``R = q_11 / (m w^2)^2`` gives ``K_p = m w^2``.
 
@@ -48,6 +50,9 @@ The two agree exactly when ``controller_dt == plant_dt`` (the default 1 s) and, 
 0.02 s / 1 s, give the same velocity and a position that differs only by the timing of the
 impulse within the second.
 
+**Riccati equations**: ``riccati`` (a doubling solver in float64 torch rather than scipy, which
+is no dependency; its docstring says why). Both designs are discrete-time and per axis.
+
 Interface (``LQG``): batched over P learners and the two lateral axes (y, z): ``reset(mask)``,
 ``observe(measured (P, 2))`` at sensor instants, ``act() -> force (P, 2)`` at controller steps,
 ``state_dict``/``load_state_dict``. Designed by ``design_lqg(params, control_weight, ...)``.
@@ -65,7 +70,6 @@ from torch_ctrl.systems.docking import dynamics
 from torch_ctrl.systems.docking.params import DockingParams
 from torch_ctrl.systems.docking.rewards import saddle
 
-AXES = ("y", "z")
 MEASUREMENTS = ("p2p", "rtrans")
 
 
@@ -139,7 +143,8 @@ def design_lqg(p: DockingParams, control_weight: float, process_noise_scale: flo
     """LQG design of both lateral axes from the simulator's parameters.
 
     ``control_weight``: ``R`` (per N^2, > 0); ``process_noise_scale``: multiplies
-    ``port_velocity_density`` (> 0); ``measurement``: which raw error ``observe`` receives.
+    ``port_velocity_density`` (> 0); ``measurement``: which raw error ``observe`` receives
+    (``MEASUREMENTS``); ``state_weight``: ``Q`` (2x2), default ``reward_weight()``.
     """
     if not control_weight > 0:
         raise ValueError(f"control_weight={control_weight}: must be > 0")
@@ -189,7 +194,7 @@ class LQG:
         self.estimate = self.estimate + self.kalman_gain * innovation[..., None]
 
     def act(self) -> torch.Tensor:
-        """Saturated lateral forces (P, 2) (N) from the estimate; predicts the estimate with them."""
+        """Saturated lateral forces (P, 2) (N) from the estimate; then predicts it with them."""
         force = (self.gain * self.estimate).sum(-1).clamp(-self.thrust_max, self.thrust_max)
         self.estimate = ((self.a_d * self.estimate[..., None, :]).sum(-1)
                          + self.b_d * force[..., None])

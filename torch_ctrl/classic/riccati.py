@@ -92,7 +92,8 @@ def zoh_cost(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tensor,
     held over steps of ``dt`` for ``x_d = A x + B u``: ``(A_d, B_d, Q_d, R_d, S_d)``.
 
     With ``F = [[A, B], [0, 0]]`` and ``W = diag(Q, R)``: ``expm([[-F^T, W], [0, F]] dt) =
-    [[., E], [0, Phi]]``, ``Phi = [[A_d, B_d], [0, I]]`` and ``Phi^T E = [[Q_d, S_d], [S_d^T, R_d]]``
+    [[., E], [0, Phi]]``, ``Phi = [[A_d, B_d], [0, I]]``,
+    ``Phi^T E = [[Q_d, S_d], [S_d^T, R_d]]``
     (Van Loan 1978, theorem 1).
     """
     n, m = b.shape[-2], b.shape[-1]
