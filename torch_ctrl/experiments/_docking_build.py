@@ -1,7 +1,7 @@
 """Build the parts of a docking run from a validated config (the experiment layer).
 
 Every lateral controller runs through the one trainer (``CTTrainer``) on ``LateralTrials``:
-``policy=pd`` and ``policy=neurofuzzy`` as policies without a value learner, ``policy=
+``policy=pd``, ``policy=lqg`` and ``policy=neurofuzzy`` as policies without a value learner, ``policy=
 value_gradient`` as the continuous-time learner of chapter 3 (thesis 7.2) with its value
 function, model, exploration and start (``init``).
 """
@@ -16,6 +16,8 @@ from omegaconf import DictConfig
 
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.approximators.base import uniform_per_learner_
+from torch_ctrl.classic.lqg import LQG, STATE_WEIGHTS, design_lqg
+from torch_ctrl.classic.lqg_policy import LQGLateralPolicy
 from torch_ctrl.classic.pd import PD, NormalisedPD, pd_gains
 from torch_ctrl.config import torch_dtype
 from torch_ctrl.ct.exploration import FilteredNoise
@@ -203,5 +205,10 @@ def build(cfg: DictConfig) -> tuple[LateralTrials, object | None, object, Filter
         return env, None, lateral_pd(p, bandwidth, damping, n, sim.dtype, sim.device), None, {}
     if pol.name == "neurofuzzy":
         return env, None, build_neurofuzzy(cfg, p, env), None, {}
+    if pol.name == "lqg":
+        design = design_lqg(p, pol.control_weight, pol.filter.process_noise_scale,
+                            pol.measurement, STATE_WEIGHTS[pol.state_weight]())
+        lqg = LQG(design, cfg.population, sim.dtype, sim.device)
+        return env, None, LQGLateralPolicy(lqg, env, pol.measurement), None, {}
     learner, policy, noise, info = build_ct(cfg, p, env)
     return env, learner, policy, noise, info

@@ -2,7 +2,7 @@
 
 The chaser holds 40 m behind the ISS port; six decoupled loops (R-control): range and three
 attitude axes by PD, the y and z lateral loops by the controller under study (``policy``): ``pd``,
-``neurofuzzy`` (7.1) or ``value_gradient``, the continuous-time learner of chapter 3 on each
+``lqg`` (the optimal linear controller, docs/lqg.md), ``neurofuzzy`` (7.1) or ``value_gradient``, the continuous-time learner of chapter 3 on each
 lateral axis (7.2; ``init=random`` is the thesis's start, ``init=pd`` section 7.3's proposal).
 All of them run through the one trainer (``CTTrainer``, Algorithm 3.1) on ``LateralTrials``:
 learner ``2 i + a`` is axis ``a`` (y, z) of simulation ``i``. Trials restart after a bound is
@@ -29,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from torch_ctrl.config import (flatten, is_finite_number, require, require_bool,
                                require_choice, require_positive, require_positive_int, select)
+from torch_ctrl.classic.lqg import MEASUREMENTS, STATE_WEIGHTS
 from torch_ctrl.errors import ConfigError, DivergenceError
 from torch_ctrl.experiments import _ct_build, _docking_build
 from torch_ctrl.experiments import _docking_config as docking_config
@@ -38,7 +39,7 @@ from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.docking.lateral import TRIAL_METRICS
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 
-POLICIES = ("pd", "neurofuzzy", "value_gradient")
+POLICIES = ("pd", "lqg", "neurofuzzy", "value_gradient")
 INITS = ("zero", "random", "pd")
 RESUMABLE = ("resume", "logger.", "env.duration")   # may differ between checkpoint and resume
 
@@ -65,6 +66,11 @@ def validate(cfg: DictConfig) -> None:
     if name == "pd":
         require_positive(cfg, "policy.bandwidth")
         require_positive(cfg, "policy.damping")
+    elif name == "lqg":
+        require_positive(cfg, "policy.control_weight")
+        require_positive(cfg, "policy.filter.process_noise_scale")
+        require_choice(cfg, "policy.state_weight", tuple(STATE_WEIGHTS))
+        require_choice(cfg, "policy.measurement", MEASUREMENTS)
     elif name == "neurofuzzy":
         _validate_neurofuzzy(cfg)
     else:

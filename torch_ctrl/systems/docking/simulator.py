@@ -87,7 +87,8 @@ class DockingSim:
         w, w_d = self.motion(0.0)
         self.x = geometry.aligned_state(w, w_d, p)
         self._refresh_truth(w, w_d)
-        self.nav = AlphaBetaNavigation(p, input_gain(self.b, p), self.z + self._draw_noise())
+        self.measurement = self.z + self._draw_noise()   # the last raw sensor output (P, 6)
+        self.nav = AlphaBetaNavigation(p, input_gain(self.b, p), self.measurement)
         self._observe()
 
     # ------------------------------------------------------------------ model
@@ -119,7 +120,8 @@ class DockingSim:
         failed, crossed = no, self._no_axis
         if self.plant_tick % p.sensor_every == 0:
             noise = self._draw_noise()
-            self.nav.update(self.z + noise, self._f_sum / p.sensor_every)
+            self.measurement = self.z + noise
+            self.nav.update(self.measurement, self._f_sum / p.sensor_every)
             self._f_sum.zero_()
             self._observe()
             crossed = self.axis_out_of_bounds()
@@ -148,6 +150,14 @@ class DockingSim:
         """(P,) bool: a navigated lateral error or rate (e_rtrans, e_p2p) is outside its bound."""
         return self.axis_out_of_bounds().any(1)
 
+    def raw_lateral_error(self, kind: str = "rtrans") -> torch.Tensor:
+        """The sensor's raw lateral error (P, 2) of the last sensor instant, before any restart:
+        ``p2p`` ``-z_y,z`` or ``rtrans`` ``-z_y,z + port_arm beta_y,z`` (the R-transform of the
+        measurement, unfiltered)."""
+        lat, z = geometry.LATERAL, self.measurement
+        e = -z[:, lat]
+        return e + self.p.port_arm * z[:, 4:6] if kind == "rtrans" else e
+
     def axis_out_of_bounds(self) -> torch.Tensor:
         """(P, 2) bool: lateral axis (y, z) has its navigated ``e_rtrans``, ``e_p2p`` or a rate
         outside its bound."""
@@ -170,6 +180,7 @@ class DockingSim:
     def state_dict(self) -> dict:
         """Everything that continues this simulation exactly (the rest is recomputed)."""
         return {"x": self.x.clone(), "nav_z": self.nav.z.clone(), "nav_z_d": self.nav.z_d.clone(),
+                "measurement": self.measurement.clone(),
                 "noise": self._noise.clone(), "noise_at": self._noise_at,
                 "generators": [g.get_state() for g in self._gens], "tick": self.tick,
                 "plant_tick": self.plant_tick, "u_sum": self._u_sum.clone(),
@@ -180,6 +191,7 @@ class DockingSim:
         dev = self.device
         self.x = state["x"].to(dev).clone()
         self.nav.z, self.nav.z_d = state["nav_z"].to(dev).clone(), state["nav_z_d"].to(dev).clone()
+        self.measurement = state["measurement"].to(dev).clone()
         self._noise, self._noise_at = state["noise"].to(dev).clone(), state["noise_at"]
         for g, s in zip(self._gens, state["generators"]):
             g.set_state(s)

@@ -1,0 +1,43 @@
+"""The LQG lateral controllers as a policy of the learners' loop (issue 12; docs/lqg.md).
+
+``LQGLateralPolicy`` adapts ``LQG`` (both axes of each simulation) to the ``2P`` learner layout of
+``LateralTrials``: it commands from its own Kalman estimate (the learners' normalised navigation
+state is not used), and after each step (``observe``) it takes the sensor's raw lateral error at
+sensor instants and restarts the estimates of the simulations that restarted.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from torch_ctrl.classic.lqg import LQG
+from torch_ctrl.systems.transition import Transition
+
+
+class LQGLateralPolicy:
+    """``act``/``observe`` of the LQG controllers for learners ``2 i + axis``."""
+
+    action_dim = 1
+    model = None
+
+    def __init__(self, lqg: LQG, env, measurement: str) -> None:
+        self.lqg, self.env, self.measurement = lqg, env, measurement
+
+    def act(self, x: torch.Tensor, grad_x: torch.Tensor | None = None,
+            noise: torch.Tensor | None = None) -> torch.Tensor:
+        return (self.lqg.act() / self.lqg.thrust_max).reshape(-1, 1)
+
+    def observe(self, tr: Transition, x_next: torch.Tensor) -> None:
+        """Kalman update at a sensor instant (with the measurement taken before any restart),
+        then the estimates of restarted simulations back to perfect alignment."""
+        sim = self.env.sim
+        step = self.env.last
+        if step.plant_step and sim.plant_tick % sim.p.sensor_every == 0:
+            self.lqg.observe(sim.raw_lateral_error(self.measurement))
+            self.lqg.reset(step.failed)
+
+    def state_dict(self) -> dict:
+        return self.lqg.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        self.lqg.load_state_dict(state)
