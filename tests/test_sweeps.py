@@ -1,0 +1,55 @@
+"""Sweeps through ``python train.py -m``: Hydra's submitit launcher (local) and the optuna sweeper,
+each on a tiny budget, and the SLURM preset's composition."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["population=1", "trials=1", "env.trial_time=0.5", "logger=none",
+        "learner.test_trial=false", "threads=1"]
+
+
+def _multirun(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    out = subprocess.run([sys.executable, "train.py", "-m", *TINY, *overrides,
+                          f"hydra.sweep.dir={tmp_path}"], capture_output=True, text=True,
+                         cwd=ROOT, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def test_submitit_local_sweep_runs_two_jobs(tmp_path):
+    _multirun(tmp_path, "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=5",
+              "seed=0,1")
+    summaries = sorted(tmp_path.glob("*/summary.json"))
+    assert len(summaries) == 2
+    assert [json.loads(p.read_text())["trials_run"] for p in summaries] == [1, 1]
+    logs = list((tmp_path / ".submitit").rglob("*_log.out"))
+    assert len(logs) == 2                       # each job ran in its own submitit process
+
+
+def test_optuna_sweep_runs_three_trials_and_reports_the_best(tmp_path):
+    _multirun(tmp_path, "hydra/sweeper=optuna", "hydra.sweeper.direction=maximize",
+              "hydra.sweeper.n_trials=3", "hydra.sweeper.n_jobs=1",
+              "hydra.sweeper.sampler.seed=0", "learner.eta_v=interval(10,100)")
+    assert len(list(tmp_path.glob("*/summary.json"))) == 3
+    best = (tmp_path / "optimization_results.yaml").read_text()
+    assert "best_params" in best and "learner.eta_v" in best and "best_value" in best
+
+
+def test_slurm_preset_sets_the_documented_keys():
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu",
+                                           "hydra.launcher.gpus_per_node=1"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
+    assert launcher.partition == "gpu" and launcher.gpus_per_node == 1
+    assert launcher.timeout_min == 60 and launcher.cpus_per_task == 4
