@@ -1,0 +1,86 @@
+"""``task=evaluate``: a checkpoint of a train.py run, rebuilt from its .hydra/config.yaml,
+reproduces the run's own test trial exactly and writes the summary, figures and GIF."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from tests.conftest import make_cfg
+from train import train
+from torch_ctrl.errors import ConfigError
+from torch_ctrl.experiments.evaluate import docking_gif
+
+ROOT = Path(__file__).resolve().parents[2]
+# the default run (thesis preset, trials from the bottom), shortened to 6 trials of 10 s: enough
+# for a test trial that comes up, so that t_up depends on the trained weights
+RUN = ["population=2", "trials=6", "env.trial_time=10.0", "dtype=float64",
+       "logger.tensorboard=false",
+       "logger.figures=false", "logger.progress_every=0"]
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory) -> Path:
+    """A small default run written by ``python train.py`` (so it has ``.hydra/``)."""
+    run_dir = tmp_path_factory.mktemp("run")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    out = subprocess.run([sys.executable, "train.py", *RUN, f"hydra.run.dir={run_dir}"],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return run_dir
+
+
+def test_evaluate_reproduces_the_runs_test_trial_exactly(trained_run, tmp_path):
+    summary = train(make_cfg("experiment=evaluate", "evaluate.gif_fps=2",
+                             f"evaluate.checkpoint={trained_run / 'checkpoint.pt'}"), tmp_path)
+    run = json.loads((trained_run / "summary.json").read_text())
+    assert min(run["test_t_up"]) > 0.5                          # the trained weights matter
+    (trial,) = summary["trials"]
+    assert trial["t_up"] == run["test_t_up"]                    # float64: exactly equal
+    assert trial["start_state"] == [[math.pi, 0.0]] * 2
+    assert summary["trials_trained"] == 6
+    assert json.loads((tmp_path / "summary.json").read_text())["trials"][0]["t_up"] == \
+        run["test_t_up"]
+    for name in ("value_function", "test_trial", "test_torque"):
+        assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 1000
+    gif = Image.open(tmp_path / "replay.gif")
+    assert gif.n_frames == 20                                   # 10 s at 2 frames per second
+
+
+def test_evaluate_random_and_listed_starts(trained_run, tmp_path):
+    ck = f"evaluate.checkpoint={trained_run / 'checkpoint.pt'}"
+    rand = train(make_cfg("experiment=evaluate", ck, "evaluate.start=random",
+                          "evaluate.seeds=[3]", "evaluate.trials=2", "evaluate.gif=false"),
+                 tmp_path / "random")
+    assert [(t["seed"], t["trial"]) for t in rand["trials"]] == [(3, 0), (3, 1)]
+    starts = [t["start_state"][i][0] for t in rand["trials"] for i in range(2)]
+    assert len(set(starts)) == 4 and all(-math.pi <= s < math.pi for s in starts)
+    listed = train(make_cfg("experiment=evaluate", ck, "evaluate.start=[[1.0,-2.0]]",
+                            "evaluate.gif=false"), tmp_path / "listed")
+    assert listed["trials"][0]["start_state"] == [[1.0, -2.0]] * 2
+
+
+def test_evaluate_bad_input_names_the_key(tmp_path):
+    with pytest.raises(ConfigError, match="evaluate.checkpoint"):
+        train(make_cfg("experiment=evaluate", f"evaluate.checkpoint={tmp_path}/none.pt"),
+              tmp_path)
+    (tmp_path / "checkpoint.pt").write_bytes(b"x")
+    with pytest.raises(ConfigError, match=r"\.hydra/config\.yaml"):
+        train(make_cfg("experiment=evaluate", f"evaluate.checkpoint={tmp_path}/checkpoint.pt"),
+              tmp_path)
+
+
+def test_docking_gif_draws_errors_and_forces(tmp_path):
+    t = np.arange(0.0, 200.0, 1.0)
+    e = 0.05 * np.stack([np.sin(t / 30), np.cos(t / 40)], 1)
+    f = 100 * np.stack([np.cos(t / 30), -np.sin(t / 40)], 1)
+    docking_gif(t, e, f, 0.3, 150.0, tmp_path / "docking.gif", seconds_per_frame=20.0)
+    assert Image.open(tmp_path / "docking.gif").n_frames == 10

@@ -1,0 +1,263 @@
+"""Task ``evaluate``: greedy test trials of a trained checkpoint, figures and a GIF replay.
+
+    python train.py experiment=evaluate evaluate.checkpoint=outputs/<run>/checkpoint.pt
+    python train.py experiment=evaluate evaluate.checkpoint=... evaluate.start=random \
+        evaluate.seeds=[0,1,2] evaluate.trials=4
+    python train.py experiment=evaluate evaluate.checkpoint=... 'evaluate.start=[[3.14,0],[1,0]]'
+
+The run is rebuilt from the checkpoint's run directory (``<dir>/.hydra/config.yaml``, the config
+the run was composed with) and its trained state loaded; then every learner of the population runs
+test trials with learning and exploration off (thesis figure 5.4), as the run's own test trial
+did, in the run's device and dtype: ``evaluate.start=fixed`` gives exactly the run's test trial
+(``summary.json``'s ``test_t_up``). Writes into the output directory ``summary.json`` (per trial
+and learner: start state, ``t_up``, success, return, duration), the figures of the first trial of
+learner ``evaluate.learner`` (``figures/``) and its replay ``replay.gif``.
+
+One function per task of the checkpoint (``EVALUATORS``): today the pendulum.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from torch_ctrl import experiments  # noqa: E402
+from torch_ctrl.config import require, require_bool, require_positive_int, select  # noqa: E402
+from torch_ctrl.errors import CheckpointError, ConfigError  # noqa: E402
+from torch_ctrl.io import load_checkpoint, write_json  # noqa: E402
+from torch_ctrl.logging import RunLogger  # noqa: E402
+from torch_ctrl.systems.pendulum import PendulumTrials, TrialSpec  # noqa: E402
+from torch_ctrl.trainers.ct_trainer import CTTrainer  # noqa: E402
+
+TASKS = ("pendulum",)
+
+
+# ---------------------------------------------------------------------------------- config
+def _is_state_list(v) -> bool:
+    return (len(v) >= 1 and all(len(s) == 2 for s in v)
+            and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                    for s in v for c in s))
+
+
+def validate(cfg: DictConfig) -> None:
+    """Checks of ``evaluate.*``; the checkpoint's own run config is checked by its task."""
+    path = Path(require(cfg, "evaluate.checkpoint", lambda v: isinstance(v, str),
+                        "the path of a checkpoint.pt"))
+    if not path.is_file():
+        raise ConfigError(f"evaluate.checkpoint={str(path)!r}: no such checkpoint file")
+    if not (path.parent / ".hydra" / "config.yaml").is_file():
+        raise ConfigError(f"evaluate.checkpoint={str(path)!r}: its run directory has no "
+                          f".hydra/config.yaml to rebuild the run from")
+    start = select(cfg, "evaluate.start")
+    if isinstance(start, str):
+        require(cfg, "evaluate.start", lambda v: v in ("fixed", "random"),
+                "'fixed', 'random' or a list of [theta, omega] start states")
+    else:
+        require(cfg, "evaluate.start", _is_state_list,
+                "'fixed', 'random' or a list of [theta, omega] start states")
+    require(cfg, "evaluate.seeds", lambda v: len(v) >= 1 and all(
+        isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v),
+        "a list of integers >= 0")
+    require_positive_int(cfg, "evaluate.trials")
+    require(cfg, "evaluate.learner", lambda v: isinstance(v, int) and not isinstance(v, bool)
+            and v >= 0, "a learner index >= 0")
+    require_bool(cfg, "evaluate.gif")
+    require_positive_int(cfg, "evaluate.gif_fps")
+
+
+def run_config(checkpoint: Path) -> DictConfig:
+    """The config of the run that wrote ``checkpoint`` (its ``.hydra/config.yaml``), checked by
+    its task's ``validate``."""
+    cfg = OmegaConf.load(Path(checkpoint).parent / ".hydra" / "config.yaml")
+    if cfg.get("task") not in TASKS:
+        raise ConfigError(f"evaluate.checkpoint: the run's task={cfg.get('task')!r} cannot be "
+                          f"evaluated: must be one of {list(TASKS)}")
+    cfg.resume = None                    # the state comes from the checkpoint named here
+    experiments.validate(cfg)
+    return cfg
+
+
+# ---------------------------------------------------------------------------------- pendulum
+class _StartTrials(PendulumTrials):
+    """Pendulum trials whose start state is given (the same for every learner)."""
+
+    def __init__(self, start: torch.Tensor, *args, **kwargs) -> None:
+        self.start = start
+        super().__init__(*args, **kwargs)
+
+    def start_states(self, idx: torch.Tensor) -> torch.Tensor:
+        return self.start.to(self.x).expand(len(idx), 2).clone()
+
+
+def pendulum_test_trials(run_cfg: DictConfig, trainer: CTTrainer, cfg: DictConfig
+                         ) -> list[dict]:
+    """Greedy test trials of every learner of ``trainer``: one per start state (``fixed``: from
+    ``(pi, 0)``, the run's test trial; a list of states), or ``evaluate.trials`` random starts per
+    seed (``random``: learner ``i`` of seed ``s`` draws from a generator seeded ``s + i``)."""
+    from torch_ctrl.experiments.pendulum import system_from
+
+    system, spec = system_from(run_cfg)
+    P, dtype, device = trainer.P, trainer.env.dtype, trainer.env.x.device
+    ev = cfg.evaluate
+    plans: list[tuple[dict, PendulumTrials]] = []
+    if ev.start == "fixed" or not isinstance(ev.start, str):
+        fixed = TrialSpec(**{**spec.__dict__, "start": "fixed"})
+        starts = [[math.pi, 0.0]] if ev.start == "fixed" else [list(map(float, s))
+                                                              for s in ev.start]
+        for s in starts:
+            env = (PendulumTrials(system, fixed, P, [], dtype, device) if ev.start == "fixed"
+                   else _StartTrials(torch.tensor(s, dtype=dtype), system, fixed, P, [], dtype,
+                                     device))
+            plans.append(({"start": "fixed" if ev.start == "fixed" else s}, env))
+    else:
+        random = TrialSpec(**{**spec.__dict__, "start": "random"})
+        for seed in ev.seeds:
+            gens = [torch.Generator().manual_seed(int(seed) + i) for i in range(P)]
+            env = PendulumTrials(system, random, P, gens, dtype, device)
+            for k in range(ev.trials):
+                plans.append(({"start": "random", "seed": int(seed), "trial": k}, env))
+    results = []
+    for meta, env in plans:
+        x0 = env.x.detach().double().cpu().tolist()
+        test = CTTrainer(env, trainer.learner, trainer.policy, None, trials=1, learn=False,
+                         record_trajectory=True)
+        test.run()
+        h = test.history
+        results.append({**meta, "start_state": x0,
+                        **{k: h[k][:, 0].tolist() for k in ("t_up", "success", "return",
+                                                            "duration")},
+                        "_trajectory": test.trajectory})
+    return results
+
+
+def evaluate_pendulum(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
+    """Rebuild the pendulum run, load its trained state, run the test trials, draw, replay."""
+    from torch_ctrl.experiments.pendulum import build_run
+    from torch_ctrl.viz import pendulum as viz
+
+    trainer, gens = build_run(run_cfg)
+    state = load_checkpoint(Path(cfg.evaluate.checkpoint))["state"]
+    try:
+        trainer.load_state_dict(state["trainer"])
+    except (KeyError, RuntimeError) as exc:
+        raise CheckpointError(f"checkpoint {cfg.evaluate.checkpoint} does not fit the run "
+                              f"config beside it: {exc}") from exc
+    trials = pendulum_test_trials(run_cfg, trainer, cfg)
+    learner = cfg.evaluate.learner
+    if learner >= trainer.P:
+        raise ConfigError(f"evaluate.learner={learner} is invalid: the checkpoint has "
+                          f"population {trainer.P}")
+    traj = trials[0]["_trajectory"]
+    states = torch.stack([x[learner] for x, _ in traj]).double().cpu()
+    actions = torch.stack([u[learner] for _, u in traj]).double().cpu()
+    dt, env = float(run_cfg.env.dt), run_cfg.env
+    logger = RunLogger(run_dir, tensorboard=False, save_png=True)
+    logger.figure("figures/value_function",
+                  viz.value_function(trainer.learner.value, learner, env.omega_max, states))
+    logger.figure("figures/test_trial", viz.test_trial(states, dt))
+    logger.figure("figures/test_torque", viz.torque(actions, dt, env.u_max))
+    logger.close()
+    gif = None
+    if cfg.evaluate.gif:
+        gif = run_dir / "replay.gif"
+        pendulum_gif(states.numpy(), actions[:, 0].numpy(), dt, float(env.u_max),
+                     float(env.up_angle), gif, fps=cfg.evaluate.gif_fps)
+    success = [s for t in trials for s in t["success"]]
+    return {"trials": [{k: v for k, v in t.items() if not k.startswith("_")} for t in trials],
+            "success_rate": float(np.mean(success)),
+            "t_up_mean": float(np.mean([v for t in trials for v in t["t_up"]])),
+            "trials_trained": int(trainer.completed.min()),
+            "gif": None if gif is None else str(gif)}
+
+
+EVALUATORS = {"pendulum": evaluate_pendulum}
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    checkpoint = Path(cfg.evaluate.checkpoint)
+    run_cfg = run_config(checkpoint)
+    summary = {"task": "evaluate", "of": run_cfg.task, "checkpoint": str(checkpoint.resolve()),
+               **EVALUATORS[run_cfg.task](cfg, run_cfg, Path(run_dir))}
+    summary["objective"] = summary["success_rate"]
+    write_json(Path(run_dir) / "summary.json", summary)
+    print(f"evaluated {checkpoint}: success rate {summary['success_rate']:.2f} over "
+          f"{len(summary['trials'])} start(s); replay {summary['gif']}", flush=True)
+    return summary
+
+
+# ---------------------------------------------------------------------------------- replays
+def pendulum_gif(states: np.ndarray, torque: np.ndarray, dt: float, u_max: float,
+                 up_angle: float, path: Path, fps: int = 10) -> Path:
+    """Animation of a swing-up (``states`` (T, 2) ``(theta, omega)``, ``theta = 0`` upright,
+    ``torque`` (T,)) as a GIF at ``fps`` frames per simulated second (matplotlib's
+    ``PillowWriter``): the pendulum, its torque as an arc, the time and ``t_up`` so far."""
+    every = max(1, round(1.0 / (fps * dt)))
+    frames = list(range(0, len(states), every))
+    theta = states[:, 0]
+    wrapped = np.remainder(theta + np.pi, 2 * np.pi) - np.pi
+    t_up = np.cumsum(np.abs(wrapped) < up_angle) * dt
+    fig, ax = plt.subplots(figsize=(3.2, 3.2), dpi=72)
+    ax.set(xlim=(-1.3, 1.3), ylim=(-1.3, 1.3), aspect="equal", xticks=[], yticks=[])
+    ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls=":", color="0.7"))
+    for sign in (-1, 1):                                      # the "up" sector of t_up
+        ax.plot([0, 1.2 * math.sin(sign * up_angle)], [0, 1.2 * math.cos(up_angle)],
+                color="tab:green", lw=0.8, alpha=0.5)
+    rod, = ax.plot([], [], "-", lw=3, color="tab:blue")
+    bob, = ax.plot([], [], "o", ms=12, color="tab:blue")
+    arc, = ax.plot([], [], "-", lw=2, color="tab:red")
+    text = ax.text(-1.25, 1.12, "", fontsize=8, family="monospace")
+
+    def draw(k: int):
+        th = theta[k]
+        x, y = math.sin(th), math.cos(th)
+        rod.set_data([0, x], [0, y])
+        bob.set_data([x], [y])
+        span = torque[k] / u_max * math.pi / 2                 # the torque as an arc at the pivot
+        a = np.linspace(0, span, 20) + math.pi / 2
+        arc.set_data(0.25 * np.cos(a), 0.25 * np.sin(a))
+        text.set_text(f"t {k * dt:5.2f} s  u {torque[k]:+5.2f}\nt_up {t_up[k]:5.2f} s")
+        return rod, bob, arc, text
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=True)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return Path(path)
+
+
+def docking_gif(t: np.ndarray, e_p2p: np.ndarray, force: np.ndarray, error_bound: float,
+                thrust_max: float, path: Path, fps: int = 10, seconds_per_frame: float = 10.0
+                ) -> Path:
+    """Animation of a docking run as a GIF: the port-to-port errors ``e_p2p`` (T, 2) (y, z, m)
+    and the lateral forces ``force`` (T, 2) (N) drawn up to the frame's time ``t`` (T,), with
+    the error bound and thrust limits (thesis figures 7.1-7.3)."""
+    frames = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, seconds_per_frame), side="right")
+    fig, (ax_e, ax_f) = plt.subplots(2, 1, figsize=(5, 4), dpi=72, sharex=True)
+    lines = []
+    for ax, data, limit, label in ((ax_e, e_p2p * 1000, error_bound * 1000, "e_p2p [mm]"),
+                                   (ax_f, force, thrust_max, "force [N]")):
+        ax.set(xlim=(t[0], t[-1]), ylim=(-1.1 * limit, 1.1 * limit), ylabel=label)
+        for sign in (-1, 1):
+            ax.axhline(sign * limit, color="k", ls=":", lw=0.8)
+        lines += [ax.plot([], [], lw=1, label=axis)[0] for axis in ("y", "z")]
+        ax.legend(loc="upper right", fontsize=7)
+    ax_f.set(xlabel="time [s]")
+    series = [e_p2p[:, 0] * 1000, e_p2p[:, 1] * 1000, force[:, 0], force[:, 1]]
+
+    def draw(n: int):
+        for line, s in zip(lines, series):
+            line.set_data(t[:n], s[:n])
+        return lines
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=True)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return Path(path)
