@@ -1,0 +1,103 @@
+"""The exported greedy controller equals the library's policy on a grid of states and runs in a
+fresh interpreter that has torch but not torch_ctrl."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from torch_ctrl.errors import ConfigError
+from torch_ctrl.experiments import evaluate
+from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.export import export_pendulum
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ["population=2", "trials=2", "env.trial_time=2.0", "dtype=float64", "logger=none",
+       "learner.test_trial=false"]
+
+
+def _train(run_dir: Path, *extra: str) -> Path:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    out = subprocess.run([sys.executable, "train.py", *RUN, *extra, f"hydra.run.dir={run_dir}"],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return run_dir / "checkpoint.pt"
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    return _train(tmp_path_factory.mktemp("run"))
+
+
+def grid() -> torch.Tensor:
+    th = torch.linspace(-math.pi, math.pi, 13, dtype=torch.float64)
+    om = torch.linspace(-6.0, 6.0, 11, dtype=torch.float64)     # also outside omega_max
+    return torch.stack(torch.meshgrid(th, om, indexing="ij"), -1).reshape(-1, 2)
+
+
+def library_policy(checkpoint: Path, learner: int, states: torch.Tensor) -> torch.Tensor:
+    """The library's greedy command of ``learner`` at each state: ``ValueLearner.evaluate`` for
+    dV/dx, then ``ValueGradientPolicy.act`` without noise (as the run's test trial acts)."""
+    trainer, _ = build_run(evaluate.run_config(checkpoint))
+    trainer.load_state_dict(evaluate.load_checkpoint(checkpoint)["state"]["trainer"])
+    out = []
+    for s in states:
+        x = s.expand(trainer.P, 2).clone()
+        est = trainer.learner.evaluate(x, x)
+        out.append(trainer.policy.act(x, est.grad_x)[learner])
+    return torch.stack(out)
+
+
+def test_exported_controller_equals_the_library_policy_in_a_fresh_interpreter(checkpoint,
+                                                                              tmp_path):
+    states = grid()
+    for learner in (0, 1):
+        program = export_pendulum(checkpoint, learner)
+        path = tmp_path / f"controller{learner}.pt"
+        program.save(str(path))
+        torch.save(states, tmp_path / "states.pt")
+        site = str(Path(torch.__file__).resolve().parents[1])   # torch's site-packages
+        code = ("import torch\n"
+                "try:\n    import torch_ctrl\nexcept ModuleNotFoundError:\n    pass\n"
+                "else:\n    raise SystemExit('torch_ctrl is importable')\n"
+                f"c = torch.jit.load({str(path)!r})\n"
+                f"x = torch.load({str(tmp_path / 'states.pt')!r})\n"
+                f"torch.save(c(x), {str(tmp_path / f'u{learner}.pt')!r})\n")
+        # -S: no site hooks (the editable install of torch_ctrl lives in one), only torch's dir
+        out = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True,
+                             cwd=tmp_path, env={"PYTHONPATH": site, "PATH": os.environ["PATH"]},
+                             timeout=120)
+        assert out.returncode == 0, out.stderr[-3000:]
+        exported = torch.load(tmp_path / f"u{learner}.pt")
+        expected = library_policy(checkpoint, learner, states)
+        assert exported.shape == (len(states), 1) and exported.abs().max() > 1e-3
+        torch.testing.assert_close(exported, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_exported_value_gradient_is_the_value_learners(checkpoint):
+    program = export_pendulum(checkpoint, 1)
+    states = grid()[:20]
+    v, dv_dx = program.value(states)
+    trainer, _ = build_run(evaluate.run_config(checkpoint))
+    trainer.load_state_dict(evaluate.load_checkpoint(checkpoint)["state"]["trainer"])
+    for s, vi, gi in zip(states, v, dv_dx):
+        x = s.expand(2, 2).clone()
+        est = trainer.learner.evaluate(x, x)
+        torch.testing.assert_close(gi, est.grad_x[1], rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(vi, est.value[1], rtol=1e-12, atol=1e-12)
+    with torch.no_grad(), pytest.raises(Exception, match="grad mode"):
+        program(states)
+
+
+def test_export_refuses_a_learned_model_and_a_bad_learner(tmp_path, checkpoint):
+    with pytest.raises(ConfigError, match="learner=2"):
+        export_pendulum(checkpoint, 2)
+    learned = _train(tmp_path / "affine", "model=affine")
+    with pytest.raises(ConfigError, match="model.kind"):
+        export_pendulum(learned, 0)

@@ -1,0 +1,130 @@
+"""Export the greedy controller of a checkpoint as a standalone TorchScript program.
+
+    python -m torch_ctrl.export outputs/<run>/checkpoint.pt controller.pt [--learner 0]
+
+The program is the value-gradient policy of thesis eq. 3.20 for one learner,
+
+    u = u_max s((1/c) (df/du)^T dV/dx),    s(z) = (2/pi) atan(pi z / 2),
+
+with the learner's trained value function inside and ``dV/dx`` taken by autograd inside the
+program (no exploration; call it with grad mode on, the default). It loads with ``torch.jit.load`` in an interpreter that has only torch:
+
+    import torch
+    controller = torch.jit.load("controller.pt")
+    u = controller(torch.tensor([[3.14, 0.0]], dtype=torch.float64))   # (B, n) -> (B, m)
+    v, dv_dx = controller.value(x)                                     # V (B,) and dV/dx (B, n)
+
+Inputs are converted to the run's dtype. The model gain ``df/du`` at ``u = 0`` is stored as a
+constant: exported runs use the known model (``model=known``) of a system whose gain does not
+depend on the state, which the export checks on a grid of states (the pendulum's gain is
+``(0, 1/(m l^2))``). Today: pendulum checkpoints (``task=pendulum``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from torch_ctrl.approximators import Approximator
+from torch_ctrl.errors import ConfigError
+
+
+class GreedyController(nn.Module):
+    """``u = u_max s((1/c) (dV/dx) B)`` with ``V`` a traced one-learner value approximator and
+    ``B`` (n, m) the constant model gain."""
+
+    def __init__(self, value: nn.Module, gain: torch.Tensor, u_max: float, c: float) -> None:
+        super().__init__()
+        self.value_net = value
+        self.register_buffer("gain", gain)
+        self.u_max, self.c = float(u_max), float(c)
+
+    @torch.jit.export
+    def value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``V(x)`` (B,) and ``dV/dx`` (B, n) for states ``x`` (B, n) (autograd)."""
+        if not torch.is_grad_enabled():      # TorchScript has no enable_grad() to turn it on
+            raise RuntimeError("the controller takes dV/dx by autograd: call it with grad mode "
+                               "on (not inside torch.no_grad() or torch.inference_mode())")
+        xg = x.detach().to(self.gain.dtype).requires_grad_(True)
+        v = self.value_net(xg.unsqueeze(0))[0, :, 0]
+        g = torch.autograd.grad([v.sum()], [xg])[0]
+        assert g is not None
+        return v.detach(), g
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Greedy command (B, m) for states (B, n) (eq. 3.20)."""
+        _, dv_dx = self.value(x)
+        z = (dv_dx @ self.gain) / self.c
+        return self.u_max * (2.0 / math.pi) * torch.atan((math.pi / 2.0) * z)
+
+
+def one_learner(value: Approximator, learner: int) -> Approximator:
+    """A copy of ``value`` holding only learner ``learner``'s parameters (population 1): every
+    parameter of an approximator carries the population as its leading dimension (DESIGN 2.1)."""
+    single = copy.deepcopy(value)
+    for name, p in list(single.named_parameters()):
+        module_name, _, attr = name.rpartition(".")
+        owner = single.get_submodule(module_name) if module_name else single
+        setattr(owner, attr, nn.Parameter(p.detach()[learner:learner + 1].clone(),
+                                          requires_grad=False))
+    single.population = 1
+    return single
+
+
+def constant_gain(model, states: torch.Tensor, action_dim: int) -> torch.Tensor:
+    """``df/du`` (n, m) at ``u = 0`` of ``model.predict``, checked equal at every state of
+    ``states`` (N, n); ``ConfigError`` when it depends on the state."""
+    u = torch.zeros(states.shape[0], action_dim, dtype=states.dtype)
+    jac = torch.autograd.functional.jacobian(lambda u_: model.predict(states, u_).sum(0), u)
+    gains = jac.permute(1, 0, 2)                                   # (N, n, m)
+    if not torch.allclose(gains, gains[:1].expand_as(gains), rtol=1e-12, atol=1e-12):
+        raise ConfigError("model: the export needs a model gain df/du that does not depend on "
+                          "the state (the known model of the pendulum)")
+    return gains[0]
+
+
+def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
+    """The greedy controller of learner ``learner`` of a pendulum checkpoint, scripted."""
+    from torch_ctrl.experiments import evaluate
+    from torch_ctrl.experiments.pendulum import build_run
+
+    cfg = evaluate.run_config(Path(checkpoint))
+    if cfg.model.kind != "known":
+        raise ConfigError(f"model.kind={cfg.model.kind!r}: the export supports the known model")
+    if not 0 <= learner < cfg.population:
+        raise ConfigError(f"learner={learner} is invalid: the checkpoint has population "
+                          f"{cfg.population}")
+    trainer, _ = build_run(cfg)
+    trainer.load_state_dict(evaluate.load_checkpoint(Path(checkpoint))["state"]["trainer"])
+    value = one_learner(trainer.learner.value, learner).eval()
+    dtype = next(value.parameters()).dtype
+    example = torch.zeros(1, 4, value.in_dim, dtype=dtype)
+    traced = torch.jit.trace(value, example, check_trace=False)
+    system = trainer.model.system
+    low, high = torch.tensor(system.state_low), torch.tensor(system.state_high)
+    states = (low + (high - low) * torch.rand(64, len(low), generator=torch.Generator()
+                                              .manual_seed(0))).to(dtype)
+    gain = constant_gain(trainer.model, states, system.action_dim)
+    return torch.jit.script(GreedyController(traced, gain, trainer.policy.u_max,
+                                             trainer.policy.c))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--learner", type=int, default=0)
+    args = ap.parse_args()
+    program = export_pendulum(args.checkpoint, args.learner)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    program.save(str(args.out))
+    print(f"exported learner {args.learner} of {args.checkpoint} to {args.out}")
+
+
+if __name__ == "__main__":
+    main()
