@@ -2,7 +2,7 @@
 
     python benchmarks/vs_sac.py [--seeds 0 1 2 3 4] [--sac-steps 60000] [--ctrl-trials 100]
         [--docking-time 10000] [--net 256 256] [--batch 256] [--only pendulum docking]
-        [--figure docs/figures/ecosystem_vs_sac.png] [--json PATH]
+        [--figure docs/figures/ecosystem_vs_sac.png] [--json PATH] [--replot PATH]
 
 Pendulum swing-up (``torch_ctrl/PendulumSwingUp-v0``; dt 0.02 s, 20 s trials from the bottom):
 for each seed, the CT-RL learner (``experiment=pendulum_thesis``, population 1) and SAC train
@@ -215,7 +215,15 @@ def main() -> None:
                     choices=["pendulum", "docking"])
     ap.add_argument("--figure", default=str(ROOT / "docs" / "figures" / "ecosystem_vs_sac.png"))
     ap.add_argument("--json", default=None, help="also write the per-seed results here")
+    ap.add_argument("--replot", default=None, help="only redraw the figure from a --json file")
     args = ap.parse_args()
+    if args.replot:
+        saved = json.loads(Path(args.replot).read_text())
+        figure = args.figure
+        args = argparse.Namespace(**saved["args"])
+        args.figure = figure
+        _figure(saved["results"], args)
+        return
     setup()
     print(f"seeds {args.seeds}; SAC net {args.net}, batch {args.batch}, budget "
           f"{args.sac_steps} steps; CT-RL budget {args.ctrl_trials} trials; docking "
@@ -274,12 +282,14 @@ def _figure(results: dict, args) -> None:
                 rs = results[name]
                 hit = [(s, r["steps"]) for s, r in zip(args.seeds, rs) if r["steps"] is not None]
                 miss = [s for s, r in zip(args.seeds, rs) if r["steps"] is None]
-                ax.scatter([h[0] + 0.1 * j for h in hit], [h[1] for h in hit], label=name,
-                           color=f"C{j}")
-                if miss:
-                    budget = args.sac_steps if "SAC" in name else None
-                    ax.scatter([s + 0.1 * j for s in miss], [budget or 1] * len(miss),
-                               marker="x", color=f"C{j}", label=f"{name}: not within budget")
+                if hit:
+                    ax.scatter([h[0] + 0.1 * j for h in hit], [h[1] for h in hit], label=name,
+                               color=f"C{j}")
+                if miss:                    # drawn at the budget (CT-RL: its trials' steps)
+                    budget = (args.sac_steps if "SAC" in name
+                              else args.ctrl_trials * round(20.0 / 0.02))
+                    ax.scatter([s + 0.1 * j for s in miss], [budget] * len(miss), marker="x",
+                               color=f"C{j}", label=f"{name}: none within {budget:,} steps")
             ax.set(yscale="log", xlabel="seed", ylabel="env steps to first greedy success",
                    title="pendulum swing-up")
             ax.legend(fontsize=8)

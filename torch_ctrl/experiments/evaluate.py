@@ -214,7 +214,7 @@ def pendulum_gif(states: np.ndarray, torque: np.ndarray, dt: float, u_max: float
     rod, = ax.plot([], [], "-", lw=3, color="tab:blue")
     bob, = ax.plot([], [], "o", ms=12, color="tab:blue")
     arc, = ax.plot([], [], "-", lw=2, color="tab:red")
-    text = ax.text(-1.25, 1.12, "", fontsize=8, family="monospace")
+    text = ax.text(-1.22, -1.22, "", fontsize=8, family="monospace", va="bottom")
 
     def draw(k: int):
         th = theta[k]
