@@ -143,8 +143,9 @@ class PendulumSwingUpEnv(gym.Env):
         self._fresh = ended
         if ended:
             info = self._info({k: record[k] for k in ("t_up", "success")})
-            info.update(duration=float(record["duration"][0]), **{"return": float(
-                record["return"][0])}, state=final_x[0].numpy().copy())
+            info["duration"] = float(record["duration"][0])
+            info["return"] = float(record["return"][0])
+            info["state"] = final_x[0].numpy().copy()
             return self._obs(final_x), float(reward[0]), bool(term[0]), bool(trunc[0]), info
         return (self._obs(self._pop.trials.x), float(reward[0]), False, False,
                 self._info(self._pop.running()))

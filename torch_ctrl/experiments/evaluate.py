@@ -33,10 +33,12 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from torch_ctrl import experiments  # noqa: E402
 from torch_ctrl.config import require, require_bool, require_positive_int, select  # noqa: E402
 from torch_ctrl.errors import CheckpointError, ConfigError  # noqa: E402
+from torch_ctrl.experiments.pendulum import build_run, system_from  # noqa: E402
 from torch_ctrl.io import load_checkpoint, write_json  # noqa: E402
 from torch_ctrl.logging import RunLogger  # noqa: E402
 from torch_ctrl.systems.pendulum import PendulumTrials, TrialSpec  # noqa: E402
 from torch_ctrl.trainers.ct_trainer import CTTrainer  # noqa: E402
+from torch_ctrl.viz import pendulum as viz  # noqa: E402
 
 TASKS = ("pendulum",)
 
@@ -103,8 +105,6 @@ def pendulum_test_trials(run_cfg: DictConfig, trainer: CTTrainer, cfg: DictConfi
     """Greedy test trials of every learner of ``trainer``: one per start state (``fixed``: from
     ``(pi, 0)``, the run's test trial; a list of states), or ``evaluate.trials`` random starts per
     seed (``random``: learner ``i`` of seed ``s`` draws from a generator seeded ``s + i``)."""
-    from torch_ctrl.experiments.pendulum import system_from
-
     system, spec = system_from(run_cfg)
     P, dtype, device = trainer.P, trainer.env.dtype, trainer.env.x.device
     ev = cfg.evaluate
@@ -141,9 +141,6 @@ def pendulum_test_trials(run_cfg: DictConfig, trainer: CTTrainer, cfg: DictConfi
 
 def evaluate_pendulum(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
     """Rebuild the pendulum run, load its trained state, run the test trials, draw, replay."""
-    from torch_ctrl.experiments.pendulum import build_run
-    from torch_ctrl.viz import pendulum as viz
-
     trainer, gens = build_run(run_cfg)
     state = load_checkpoint(Path(cfg.evaluate.checkpoint))["state"]
     try:
