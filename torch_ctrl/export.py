@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import copy
 import math
+import warnings
 from pathlib import Path
 
 import torch
@@ -104,14 +105,19 @@ def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModul
     value = one_learner(trainer.learner.value, learner).eval()
     dtype = next(value.parameters()).dtype
     example = torch.zeros(1, 4, value.in_dim, dtype=dtype)
-    traced = torch.jit.trace(value, example, check_trace=False)
+    with warnings.catch_warnings():   # the approximators' Python shape checks are constants here
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        warnings.simplefilter("ignore", DeprecationWarning)   # TorchScript, deprecated in 2.13
+        traced = torch.jit.trace(value, example, check_trace=False)
     system = trainer.model.system
     low, high = torch.tensor(system.state_low), torch.tensor(system.state_high)
     states = (low + (high - low) * torch.rand(64, len(low), generator=torch.Generator()
                                               .manual_seed(0))).to(dtype)
     gain = constant_gain(trainer.model, states, system.action_dim)
-    return torch.jit.script(GreedyController(traced, gain, trainer.policy.u_max,
-                                             trainer.policy.c))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return torch.jit.script(GreedyController(traced, gain, trainer.policy.u_max,
+                                                 trainer.policy.c))
 
 
 def main() -> None:
