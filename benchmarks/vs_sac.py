@@ -21,7 +21,8 @@ lateral PD law on the same environment and seeds is the reference row. The CT-RL
 is left to the docking controller (TODO in docs/ecosystem.md).
 
 All runs on 1 thread, one after the other in one process. Last line:
-``vs_sac_pendulum_median_steps: ctrl=<value> sac=<value>``.
+``vs_sac_pendulum_median_steps: ctrl=<value> sac=<value>`` (with ``--only docking``:
+``vs_sac_docking_median_windows_inside: pd=<value> sac=<value>``).
 """
 
 from __future__ import annotations
@@ -265,10 +266,15 @@ def main() -> None:
     if args.json:
         Path(args.json).write_text(json.dumps({"args": vars(args), "results": results},
                                               indent=2))
-    med = {n: [r["steps"] for r in results.get(k, []) if r["steps"] is not None]
-           for n, k in (("ctrl", "CT-RL (thesis preset)"), ("sac", "SAC (SB3)"))}
-    print("vs_sac_pendulum_median_steps: " + " ".join(
-        f"{n}={statistics.median(v) if v else 'never'}" for n, v in med.items()))
+    if "pendulum" in args.only:
+        med = {n: [r["steps"] for r in results[k] if r["steps"] is not None]
+               for n, k in (("ctrl", "CT-RL (thesis preset)"), ("sac", "SAC (SB3)"))}
+        print("vs_sac_pendulum_median_steps: " + " ".join(
+            f"{n}={statistics.median(v) if v else 'never'}" for n, v in med.items()))
+    else:
+        print("vs_sac_docking_median_windows_inside: " + " ".join(
+            f"{n}={statistics.median(r['windows_inside_bounds'] for r in results[k]):.2f}"
+            for n, k in (("pd", "docking PD (reference)"), ("sac", "docking SAC (SB3)"))))
 
 
 def _figure(results: dict, args) -> None:
