@@ -143,6 +143,7 @@ class ValueLearner:
         self.vario_steps.copy_(state["vario_steps"])
 
     def reset_traces(self, mask: torch.Tensor) -> None:
-        """Zero the eligibility traces of the learners in ``mask`` (start of a trial)."""
+        """Zero the eligibility traces of the learners in ``mask`` (start of a trial); a
+        ``torch.where``, so an all-false mask costs no host sync."""
         for e in self.traces:
-            e[mask] = 0
+            e.copy_(torch.where(mask.view((-1,) + (1,) * (e.dim() - 1)), 0.0, e))

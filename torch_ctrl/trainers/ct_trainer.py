@@ -137,7 +137,7 @@ class CTTrainer:
         self.completed = torch.zeros(self.P, dtype=torch.long)
         self.reported = 0
         self.global_step = 0
-        self.learner_steps = 0
+        self._learner_steps = 0                 # host part of learner_steps ...
         self.wall_s = 0.0
         self._run_start: float | None = None
         self.stop_reason: str | None = None
@@ -148,6 +148,10 @@ class CTTrainer:
         self._acc = {k: torch.zeros(self.P, dtype=dtype, device=device)
                      for k in ("td_sq", "value", "model_sq", "n")}
         self.frozen = torch.zeros(self.P, dtype=torch.bool, device=device)
+        self._frozen_cpu = torch.zeros(self.P, dtype=torch.bool)             # its host copy
+        self._steps_dev = torch.zeros((), dtype=torch.long, device=device)   # ... device part
+        self._trial_dev = torch.zeros(self.P, dtype=torch.long, device=device)  # completed
+        self._running = torch.ones(self.P, dtype=torch.bool, device=device)  # trials left
         self.x_prev = env.x.clone()
         action_dim = self.model.action_dim if self.model is not None else policy.action_dim
         self.u_prev = torch.zeros(self.P, action_dim, dtype=dtype, device=device)
@@ -155,8 +159,10 @@ class CTTrainer:
         self.terminal = torch.zeros(self.P, dtype=torch.bool, device=device)
         self._reward = torch.zeros(self.P, dtype=dtype, device=device)
         self._params = self._learned_params()
+        # the last finite weights: before this step's update (_good), before the last (_spare)
         self._good = ([p.detach().clone() for p in self._params]
                       if learn and self._params else [])
+        self._spare = [g.clone() for g in self._good]
 
     # ------------------------------------------------------------------ run control
     @property
@@ -164,8 +170,25 @@ class CTTrainer:
         """Learners that step: all in a time-based run; those with trials left (and not
         diverged) in a trial-bounded one."""
         if self.trials is None:
-            return torch.ones(self.P, dtype=torch.bool, device=self.frozen.device)
-        return (self.completed < self.trials).to(self.frozen.device) & ~self.frozen
+            return self._running
+        return self._running & ~self.frozen
+
+    def _refresh_running(self) -> None:
+        """Device copies of ``completed`` (after trial ends and loads; no per-step copies)."""
+        device = self.frozen.device
+        self._trial_dev = self.completed.to(device)
+        if self.trials is not None:
+            self._running = (self.completed < self.trials).to(device)
+
+    @property
+    def learner_steps(self) -> int:
+        """Steps taken by active learners, summed over learners (counted on the device)."""
+        return self._learner_steps + int(self._steps_dev)
+
+    @learner_steps.setter
+    def learner_steps(self, value: int) -> None:
+        self._learner_steps = int(value)
+        self._steps_dev.zero_()
 
     @property
     def done(self) -> bool:
@@ -173,11 +196,12 @@ class CTTrainer:
             return True
         if self.trials is None:
             return self.global_step >= self.max_steps
+        frozen = self._frozen_cpu
         if self.early_stop and "success" in self.history.data:
-            ok = (self.history["success"] == 1).any(1) | self.frozen.cpu()
+            ok = (self.history["success"] == 1).any(1) | frozen
             if bool(ok.all()):
                 return True
-        return not bool(self.active.any())
+        return not bool(((self.completed < self.trials) & ~frozen).any())
 
     def request_stop(self, reason: str) -> None:
         """End the run after the current step (the reason is kept in ``stop_reason``)."""
@@ -202,8 +226,10 @@ class CTTrainer:
 
     # ------------------------------------------------------------------ one step
     def step(self) -> None:
+        """One step of every learner (module docstring). The host looks at the device twice:
+        once for a non-finite value (``_learn``), once for restarts and trial ends."""
         env, learner = self.env, self.learner
-        x = env.x
+        x = env.x                                   # rebound by env.step, never written to
         active = self.active
         grad_x, value = None, None
         if learner is not None:
@@ -216,29 +242,35 @@ class CTTrainer:
         noise = None
         if self.noise is not None:
             n = self.noise.advance(active)
-            noise = self.noise.sigma(value, self.completed.to(x.device))[:, None] * n
-        u = self.policy.act(x, grad_x, noise)
+            noise = self.noise.sigma(value, self._trial_dev)[:, None] * n
+        u = self.policy.act(x, grad_x, noise).detach()
         if self.record_trajectory:
-            self.trajectory.append((x.detach().clone(), u.detach().clone()))
-        self.x_prev, self.u_prev = x.detach().clone(), u.detach()
+            self.trajectory.append((x, u))
+        self.x_prev, self.u_prev = x, u
         tr = env.step(u, active)                    # finished learners stay frozen
         if hasattr(self.policy, "observe"):
             self.policy.observe(tr, env.x)
+        self._end_step(tr, active)
+
+    def _end_step(self, tr: Transition, active: torch.Tensor) -> None:
+        """Bookkeeping after the plant step: masks of the next step, restarts, trial ends and
+        hooks."""
         self._reward = tr.reward
         self.global_step += 1
-        self.learner_steps += int(active.sum())
+        self._steps_dev += active.sum()
         restart = tr.restarted & ~tr.terminated
         self.has_prev = torch.where(active, ~restart, self.has_prev)
         self.terminal = torch.where(active, tr.terminated, self.terminal)
-        if bool(tr.restarted.any()):
-            if learner is not None:
-                learner.reset_traces(restart)       # the next trial starts clean (Alg. 3.1) ...
+        restarted, ended = torch.stack([tr.restarted.any(), tr.ended.any()]).tolist()
+        if restarted:
+            if self.learner is not None:
+                self.learner.reset_traces(restart)  # the next trial starts clean (Alg. 3.1) ...
             if self.noise is not None:
                 self.noise.reset(tr.restarted)
-            self.x_prev = torch.where(restart[:, None], env.x, self.x_prev)
+            self.x_prev = torch.where(restart[:, None], self.env.x, self.x_prev)
         for cb in self.step_callbacks:
             cb(self, tr)
-        if bool(tr.ended.any()):
+        if ended:
             self._end_trials(tr.ended & active, tr.metrics)  # ... before callbacks checkpoint
         for every, cb in self.interval_callbacks:
             if self.global_step % every == 0:
@@ -246,35 +278,39 @@ class CTTrainer:
 
     def _learn(self, est: ValueEstimate, x: torch.Tensor, active: torch.Tensor) -> None:
         """TD update (terminal where the last step failed), then the model update; a learner
-        whose TD error, value, model error or weights become non-finite is frozen."""
+        whose TD error, value, model error or weights become non-finite is frozen (one host
+        sync for all three checks: the weights are snapshot twice, before this step's update
+        and before the last, so that every restore can wait until the step's end)."""
         learner = self.learner
         update = self.has_prev & active & ~self.frozen
         delta = learner.td_error(self._reward, est)
         delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
-        bad = update & ~(torch.isfinite(delta) & torch.isfinite(est.value))
-        if bool(bad.any()):
-            update = self._diverge(bad, update, "TD error", delta, est.value)
+        bad_td = update & ~(torch.isfinite(delta) & torch.isfinite(est.value))
+        update = update & ~bad_td
+        self._good, self._spare = self._spare, self._good
         for g, p in zip(self._good, self._params):
-            g.copy_(p.detach())                     # the last finite weights
+            g.copy_(p.detach())                     # before this step's update
         delta = torch.where(update, delta, 0)      # nothing non-finite reaches a masked learner
         learner.update(delta, est, update)
         self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
-        if bool(self.terminal.any()):
-            learner.reset_traces(self.terminal & active)   # a failed trial ends here
-            self.terminal = self.terminal & ~active
+        learner.reset_traces(self.terminal & active)   # a failed trial ends here
+        self.terminal = self.terminal & ~active
         err = None
+        bad_model = torch.zeros_like(update)
         if self.model is not None and self.model.learns:
             err = self.model.update(self.x_prev, self.u_prev, x, self.env.dt, update)
-            bad = update & ~torch.isfinite(err)
-            if bool(bad.any()):
-                update = self._diverge(bad, update, "model error", err, est.value)
+            bad_model = update & ~torch.isfinite(err)
+            update = update & ~bad_model
             self._acc["model_sq"] += torch.where(update, err, 0)
+        bad_w = torch.zeros_like(update)
         if self._good:
             finite = torch.stack([torch.isfinite(p.detach()).flatten(1).all(1)
                                   for p in self._params]).all(0)
-            bad = update & ~finite
-            if bool(bad.any()):
-                self._diverge(bad, update, "weights", delta, est.value)
+            bad_w = update & ~finite
+        if bool((bad_td | bad_model | bad_w).any()):
+            self._diverge(bad_td, "TD error", delta, est.value, self._spare)
+            self._diverge(bad_model, "model error", err, est.value, self._good)
+            self._diverge(bad_w, "weights", delta, est.value, self._good)
 
     def _learned_params(self) -> list[torch.Tensor]:
         params = list(self.learner.params) if self.learner is not None else []
@@ -282,11 +318,12 @@ class CTTrainer:
             params += list(self.model.params)
         return params
 
-    def _diverge(self, bad: torch.Tensor, update: torch.Tensor, what: str, values: torch.Tensor,
-                 value: torch.Tensor) -> torch.Tensor:
-        """Freeze the learners in ``bad`` at their last finite weights (those before this step's
-        update) and record them."""
+    def _diverge(self, bad: torch.Tensor, what: str, values: torch.Tensor | None,
+                 value: torch.Tensor, good: list[torch.Tensor]) -> None:
+        """Freeze the learners in ``bad`` at the weights ``good`` and record them."""
         steps = getattr(self.env, "steps", None)
+        if values is None or not bool(bad.any()):
+            return
         for i in bad.nonzero().flatten().tolist():
             rec = {"learner": i, "trial": int(self.completed[i]) + 1,
                    "step": int(steps[i]) if steps is not None else None,
@@ -297,12 +334,12 @@ class CTTrainer:
                   f"{self.global_step}: {what}={float(values[i]):.4g}, V={float(value[i]):.4g}; frozen at "
                   f"its last finite weights", flush=True)
         with torch.no_grad():
-            for g, p in zip(self._good, self._params):
+            for g, p in zip(good, self._params):
                 p[bad] = g[bad]
         self.frozen |= bad
+        self._frozen_cpu |= bad.cpu()
         if self.on_divergence == "stop":
             self.request_stop(f"learner {int(bad.nonzero()[0])} diverged")
-        return update & ~bad
 
     def _end_trials(self, ended: torch.Tensor, metrics: dict[str, torch.Tensor]) -> None:
         acc = self._acc
@@ -319,6 +356,7 @@ class CTTrainer:
             for name, v in cpu.items():
                 self.history[name][i, k] = float(v[i])
             self.completed[i] += 1
+        self._refresh_running()
         for a in acc.values():
             a[ended] = 0
         for cb in self.learner_callbacks:
@@ -381,6 +419,8 @@ class CTTrainer:
         for key in ("x_prev", "u_prev", "has_prev", "terminal", "frozen"):
             if key in state:
                 setattr(self, key, to(state[key]).clone())
+        self._frozen_cpu = self.frozen.cpu()
+        self._refresh_running()
         self._acc = {k: to(v).clone() for k, v in state["acc"].items()}
         self._reward = to(state["reward"]).clone()
         for hook, saved in zip(self._hooks(), state.get("hooks", [])):
