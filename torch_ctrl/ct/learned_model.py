@@ -37,6 +37,7 @@ NRBF) and an approximation for an MLP.
 from __future__ import annotations
 
 import torch
+from torch import nn
 
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.ct.model import gain_vjp
@@ -54,6 +55,7 @@ class LearnedModel:
         self.networks, self.state_dim, self.action_dim = networks, state_dim, action_dim
         self.eta_m, self.rule, self.nlms_step = eta_m, rule, nlms_step
         self.params = [p for net in networks for p in net.parameters()]
+        self._joint = _Networks(self)
 
     def predict(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``f^(x, u)`` for ``(P, n)``, ``(P, m)`` inputs (``(P, n)``), or for ``B`` points per
@@ -73,10 +75,13 @@ class LearnedModel:
         Learners outside ``mask`` keep their weights exactly (``torch.where``, even where their
         step is NaN)."""
         target = (x - x_prev) / dt
-        with torch.enable_grad():
-            pred = self.predict(x_prev, u_prev)
-            err = (target - pred).detach()
-            grads = torch.autograd.grad((pred * err).sum(), self.params)
+        if torch.compiler.is_compiling():
+            err, grads = self._error_grads_func(x_prev, u_prev, target)
+        else:
+            with torch.enable_grad():
+                pred = self.predict(x_prev, u_prev)
+                err = (target - pred).detach()
+                grads = torch.autograd.grad((pred * err).sum(), self.params)
         err_sq = (err ** 2).sum(-1)
         if self.rule == "lms":
             scale = (dt * self.eta_m) * torch.ones_like(err_sq)
@@ -91,6 +96,20 @@ class LearnedModel:
                 shape = (-1,) + (1,) * (p.dim() - 1)
                 p.add_(torch.where(mask.view(shape), scale.view(shape) * g, 0.0))
         return err_sq
+
+    def _error_grads_func(self, x_prev: torch.Tensor, u_prev: torch.Tensor,
+                          target: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+        """``delta_m`` and ``delta_m . df^/dw_m`` by ``torch.func.vjp`` (inside
+        ``torch.compile``)."""
+        names = [n for n, _ in self._joint.named_parameters()]
+
+        def predict(params: tuple[torch.Tensor, ...]) -> torch.Tensor:
+            return torch.func.functional_call(self._joint, dict(zip(names, params)),
+                                              (x_prev, u_prev))
+
+        pred, pull = torch.func.vjp(predict, tuple(p.detach() for p in self.params))
+        err = target - pred
+        return err, pull(err)[0]
 
     def gain_vjp(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """``(df^/du)^T a`` at ``u = 0`` (eq. 3.20): ``(P, m)``."""
@@ -109,6 +128,19 @@ class LearnedModel:
     def load_state_dict(self, state: list[dict]) -> None:
         for net, s in zip(self.networks, state):
             net.load_state_dict(s)
+
+
+class _Networks(nn.Module):
+    """A learned model's networks as one module, so that ``torch.func.functional_call`` swaps
+    all their parameters at once (parameter order: that of ``LearnedModel.params``)."""
+
+    def __init__(self, model: LearnedModel) -> None:
+        super().__init__()
+        self.nets = nn.ModuleList(model.networks)
+        self.predict = model.predict
+
+    def forward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return self.predict(x, u)
 
 
 class FullModel(LearnedModel):

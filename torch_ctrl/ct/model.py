@@ -14,7 +14,12 @@ import torch
 
 def gain_vjp(predict, x: torch.Tensor, a: torch.Tensor, action_dim: int) -> torch.Tensor:
     """``(df/du)^T a`` at ``u = 0`` of ``predict(x, u)`` by one backward pass (eq. 3.18, 3.20):
-    ``x (..., n)``, ``a (..., n)`` -> ``(..., m)``."""
+    ``x (..., n)``, ``a (..., n)`` -> ``(..., m)``. Inside ``torch.compile`` the same product
+    comes from ``torch.func.vjp`` (the graph then holds the backward pass)."""
+    if torch.compiler.is_compiling():
+        _, pull = torch.func.vjp(lambda u: predict(x.detach(), u),
+                                 x.new_zeros(*x.shape[:-1], action_dim))
+        return pull(a.detach())[0]
     u = torch.zeros(*x.shape[:-1], action_dim, dtype=x.dtype, device=x.device,
                     requires_grad=True)
     with torch.enable_grad():

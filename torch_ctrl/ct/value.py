@@ -91,12 +91,30 @@ class ValueLearner:
 
     def evaluate(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
         """``V`` at ``x(t - dt)`` and ``x(t)``, ``dV/dw`` at ``x(t - dt)`` (trace input, eq. 3.29)
-        and ``dV/dx`` at ``x(t)`` (value gradient for the policy, eq. 3.20), all by autograd."""
+        and ``dV/dx`` at ``x(t)`` (value gradient for the policy, eq. 3.20), all by autograd
+        (``torch.func.vjp`` inside ``torch.compile``)."""
+        if torch.compiler.is_compiling():
+            return self._evaluate_func(x_prev, x)
         x = x.detach().requires_grad_(True)
         v = self.value(torch.stack([x_prev.detach(), x], dim=1))[..., 0]   # (P, 2)
         grad_w = torch.autograd.grad(v[:, 0].sum(), self.params, retain_graph=True)
         (grad_x,) = torch.autograd.grad(v[:, 1].sum(), x)
         return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), list(grad_w), grad_x)
+
+    def _evaluate_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
+        """``evaluate`` by ``torch.func``: one forward pass over both states, two pullbacks."""
+        names = [n for n, _ in self.value.named_parameters()]
+
+        def v_of(params: tuple[torch.Tensor, ...], x_now: torch.Tensor) -> torch.Tensor:
+            xs = torch.stack([x_prev.detach(), x_now], dim=1)
+            return torch.func.functional_call(self.value, dict(zip(names, params)),
+                                              (xs,))[..., 0]
+
+        v, pull = torch.func.vjp(v_of, tuple(p.detach() for p in self.params), x.detach())
+        one, zero = torch.ones_like(v[:, 0]), torch.zeros_like(v[:, 0])
+        grad_w, _ = pull(torch.stack([one, zero], 1))
+        _, grad_x = pull(torch.stack([zero, one], 1))
+        return ValueEstimate(v[:, 0], v[:, 1], list(grad_w), grad_x)
 
     def td_error(self, reward: torch.Tensor, est: ValueEstimate) -> torch.Tensor:
         """Continuous TD error (eq. 3.27, or its exact-discount form): ``(P,)``."""

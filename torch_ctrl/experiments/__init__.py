@@ -31,8 +31,9 @@ from omegaconf import DictConfig
 
 from torch_ctrl.config import check_common, is_read, leaves, require, track_reads
 from torch_ctrl.errors import ConfigError
+from torch_ctrl.trainers import compiled
 
-COMMON = ("task", "seed", "population", "trials", "device", "dtype", "threads")
+COMMON = ("task", "seed", "population", "trials", "device", "dtype", "threads", "trainer")
 
 
 def tasks() -> list[str]:
@@ -87,6 +88,7 @@ def validate(cfg: DictConfig) -> ModuleType:
     with track_reads() as reads:
         module = get(require(cfg, "task", lambda v: isinstance(v, str), "which experiment to run"))
         check_common(cfg)
+        compiled.validate(cfg)
         module.validate(cfg)
     uses = module.uses(cfg) if hasattr(module, "uses") else getattr(module, "USES", None)
     if uses is not None:          # a task without USES has not declared its reads yet

@@ -105,7 +105,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
                         early_stop=cfg.learner.early_stop, callbacks=callbacks,
                         record_trajectory=record_trajectory,
-                        on_divergence=cfg.learner.on_divergence)
+                        on_divergence=cfg.learner.on_divergence, compile=cfg.trainer.compile)
     trainer.learner_callbacks += som_build.placement_callbacks(cfg, trainer)   # nrbf_som
     return trainer, gens
 

@@ -45,8 +45,11 @@ import torch
 from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.ct.value import ValueEstimate, ValueLearner
 from torch_ctrl.systems.transition import Transition
+from torch_ctrl.trainers import compiled
 
 TRAINER_METRICS = ("td_rms", "value_mean", "model_rms")
+DIVERGENCE = ("TD error", "model error", "weights")
+CHECK_EVERY = 100     # steps between the host's looks at a compiled step's divergence records
 
 
 @dataclass
@@ -108,6 +111,8 @@ class CTTrainer:
         learn: update value and model weights (``False`` for test trials, figure 5.4).
         early_stop: stop once every learner has had a successful trial (``success`` metric).
         on_divergence: ``"freeze"`` or ``"stop"`` (module docstring).
+        compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step's learning and acting
+            as one ``torch.compile`` graph (``torch_ctrl.trainers.compiled``).
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
@@ -117,7 +122,8 @@ class CTTrainer:
                  learner_callbacks: list[LearnerCallback] | None = None,
                  step_callbacks: list[StepCallback] | None = None,
                  interval_callbacks: list[tuple[int, IntervalCallback]] | None = None,
-                 max_steps: int | None = None, on_divergence: str = "freeze") -> None:
+                 max_steps: int | None = None, on_divergence: str = "freeze",
+                 compile: str = "false") -> None:
         if (trials is None) == (max_steps is None):
             raise ValueError("give exactly one of trials and max_steps")
         if on_divergence not in ("freeze", "stop"):
@@ -163,6 +169,13 @@ class CTTrainer:
         self._good = ([p.detach().clone() for p in self._params]
                       if learn and self._params else [])
         self._spare = [g.clone() for g in self._good]
+        # divergence found inside a compiled step, recorded on the device until the host looks:
+        # per learner (code, trial, env step, value, V, global step); see _flush_divergence
+        self._div = torch.zeros(self.P, 6, dtype=dtype, device=device)
+        self._pending = torch.zeros(self.P, dtype=torch.bool, device=device)
+        self._gstep_dev = torch.zeros((), dtype=torch.long, device=device)
+        self.check_every = 1 if on_divergence == "stop" else CHECK_EVERY
+        self.compiled = compiled.Plan(self, compile)
 
     # ------------------------------------------------------------------ run control
     @property
@@ -221,6 +234,7 @@ class CTTrainer:
             while not self.done:
                 self.step()
         finally:
+            self._flush_divergence()
             self.wall_s, self._run_start = self.elapsed, None
         return self.history
 
@@ -228,9 +242,25 @@ class CTTrainer:
     def step(self) -> None:
         """One step of every learner (module docstring). The host looks at the device twice:
         once for a non-finite value (``_learn``), once for restarts and trial ends."""
-        env, learner = self.env, self.learner
+        env = self.env
         x = env.x                                   # rebound by env.step, never written to
         active = self.active
+        n = self.noise.advance(active) if self.noise is not None else None
+        self._good, self._spare = self._spare, self._good
+        u = self.compiled.learn_and_act(x, active, n)
+        if self.record_trajectory:
+            self.trajectory.append((x, u))
+        self.x_prev, self.u_prev = x, u
+        tr, restart, flags = self.compiled.plant(u, active)  # finished learners stay frozen
+        if hasattr(self.policy, "observe"):
+            self.policy.observe(tr, env.x)
+        self._end_step(tr, active, restart, flags)
+
+    def _learn_and_act(self, x: torch.Tensor, active: torch.Tensor,
+                       n: torch.Tensor | None) -> torch.Tensor:
+        """Steps 1-3 of the module docstring: the part of a step that ``torch.compile`` may
+        turn into one graph (no host syncs when compiling); returns the action ``(P, m)``."""
+        learner = self.learner
         grad_x, value = None, None
         if learner is not None:
             est = learner.evaluate(self.x_prev, x)
@@ -240,28 +270,29 @@ class CTTrainer:
             self._acc["value"] += torch.where(active, est.value, 0)
             self._acc["n"] += active.to(est.value.dtype)
         noise = None
-        if self.noise is not None:
-            n = self.noise.advance(active)
+        if n is not None:
             noise = self.noise.sigma(value, self._trial_dev)[:, None] * n
-        u = self.policy.act(x, grad_x, noise).detach()
-        if self.record_trajectory:
-            self.trajectory.append((x, u))
-        self.x_prev, self.u_prev = x, u
-        tr = env.step(u, active)                    # finished learners stay frozen
-        if hasattr(self.policy, "observe"):
-            self.policy.observe(tr, env.x)
-        self._end_step(tr, active)
+        return self.policy.act(x, grad_x, noise).detach()
 
-    def _end_step(self, tr: Transition, active: torch.Tensor) -> None:
-        """Bookkeeping after the plant step: masks of the next step, restarts, trial ends and
-        hooks."""
-        self._reward = tr.reward
-        self.global_step += 1
-        self._steps_dev += active.sum()
+    def _plant(self, u: torch.Tensor, active: torch.Tensor
+               ) -> tuple[Transition, torch.Tensor, torch.Tensor]:
+        """Step 4: the plant step and the masks of the next step (compiled with the rest where
+        the environment allows); returns the transition, the restart mask (a restart that is
+        not a failure) and ``(any restarted, any ended)``."""
+        tr = self.env.step(u, active)
         restart = tr.restarted & ~tr.terminated
         self.has_prev = torch.where(active, ~restart, self.has_prev)
         self.terminal = torch.where(active, tr.terminated, self.terminal)
-        restarted, ended = torch.stack([tr.restarted.any(), tr.ended.any()]).tolist()
+        self._steps_dev += active.sum()
+        self._gstep_dev += 1
+        return tr, restart, torch.stack([tr.restarted.any(), tr.ended.any()])
+
+    def _end_step(self, tr: Transition, active: torch.Tensor, restart: torch.Tensor,
+                  flags: torch.Tensor) -> None:
+        """Host bookkeeping after the plant step: restarts, trial ends and hooks."""
+        self._reward = tr.reward
+        self.global_step += 1
+        restarted, ended = flags.tolist()
         if restarted:
             if self.learner is not None:
                 self.learner.reset_traces(restart)  # the next trial starts clean (Alg. 3.1) ...
@@ -270,6 +301,8 @@ class CTTrainer:
             self.x_prev = torch.where(restart[:, None], self.env.x, self.x_prev)
         for cb in self.step_callbacks:
             cb(self, tr)
+        if ended or self.global_step % self.check_every == 0:
+            self._flush_divergence()
         if ended:
             self._end_trials(tr.ended & active, tr.metrics)  # ... before callbacks checkpoint
         for every, cb in self.interval_callbacks:
@@ -294,7 +327,7 @@ class CTTrainer:
         learner.update(delta, est, update)
         self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
         learner.reset_traces(self.terminal & active)   # a failed trial ends here
-        self.terminal = self.terminal & ~active
+        self.terminal &= ~active
         err = None
         bad_model = torch.zeros_like(update)
         if self.model is not None and self.model.learns:
@@ -307,10 +340,59 @@ class CTTrainer:
             finite = torch.stack([torch.isfinite(p.detach()).flatten(1).all(1)
                                   for p in self._params]).all(0)
             bad_w = update & ~finite
-        if bool((bad_td | bad_model | bad_w).any()):
+        if torch.compiler.is_compiling():
+            self._freeze_on_device(bad_td, bad_model, bad_w, delta, err, est.value)
+        elif bool((bad_td | bad_model | bad_w).any()):
             self._diverge(bad_td, "TD error", delta, est.value, self._spare)
             self._diverge(bad_model, "model error", err, est.value, self._good)
             self._diverge(bad_w, "weights", delta, est.value, self._good)
+
+    def _freeze_on_device(self, bad_td: torch.Tensor, bad_model: torch.Tensor,
+                          bad_w: torch.Tensor, delta: torch.Tensor, err: torch.Tensor | None,
+                          value: torch.Tensor) -> None:
+        """``_diverge`` without a host sync: restore and freeze by ``torch.where``, and keep
+        the first record of each learner on the device until ``_flush_divergence``."""
+        newly = bad_td | bad_model | bad_w
+        later = bad_model | bad_w
+        with torch.no_grad():
+            for g, s, p in zip(self._good, self._spare, self._params):
+                shape = (-1,) + (1,) * (p.dim() - 1)
+                p.copy_(torch.where(bad_td.view(shape), s,
+                                    torch.where(later.view(shape), g, p)))
+        dtype = value.dtype
+        code = torch.where(bad_td, 0, torch.where(bad_model, 1, 2)).to(dtype)
+        values = delta if err is None else torch.where(bad_model, err, delta)
+        steps = getattr(self.env, "steps", None)
+        steps = steps.to(dtype) if steps is not None else torch.full_like(value, -1)
+        rec = torch.stack([code, self._trial_dev.to(dtype), steps, values, value,
+                           self._gstep_dev.to(dtype).expand_as(value)], 1)
+        self._div.copy_(torch.where(newly[:, None], rec, self._div))
+        self._pending |= newly
+        self.frozen |= newly
+
+    def _flush_divergence(self) -> None:
+        """Records and messages of the divergences a compiled step found (host side)."""
+        if not bool(self._pending.any()):
+            return
+        idx = self._pending.nonzero().flatten().tolist()
+        rows = self._div[self._pending].cpu()
+        steps = getattr(self.env, "steps", None)
+        for i, row in zip(idx, rows):
+            rec = {"learner": i, "trial": int(row[1]) + 1,
+                   "step": int(row[2]) if steps is not None else None,
+                   "global_step": int(row[5]), "what": DIVERGENCE[int(row[0])],
+                   "value": _json_number(row[3]), "V": _json_number(row[4])}
+            self._report_divergence(rec)
+        self._frozen_cpu |= self._pending.cpu()
+        self._pending.zero_()
+        if self.on_divergence == "stop":
+            self.request_stop(f"learner {idx[0]} diverged")
+
+    def _report_divergence(self, rec: dict) -> None:
+        self.diverged.append(rec)
+        print(f"learner {rec['learner']} diverged in trial {rec['trial']} at global step "
+              f"{rec['global_step']}: {rec['what']}={float(rec['value']):.4g}, "
+              f"V={float(rec['V']):.4g}; frozen at its last finite weights", flush=True)
 
     def _learned_params(self) -> list[torch.Tensor]:
         params = list(self.learner.params) if self.learner is not None else []
@@ -325,14 +407,11 @@ class CTTrainer:
         if values is None or not bool(bad.any()):
             return
         for i in bad.nonzero().flatten().tolist():
-            rec = {"learner": i, "trial": int(self.completed[i]) + 1,
-                   "step": int(steps[i]) if steps is not None else None,
-                   "global_step": self.global_step, "what": what,
-                   "value": _json_number(values[i]), "V": _json_number(value[i])}
-            self.diverged.append(rec)
-            print(f"learner {i} diverged in trial {rec['trial']} at global step "
-                  f"{self.global_step}: {what}={float(values[i]):.4g}, V={float(value[i]):.4g}; frozen at "
-                  f"its last finite weights", flush=True)
+            self._report_divergence({
+                "learner": i, "trial": int(self.completed[i]) + 1,
+                "step": int(steps[i]) if steps is not None else None,
+                "global_step": self.global_step, "what": what,
+                "value": _json_number(values[i]), "V": _json_number(value[i])})
         with torch.no_grad():
             for g, p in zip(good, self._params):
                 p[bad] = g[bad]
@@ -377,6 +456,7 @@ class CTTrainer:
 
     def state_dict(self) -> dict:
         """Everything needed to continue this run exactly (checkpoints)."""
+        self._flush_divergence()
         learns = self.model is not None and self.model.learns
         return {"value": self.learner.value.state_dict() if self.learner is not None else None,
                 "learner": self.learner.state_dict() if self.learner is not None else None,
@@ -420,6 +500,7 @@ class CTTrainer:
             if key in state:
                 setattr(self, key, to(state[key]).clone())
         self._frozen_cpu = self.frozen.cpu()
+        self._gstep_dev.fill_(self.global_step)
         self._refresh_running()
         self._acc = {k: to(v).clone() for k, v in state["acc"].items()}
         self._reward = to(state["reward"]).clone()

@@ -1,0 +1,204 @@
+"""How a trainer runs its step: eager, or as ``torch.compile`` graphs (``trainer.compile``).
+
+A step has two parts (``CTTrainer``): learning and acting (value evaluation with its gradients,
+TD error, trace and weight update, model update, divergence masks, exploration amplitude and the
+greedy action, eq. 3.20-3.38) and the plant step with the next step's masks. Compiled, the first
+is one graph (``fullgraph=True``) whose gradients still come from autograd, through
+``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch to
+it while compiling); the second is compiled where the environment allows, with graph breaks where
+it resets learners (a data-dependent set). Divergence is then found on the device and recorded
+there (``CTTrainer._freeze_on_device``); the host reads the records every
+``CTTrainer.check_every`` steps and at trial ends.
+
+Modes:
+
+- ``"false"``: eager (the reference; the population contract and the results of the thesis runs
+  are those of this path).
+- ``"true"``: compile; an error if ``torch.compile`` cannot run here.
+- ``"auto"``: run ``PROBE_STEPS`` eager steps, estimate the run's remaining eager time from them
+  and compile only where that exceeds the compile time plus the compiled run (a compile time
+  measured before with the same graphs, from ``compile_times.json`` in the inductor cache, or
+  ``COLD_COMPILE_S``); falls back to eager, saying why, where compiling is not possible or fails.
+  The decision is printed.
+
+Inductor's FX-graph cache (on by default, ``TORCHINDUCTOR_CACHE_DIR``) makes a second run with
+the same graphs compile in a fraction of the first run's time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import torch
+from omegaconf import DictConfig
+
+from torch_ctrl.config import BOOLEAN, require
+
+if TYPE_CHECKING:
+    from torch_ctrl.trainers.ct_trainer import CTTrainer
+
+MODES = ("auto", "true", "false")
+PROBE_STEPS = 20          # eager steps timed by "auto" before it decides
+COLD_COMPILE_S = 40.0     # compile time assumed where none was measured (2 shared CPU cores)
+EXPECTED_SPEEDUP = 3.0    # compiled over eager step time assumed by "auto"
+
+
+def mode_of(value: str | bool) -> str:
+    """The mode named by ``value`` (YAML reads ``true``/``false`` as booleans)."""
+    return {True: "true", False: "false"}.get(value, value) if isinstance(value, bool) else value
+
+
+def validate(cfg: DictConfig) -> str:
+    """Check ``trainer.compile`` (``ConfigError`` naming it); returns the mode."""
+    value = require(cfg, "trainer.compile", lambda v: mode_of(v) in MODES,
+                    f"{BOOLEAN} or auto")
+    return mode_of(value)
+
+
+def unavailable(trainer: CTTrainer) -> str | None:
+    """Why this trainer's step cannot be compiled here (``None``: it can)."""
+    if trainer.learner is None:
+        return "no value learner (the policy acts alone)"
+    if trainer.env.x.device.type == "cpu" and not (
+            shutil.which(os.environ.get("CXX", "g++")) or shutil.which("c++")):
+        return "no C++ compiler for inductor's CPU backend"
+    return None
+
+
+def _cache_file() -> Path:
+    root = os.environ.get("TORCHINDUCTOR_CACHE_DIR") or Path(
+        tempfile.gettempdir()) / f"torchinductor_{os.environ.get('USER', 'user')}"
+    return Path(root) / "torch_ctrl_compile_times.json"
+
+
+def _signature(trainer: CTTrainer) -> str:
+    """What the compiled graphs depend on: the parts' types, population, dtype and device."""
+    parts = [type(trainer.env).__name__, type(trainer.learner.value).__name__,
+             type(trainer.model).__name__ if trainer.model is not None else "none",
+             type(trainer.noise).__name__, str(trainer.P), str(trainer.env.x.dtype),
+             trainer.env.x.device.type, str(trainer.learn)]
+    return "/".join(parts)
+
+
+class Plan:
+    """Which functions a ``CTTrainer`` calls for its step, and why (``reason``)."""
+
+    def __init__(self, trainer: CTTrainer, mode: str | bool) -> None:
+        mode = mode_of(mode)
+        if mode not in MODES:
+            raise ValueError(f"compile must be one of {MODES}, got {mode!r}")
+        self.trainer, self.mode = trainer, mode
+        self.active = False                  # the compiled functions are in use
+        self.compile_s: float | None = None  # measured on the first compiled step
+        self.reason = "trainer.compile=false: eager"
+        self.learn_and_act = trainer._learn_and_act
+        self.plant = trainer._plant
+        self._probe: list[float] = []
+        if mode == "false":
+            return
+        why = unavailable(trainer)
+        if why is not None:
+            if mode == "true":
+                raise RuntimeError(f"trainer.compile=true: cannot compile ({why})")
+            self._say(f"trainer.compile=auto: eager ({why})")
+        elif mode == "true":
+            self._compile("trainer.compile=true: compiling")
+        else:
+            self.learn_and_act = self._probing
+
+    def _say(self, reason: str) -> None:
+        self.reason = reason
+        print(reason, flush=True)
+
+    def _compile(self, reason: str) -> None:
+        t = self.trainer
+        self._say(reason)
+        self.compile_s, self._uncompiled = 0.0, 2
+        self.learn_and_act = self._first_call(
+            torch.compile(t._learn_and_act, dynamic=False, fullgraph=True), "learn_and_act")
+        self.plant = self._first_call(torch.compile(t._plant, dynamic=False), "plant")
+        self.active = True
+
+    def _first_call(self, compiled, name: str):
+        """``compiled`` wrapped so that its first call (the compile) is timed; in ``auto`` mode
+        a failure there falls back to eager for the whole step."""
+        def first(*args):
+            start = time.perf_counter()
+            try:
+                out = compiled(*args)
+            except Exception as exc:            # noqa: BLE001 (any backend failure)
+                if self.mode == "true" or not self.active:
+                    raise
+                self._fall_back(exc)
+                return getattr(self.trainer, f"_{name}")(*args)
+            self.compile_s += time.perf_counter() - start
+            setattr(self, name, compiled)
+            self._uncompiled -= 1
+            if self._uncompiled == 0:
+                self._remember(self.compile_s)
+                print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
+            return out
+        return first
+
+    def _fall_back(self, exc: Exception) -> None:
+        self.active = False
+        self.learn_and_act, self.plant = self.trainer._learn_and_act, self.trainer._plant
+        text = str(exc).strip()
+        first = text.splitlines()[0] if text else type(exc).__name__
+        self._say(f"trainer.compile=auto: eager (compiling failed: {first})")
+
+    def _probing(self, x: torch.Tensor, active: torch.Tensor,
+                 n: torch.Tensor | None) -> torch.Tensor:
+        """``auto``: eager steps, timed from call to call (whole steps), until there are enough
+        to decide."""
+        self._probe.append(time.perf_counter())
+        if len(self._probe) > PROBE_STEPS:
+            self._decide()
+        return self.trainer._learn_and_act(x, active, n)
+
+    def remaining_steps(self) -> int:
+        """Environment steps the run has left, at most (trial-bounded runs: by the noise block,
+        the longest trial the run has drawn noise for, else 1,000 per trial)."""
+        t = self.trainer
+        if t.trials is None:
+            return max(t.max_steps - t.global_step, 0)
+        per_trial = getattr(t.noise, "steps_per_trial", 1000)
+        return max(t.trials - int(t.completed.min()), 0) * per_trial
+
+    def _decide(self) -> None:
+        times = self._probe[PROBE_STEPS // 4:]
+        step_s = statistics.median(b - a for a, b in zip(times, times[1:]))
+        eager_s = step_s * self.remaining_steps()
+        known = self._recall()
+        compile_s = known if known is not None else COLD_COMPILE_S
+        what = "measured before" if known is not None else "assumed"
+        est = (f"eager {1e3 * step_s:.2f} ms/step x {self.remaining_steps()} steps = "
+               f"{eager_s:.0f} s; compile {compile_s:.0f} s ({what})")
+        if eager_s > compile_s + eager_s / EXPECTED_SPEEDUP:
+            self._compile(f"trainer.compile=auto: compiling ({est})")
+        else:
+            self.learn_and_act = self.trainer._learn_and_act
+            self._say(f"trainer.compile=auto: eager, compiling would not pay ({est})")
+
+    def _recall(self) -> float | None:
+        try:
+            return float(json.loads(_cache_file().read_text())[_signature(self.trainer)])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+    def _remember(self, seconds: float) -> None:
+        path = _cache_file()
+        try:
+            known = json.loads(path.read_text()) if path.exists() else {}
+            known[_signature(self.trainer)] = round(seconds, 2)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(known, indent=1))
+        except (OSError, ValueError):
+            pass                              # a missing record only makes "auto" guess
