@@ -1,15 +1,27 @@
-"""Learner-steps per second of the thesis pendulum learner for several population sizes.
+"""Learner-steps per second of the thesis pendulum learner, eager and compiled, side by side.
 
-    python benchmarks/throughput.py [--populations 1 64 1024] [--steps 200] [--threads 1]
+    python benchmarks/throughput.py [--threads 2] [--steps 100] [--parts rates swing train memory]
 
-NRBF 15x15 value function, known model, float32, CPU unless --device is given. All sizes are
-measured in one run, so the ratio at the end compares like with like on a noisy machine.
-Last line: ``throughput_ratio_<max>_vs_<min>: value``.
+All numbers of one invocation come from one process on one machine, so the ratios compare like
+with like on a shared machine (docs/performance.md).
+
+- ``rates``: eager (``trainer.compile=false``) and compiled (``trainer.compile=true``) steps per
+  second for P = 1, 64, 1024, 4096, 16384 (NRBF 15x15 value, known model), and for the MLP value
+  and the control-affine learned model at P = 1 and 1024, float32, with each compile time.
+- ``swing``: wall seconds (build and compile included) until learner 0 of ``population=1
+  seed=0`` has its first successful trial, per mode (``auto`` included).
+- ``train``: wall seconds of ``python train.py logger=none`` per mode (a subprocess each).
+- ``memory``: peak resident memory of a P=16384 process (subprocess), and the resident memory of
+  a P=16 run at trials 100, 500 and 1,000 (short trials).
+
+Last line: ``compiled_over_eager_P1: value``.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -22,38 +34,136 @@ sys.path.insert(0, str(ROOT))
 
 from torch_ctrl.experiments.pendulum import build_run  # noqa: E402
 
+NRBF_SIZES = (1, 64, 1024, 4096, 16384)
+OTHERS = {"MLP value (64-64)": ["approximator=mlp"],
+          "affine learned model": ["model=affine"]}
+OTHER_SIZES = (1, 1024)
 
-def measure(population: int, steps: int, device: str, extra: list[str]) -> float:
+
+def config(*overrides: str):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=[f"population={population}", "trials=1",
-                                           f"device={device}", *extra])
-    trainer, _ = build_run(cfg)
-    for _ in range(20):                     # warm-up
+        return compose("config", overrides=list(overrides))
+
+
+def rate(population: int, mode: str, steps: int, extra: list[str]) -> tuple[float, float | None]:
+    """Learner-steps/s of ``steps`` steps after a warm-up (which holds the compile), and the
+    compile time."""
+    trainer, _ = build_run(config(f"population={population}", "trials=100",
+                                  f"trainer.compile={mode}", *extra))
+    for _ in range(5):
         trainer.step()
     start = time.perf_counter()
     for _ in range(steps):
         trainer.step()
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
-    return population * steps / (time.perf_counter() - start)
+    return population * steps / (time.perf_counter() - start), trainer.compiled.compile_s
+
+
+def rates(steps: int) -> float:
+    print("| value / model | P | eager steps/s | compiled steps/s | compiled / eager | compile s |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    cases = [("NRBF, known model", [], p) for p in NRBF_SIZES]
+    cases += [(name, extra, p) for name, extra in OTHERS.items() for p in OTHER_SIZES]
+    ratio_p1 = float("nan")
+    for name, extra, p in cases:
+        n = max(10, min(steps, steps * 64 // p))          # fewer steps for large populations
+        eager, _ = rate(p, "false", n, extra)
+        comp, compile_s = rate(p, "true", n, extra)
+        if p == 1 and not extra:
+            ratio_p1 = comp / eager
+        print(f"| {name} | {p} | {eager:,.0f} | {comp:,.0f} | {comp / eager:.1f} | "
+              f"{compile_s:.1f} |", flush=True)
+    return ratio_p1
+
+
+def swing_up(mode: str) -> tuple[float, int | None]:
+    """Wall seconds until the first successful trial of ``population=1 seed=0`` (and which)."""
+    start = time.perf_counter()
+    trainer, _ = build_run(config("population=1", "seed=0", f"trainer.compile={mode}"))
+    found: dict[str, float | int] = {}
+
+    def watch(tr, ended) -> None:
+        hits = (tr.history["success"][0] == 1).nonzero()
+        if len(hits) and not found:
+            found.update(s=time.perf_counter() - start, trial=int(hits[0]) + 1)
+            tr.request_stop("first success")
+    trainer.learner_callbacks.append(watch)
+    trainer.run()
+    return found.get("s", float("nan")), found.get("trial")
+
+
+def train_wall(mode: str) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, str(ROOT / "train.py"), "logger=none",
+                    f"trainer.compile={mode}", "hydra.run.dir=" + str(Path("/tmp") /
+                                                                      f"tc_bench_{mode}")],
+                   check=True, capture_output=True, cwd=ROOT)
+    return time.perf_counter() - start
+
+
+def peak_rss_mb(population: int, mode: str) -> float:
+    """Peak resident memory (MB) of a fresh process that builds a ``population`` run and steps
+    it (this script with ``--rss``)."""
+    out = subprocess.run([sys.executable, __file__, "--rss", str(population), mode],
+                         check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    return float(out.split()[-1])
+
+
+def rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def memory_over_trials(mode: str) -> dict[int, float]:
+    """Resident memory (MB) of a P=16 run with 0.1 s trials at trials 100, 500, 1000."""
+    trainer, _ = build_run(config("population=16", "trials=1000", "env.trial_time=0.1",
+                                  f"trainer.compile={mode}"))
+    seen: dict[int, float] = {}
+    trainer.callbacks.append(lambda tr, k: seen.setdefault(k + 1, rss_mb())
+                             if k + 1 in (100, 500, 1000) else None)
+    trainer.run()
+    return seen
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--populations", type=int, nargs="+", default=[1, 64, 1024])
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=100, help="timed steps at P <= 64")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("overrides", nargs="*", help="extra Hydra overrides, e.g. approximator=mlp")
+    ap.add_argument("--parts", nargs="+", default=["rates", "swing", "train", "memory"],
+                    choices=["rates", "swing", "train", "memory"])
+    ap.add_argument("--rss", nargs=2, metavar=("P", "MODE"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    rates = {p: measure(p, args.steps, args.device, args.overrides) for p in args.populations}
-    base = rates[min(rates)]
-    print(f"| population | learner-steps/s | ratio to P={min(rates)} |")
-    print("| ---: | ---: | ---: |")
-    for p, r in rates.items():
-        print(f"| {p} | {r:,.0f} | {r / base:.1f} |")
-    print(f"throughput_ratio_{max(rates)}_vs_{min(rates)}: {rates[max(rates)] / base:.1f}")
+    if args.rss:                     # the child process of peak_rss_mb
+        rate(int(args.rss[0]), args.rss[1], 5, [])
+        print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+        return
+    print(f"torch {torch.__version__}, {args.threads} thread(s), CPU", flush=True)
+    ratio = float("nan")
+    if "rates" in args.parts:
+        ratio = rates(args.steps)
+    if "swing" in args.parts:
+        print("\n| trainer.compile | wall s to first swing-up (P=1, seed 0) | trial |")
+        print("| --- | ---: | ---: |")
+        for mode in ("false", "true", "auto"):
+            s, trial = swing_up(mode)
+            print(f"| {mode} | {s:.1f} | {trial} |", flush=True)
+    if "train" in args.parts:
+        print("\n| trainer.compile | `python train.py logger=none` wall s |")
+        print("| --- | ---: |")
+        for mode in ("false", "auto", "true"):
+            print(f"| {mode} | {train_wall(mode):.1f} |", flush=True)
+    if "memory" in args.parts:
+        print("\n| measure | eager | compiled |")
+        print("| --- | ---: | ---: |")
+        print(f"| peak RSS, P=16384, MB | {peak_rss_mb(16384, 'false'):,.0f} | "
+              f"{peak_rss_mb(16384, 'true'):,.0f} |", flush=True)
+        eager, comp = memory_over_trials("false"), memory_over_trials("true")
+        for k in (100, 500, 1000):
+            print(f"| RSS at trial {k}, P=16, MB | {eager.get(k, float('nan')):,.0f} | "
+                  f"{comp.get(k, float('nan')):,.0f} |", flush=True)
+    print(f"compiled_over_eager_P1: {ratio:.1f}")
 
 
 if __name__ == "__main__":

@@ -48,6 +48,7 @@ MODES = ("auto", "true", "false")
 PROBE_STEPS = 20          # eager steps timed by "auto" before it decides
 COLD_COMPILE_S = 40.0     # compile time assumed where none was measured (2 shared CPU cores)
 EXPECTED_SPEEDUP = 3.0    # compiled over eager step time assumed by "auto"
+RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 
 
 def mode_of(value: str | bool) -> str:
@@ -120,6 +121,10 @@ class Plan:
     def _compile(self, reason: str) -> None:
         t = self.trainer
         self._say(reason)
+        for key in ("recompile_limit", "accumulated_recompile_limit"):
+            if hasattr(torch._dynamo.config, key):
+                setattr(torch._dynamo.config, key,
+                        max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
         self.compile_s, self._uncompiled = 0.0, 2
         self.learn_and_act = self._first_call(
             torch.compile(t._learn_and_act, dynamic=False, fullgraph=True), "learn_and_act")

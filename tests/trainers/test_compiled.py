@@ -1,0 +1,97 @@
+"""trainer.compile (issue 11): the compiled step equals the eager one to float64 rounding, keeps
+the population contract and the divergence records, and ``auto`` says what it chose."""
+
+import pytest
+import torch
+
+from tests.conftest import make_cfg
+from torch_ctrl.errors import ConfigError
+from torch_ctrl.experiments import validate
+from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.trainers import compiled
+
+SHORT = ["trials=2", "dtype=float64", "env.trial_time=0.6", "env.start=random",
+         "env.over_rotation=3.0", "env.penalty_time=0.1", "learner.test_trial=false"]
+
+
+def run(mode, *extra):
+    trainer, _ = build_run(make_cfg(*SHORT, f"trainer.compile={mode}", *extra))
+    trainer.run()
+    return trainer
+
+
+def assert_close(a, b):
+    """Same trials, steps and divergence records; weights and histories to float64 rounding."""
+    assert a.global_step == b.global_step and a.learner_steps == b.learner_steps
+    for p, q in zip(a._params, b._params):
+        assert torch.allclose(p, q, rtol=1e-9, atol=1e-11)
+    for name in b.history.data:
+        assert torch.allclose(a.history[name], b.history[name], rtol=1e-9, atol=1e-11,
+                              equal_nan=True), name
+    keys = ("learner", "trial", "step", "global_step", "what")
+    assert [{k: d[k] for k in keys} for d in a.diverged] == \
+        [{k: d[k] for k in keys} for d in b.diverged]
+
+
+def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population_contract():
+    extra = ("population=3", "seed=4", "learner.eta_v=[50.0,1e30,50.0]")
+    comp, eager = run("true", *extra), run("false", *extra)
+    assert comp.compiled.active and comp.compiled.compile_s > 0
+    assert not eager.compiled.active
+    assert_close(comp, eager)
+    assert [d["learner"] for d in comp.diverged] == [1]
+    assert all(torch.isfinite(p).all() for p in comp._params)
+    # the population contract: learner 2 of the batch is the single run of seed 4 + 2
+    single = run("true", "population=3", "seed=6", "learner.eta_v=50.0")
+    for p, q in zip(comp._params, single._params):
+        assert torch.allclose(p[2], q[0], rtol=1e-9, atol=1e-11)
+    assert not torch.allclose(comp._params[0][0], comp._params[0][2])   # learners differ
+
+
+def test_compiled_mlp_with_learned_affine_model_equals_eager():
+    extra = ("population=2", "approximator=mlp", "approximator.hidden=[8]", "learner.eta_v=1.0",
+             "model=affine")
+    comp, eager = run("true", *extra), run("false", *extra)
+    assert comp.compiled.active
+    assert_close(comp, eager)
+    assert eager.history["model_rms"][:, 0].isfinite().all()
+
+
+def test_auto_reports_why_it_stays_eager(capsys):
+    trainer = run("auto", "population=2")                     # a few hundred steps: no pay-off
+    assert not trainer.compiled.active
+    assert "compiling would not pay" in trainer.compiled.reason
+    assert trainer.compiled.reason in capsys.readouterr().out
+
+
+def test_auto_falls_back_where_compile_is_unavailable_or_fails(monkeypatch, capsys):
+    eager = run("false", "population=2")
+    monkeypatch.setattr(compiled, "unavailable", lambda trainer: "no C++ compiler (test)")
+    trainer = run("auto", "population=2")
+    assert trainer.compiled.reason == "trainer.compile=auto: eager (no C++ compiler (test))"
+    with pytest.raises(RuntimeError, match=r"cannot compile \(no C\+\+ compiler"):
+        run("true", "population=2")
+    monkeypatch.undo()
+
+    def broken(fn, **kwargs):
+        def fail(*args):
+            raise RuntimeError("backend exploded")
+        return fail
+    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
+    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
+    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
+    monkeypatch.setattr(compiled.torch, "compile", broken)
+    trainer = run("auto", "population=2")
+    assert not trainer.compiled.active
+    assert trainer.compiled.reason == "trainer.compile=auto: eager (compiling failed: " \
+                                      "backend exploded)"
+    assert "compiling failed" in capsys.readouterr().out
+    for p, q in zip(trainer._params, eager._params):        # nothing was lost in the attempt
+        assert torch.equal(p, q)
+
+
+def test_trainer_compile_is_validated():
+    for ok in ("auto", "true", "false"):
+        validate(make_cfg(f"trainer.compile={ok}"))
+    with pytest.raises(ConfigError, match="trainer.compile"):
+        validate(make_cfg("trainer.compile=sometimes"))
