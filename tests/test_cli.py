@@ -20,7 +20,9 @@ from torch_ctrl.config import is_read, leaves, track_reads
 from torch_ctrl.errors import ConfigError
 
 ROOT = Path(CONF).parent
-PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml"))
+# every training preset (experiment=evaluate needs a trained checkpoint: tests/experiments/
+# test_evaluate.py checks it)
+PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml") if p.stem != "evaluate")
 GROUPS = sorted(p.name for p in Path(CONF).iterdir() if p.is_dir() and p.name != "hydra")
 TINY_PENDULUM = ["population=2", "trials=2", "env.trial_time=1.0", "logger=none"]
 TINY_WALK = ["experiment=random_walk_td0", "population=3", "trials=10", "logger=none"]

@@ -18,7 +18,9 @@ from torch_ctrl.config import leaves
 from torch_ctrl.errors import ConfigError
 
 PROBES = (-1, 0, math.nan, math.inf, True, "x", [])
-PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml"))
+# every training preset (experiment=evaluate needs a trained checkpoint: tests/experiments/
+# test_evaluate.py checks it)
+PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml") if p.stem != "evaluate")
 OPTIONS = ("approximator=mlp", "approximator=nrbf_som", "model=nrbf", "model=affine",
            "model=mlp", "monitor=som")
 CONFIGS = [(f"experiment={p}",) for p in PRESETS] + [

@@ -51,7 +51,7 @@ from omegaconf import OmegaConf
 
 from torch_ctrl.classic.pd import PD, pd_gains
 from torch_ctrl.errors import ConfigError
-from torch_ctrl.systems.docking import params as docking_params
+from torch_ctrl.experiments import _docking_config as docking_params
 from torch_ctrl.systems.docking.params import DockingParams
 from torch_ctrl.systems.docking.simulator import DockingSim
 from torch_ctrl.systems.docking.trials import IntervalStats

@@ -82,7 +82,9 @@ class _Population:
         a = torch.as_tensor(np.asarray(action, dtype=np.float64).reshape(self.P, 1))
         u = a.clamp(-1.0, 1.0) * self.system.u_max
         penalty_before = tr.penalty_left > 0
-        reward, done, record = tr.step(u)
+        step = tr.step(u)
+        reward, done, record = step.reward, step.ended, dict(step.metrics)
+        record["success"] = record["success"].bool()
         final_x = tr.final_x if bool(done.any()) else tr.x
         over = final_x[:, 0].abs() > self.spec.over_rotation
         terminated = done & (penalty_before | over)

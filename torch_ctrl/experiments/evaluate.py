@@ -41,6 +41,7 @@ from torch_ctrl.trainers.ct_trainer import CTTrainer  # noqa: E402
 from torch_ctrl.viz import pendulum as viz  # noqa: E402
 
 TASKS = ("pendulum",)
+USES = ("evaluate",)
 
 
 # ---------------------------------------------------------------------------------- config
