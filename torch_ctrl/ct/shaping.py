@@ -42,8 +42,8 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
         states: grid states ``(B, n)``.
         target: target pre-squash commands ``(B, m)`` (``u / u_max`` before saturation).
         value_weight: ``lam`` above.
-        iterations: Levenberg-Marquardt iterations at most (one suffices for an NRBF, whose
-            ``z`` is linear in its weights).
+        iterations: Levenberg-Marquardt steps at most; the Jacobian is reused while its steps
+            descend (for an NRBF, whose ``z`` is linear in its weights, one Jacobian serves).
     """
     if value.population != 1:
         raise ValueError(f"fit_command fits one learner, got population={value.population}")
@@ -67,28 +67,30 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
     def residual(w: torch.Tensor) -> torch.Tensor:
         return torch.cat([(command(w) - target).flatten(), scale * values(w, states)])
 
-    mu = 1e-3
     r = residual(flat)
     loss = float(r @ r)
+    mu, fresh = 1e-9, False
+    jac = jacrev(residual)(flat)                                          # (R, W)
     for _ in range(iterations):
-        jac = jacrev(residual)(flat)                                      # (R, W)
         gram = jac @ jac.T
         eye = torch.eye(len(r), dtype=r.dtype, device=r.device)
-        while True:
-            step = jac.T @ torch.linalg.solve(gram + mu * eye, r)
-            trial = flat - step
-            r_trial = residual(trial)
-            new = float(r_trial @ r_trial)
-            if new < loss:
-                flat, r, mu = trial, r_trial, max(mu / 3, 1e-9)
+        scale_mu = float(gram.diagonal().mean())
+        step = jac.T @ torch.linalg.solve(gram + mu * scale_mu * eye, r)
+        trial = flat - step
+        r_trial = residual(trial)
+        new = float(r_trial @ r_trial)
+        if new < loss:                 # accept; the same Jacobian again while it serves (exact
+            drop = loss - new          # for an NRBF, whose residual is linear in its weights)
+            flat, r, loss, mu = trial, r_trial, new, max(mu / 10, 1e-12)
+            if drop < 1e-10 * max(loss, 1e-30) + 1e-24:
                 break
-            mu *= 4
-            if mu > 1e8:
+            fresh = False
+        elif not fresh:                # a stale Jacobian: take a new one
+            jac, fresh = jacrev(residual)(flat), True
+        else:                          # a fresh one that does not descend: damp more
+            mu *= 10
+            if mu > 1e6:
                 break
-        if mu > 1e8 or loss - new < 1e-12 * loss:
-            loss = min(loss, new)
-            break
-        loss = new
     with torch.no_grad():
         for (n, p), t in zip([(n, p) for n, p in value.named_parameters() if p.requires_grad],
                              unflatten(flat).values()):

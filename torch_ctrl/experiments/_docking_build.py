@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.approximators.base import uniform_per_learner_
@@ -110,11 +110,31 @@ def value_grid(input_dim: int, points: int, dtype: torch.dtype) -> torch.Tensor:
     return torch.stack(torch.meshgrid(*[g] * input_dim, indexing="ij"), -1).reshape(-1, input_dim)
 
 
+_PD_STARTS: dict[str, tuple[list[torch.Tensor], float]] = {}   # fits of this process, by inputs
+
+
 def pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
              value: Approximator) -> float:
     """``init=pd``: fit one learner's value so that the greedy command is the lateral PD law
     (``ct.shaping``), from a start that does not depend on the seed, and give every learner
-    those weights; returns the largest pre-squash command error on the fit grid."""
+    those weights; returns the largest pre-squash command error on the fit grid. The fit
+    depends only on the approximator, the PD design, ``c``, the grid and the plant, so a process
+    fits each combination once."""
+    ini = cfg.init
+    key = repr((OmegaConf.to_container(cfg.approximator, resolve=True),
+                OmegaConf.to_container(ini, resolve=True), float(cfg.policy.c),
+                system.state_low, system.state_high, p))
+    if key not in _PD_STARTS:
+        _PD_STARTS[key] = _fit_pd_start(cfg, p, system)
+    fitted, err = _PD_STARTS[key]
+    with torch.no_grad():
+        for mine, t in zip(value.parameters(), fitted):
+            mine.copy_(t.to(mine).expand_as(mine))
+    return err
+
+
+def _fit_pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel
+                  ) -> tuple[list[torch.Tensor], float]:
     ini, dtype = cfg.init, torch.float64
     one = ct_build.build_approximator(cfg.approximator, 1, system.state_low, system.state_high,
                                    system.periodic, 1,
@@ -129,10 +149,7 @@ def pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
     gain = _design_gain(system, dtype)
     err = fit_command(one, gain, cfg.policy.c, states, z_target,
                       value_weight=float(ini.value_weight))
-    with torch.no_grad():
-        for mine, fitted in zip(value.parameters(), one.parameters()):
-            mine.copy_(fitted.to(mine).expand_as(mine))
-    return err
+    return [t.detach().clone() for t in one.parameters()], err
 
 
 def _design_gain(system: LateralErrorModel, dtype: torch.dtype) -> torch.Tensor:
