@@ -1,16 +1,23 @@
-"""Docking controllers on the same seeds and disturbances (thesis 7.1 comparison).
+"""Docking controllers on the same seeds and disturbances (thesis 7.1-7.3, issue 9).
 
-    python benchmarks/docking_table.py                     # population 8, 10,000 s
-    python benchmarks/docking_table.py --population 2 --duration 2000
+    python benchmarks/docking_table.py                        # 8 seeds, 10,000 s, every row
+    python benchmarks/docking_table.py --population 2 --duration 2000 --rows PD CT-RL-PD
+    python benchmarks/docking_table.py --controller-dt 0.02   # the thesis's rates (slow)
 
-Prints a markdown table (mean and standard deviation over learners = seeds 0..P-1) of the last
-400 s of the run and the whole-run trial success rate, then ``neurofuzzy_vs_pd_rms_ratio: value``.
+Every row runs ``train.py``'s docking task through the one trainer, float64, seeds
+``seed..seed+P-1`` (the same disturbance phases and sensor noise in every row). Rates: uniform
+``--controller-dt`` (default 1 s: controller, sensor and plant together; the CT-RL rows then use
+``learner.integrator=exact``, as Euler is unstable at ``dt >= kappa``). Prints a markdown table
+(mean over seeds, ± the standard deviation where it helps) and, last, the ratio of the PD-shaped
+CT-RL's RMS ``e_p2p`` to PD's: ``ctrl_pd_vs_pd_rms_ratio: value``.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -19,9 +26,41 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tests.conftest import make_cfg  # noqa: E402
-from torch_ctrl.experiments.docking import simulate, summarise  # noqa: E402
+from train import train  # noqa: E402
 
-CONTROLLERS = {"PD": "docking_pd", "neuro-fuzzy": "docking_neurofuzzy"}
+CT = ("experiment=docking_ctrl",)
+ROWS = {
+    "PD": ("experiment=docking_pd",),
+    "LQG": ("experiment=docking_lqg",),
+    "neuro-fuzzy": ("experiment=docking_neurofuzzy",),
+    "CT-RL random init (thesis 7.2)": CT + ("init=random", "policy.squash=atan"),
+    "CT-RL zero init": CT + ("init=zero",),
+    "CT-RL PD init": CT,
+    "CT-RL PD init, reward 7.4": CT + ("env.reward=linear",),
+    "CT-RL PD init, reward 7.6": CT + ("env.reward=sqrt",),
+}
+SHORT = {"PD": "PD", "LQG": "LQG", "NF": "neuro-fuzzy", "CT-RL-random":
+         "CT-RL random init (thesis 7.2)", "CT-RL-zero": "CT-RL zero init",
+         "CT-RL-PD": "CT-RL PD init", "CT-RL-PD-7.4": "CT-RL PD init, reward 7.4",
+         "CT-RL-PD-7.6": "CT-RL PD init, reward 7.6"}
+
+
+def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:
+    """One row: a docking run of ``overrides`` on the common seeds; its summary."""
+    common = [f"population={args.population}", f"seed={args.seed}", "dtype=float64",
+              f"env.duration={args.duration}", f"env.controller_dt={args.controller_dt}",
+              "logger.tensorboard=false", "logger.figures=false", "logger.progress_every=0",
+              "logger.checkpoint_every=0", *args.extra]
+    if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1:
+        common.append("learner.integrator=exact")
+    if "experiment=docking_neurofuzzy" in overrides:
+        common.append(f"policy.explore_until={max(args.duration - 400.0, 1.0)}")
+    cfg = make_cfg(*overrides, *common)
+    with tempfile.TemporaryDirectory() as run_dir:
+        start = time.perf_counter()
+        summary = train(cfg, run_dir)
+        summary["bench_wall_s"] = time.perf_counter() - start
+    return summary
 
 
 def main() -> None:
@@ -29,36 +68,38 @@ def main() -> None:
     parser.add_argument("--population", type=int, default=8)
     parser.add_argument("--duration", type=float, default=10000.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--controller-dt", type=float, default=1.0)
+    parser.add_argument("--rows", nargs="*", default=list(SHORT), choices=list(SHORT))
+    parser.add_argument("--extra", nargs="*", default=[], help="overrides for every row")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    rows, rms = [], {}
-    for name, preset in CONTROLLERS.items():
-        overrides = [f"experiment={preset}", f"population={args.population}",
-                     f"seed={args.seed}", f"env.duration={args.duration}", "logger=none"]
-        if preset == "docking_neurofuzzy":
-            overrides.append(f"policy.explore_until={max(args.duration - 400.0, 1.0)}")
-        cfg = make_cfg(*overrides)
-        s = summarise(cfg, simulate(cfg))
-        last = s["last_400s_per_learner"]
-        rms[name] = np.asarray(last["rms_e_p2p"])
-
-        def ms(key: str, scale: float = 1.0) -> str:
-            v = np.asarray(last[key]) * scale
-            return f"{v.mean():.2f} ± {v.std():.2f}"
-
-        rows.append(f"| {name} | {s['trial_success_rate']:.3f} | {s['windows_inside_bounds']:.3f} "
-                    f"| {ms('rms_e_p2p', 1e3)} | {ms('max_e_p2p', 1e3)} "
-                    f"| {ms('rms_e_p2p_rate', 1e3)} | {ms('fuel_per_400s')} |")
-    ratio = rms["neuro-fuzzy"] / rms["PD"]
-    print(f"Seeds {args.seed}..{args.seed + args.population - 1}, {args.duration:.0f} s run; "
-          "e_p2p columns: last 400 s, true port-to-port error, both lateral axes.\n")
-    print("| controller | trial success rate | 400 s windows inside bounds | RMS e_p2p (mm) "
-          "| max e_p2p (mm) | RMS de_p2p/dt (mm/s) | fuel per 400 s (N s) |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    print("\n".join(rows))
-    print(f"\nneuro-fuzzy RMS / PD RMS per seed: {np.round(ratio, 3).tolist()} "
-          f"(better on {int((ratio < 1).sum())} of {len(ratio)} seeds)")
-    print(f"neurofuzzy_vs_pd_rms_ratio: {rms['neuro-fuzzy'].mean() / rms['PD'].mean():.4f}")
+    results = {}
+    for short in args.rows:
+        name = SHORT[short]
+        results[name] = s = run_row(ROWS[name], args)
+        print(f"# {name}: {s['bench_wall_s']:.0f} s", file=sys.stderr, flush=True)
+    print(f"Seeds {args.seed}..{args.seed + args.population - 1}, {args.duration:.0f} s, "
+          f"controller dt {args.controller_dt:g} s, float64; e_p2p columns: the true "
+          "port-to-port error of the last 400 s, both lateral axes; reward 7.5 per second of the "
+          "last 400 s, both axes summed.\n")
+    print("| controller | windows inside bounds | last 2,000 s | trial failures per seed "
+          "| RMS e_p2p (mm) | max e_p2p (mm) | fuel per 400 s (N s) | reward 7.5 per s "
+          "| wall (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, s in results.items():
+        last = s["last_400s_per_simulation"]
+        rms = np.asarray(last["rms_e_p2p"]) * 1e3
+        mx = np.asarray(last["max_e_p2p"]) * 1e3
+        fuel = np.asarray(last["fuel_per_400s"])
+        print(f"| {name} | {s['windows_inside_bounds']:.3f} "
+              f"| {s['windows_inside_bounds_last_2000s']:.3f} "
+              f"| {s['failures_per_simulation']:.1f} | {rms.mean():.2f} ± {rms.std():.2f} "
+              f"| {mx.mean():.1f} | {fuel.mean():.0f} ± {fuel.std():.0f} "
+              f"| {s['last_400s_reward_7_5_per_s']:.4f} | {s['bench_wall_s']:.0f} |")
+    if "PD" in results and "CT-RL PD init" in results:
+        ratio = (results["CT-RL PD init"]["last_400s"]["rms_e_p2p"]
+                 / results["PD"]["last_400s"]["rms_e_p2p"])
+        print(f"\nctrl_pd_vs_pd_rms_ratio: {ratio:.4f}")
 
 
 if __name__ == "__main__":
