@@ -10,12 +10,14 @@ from torch_ctrl.experiments import validate
 from torch_ctrl.experiments.pendulum import build_run
 from torch_ctrl.trainers import compiled
 
-SHORT = ["trials=2", "dtype=float64", "env.trial_time=0.6", "env.start=random",
+SHORT = ["trials=2", "env.trial_time=0.6", "env.start=random",
          "env.over_rotation=3.0", "env.penalty_time=0.1", "learner.test_trial=false"]
 
 
 def run(mode, *extra):
-    trainer, _ = build_run(make_cfg(*SHORT, f"trainer.compile={mode}", *extra))
+    """A short run (float64 unless ``extra`` names a dtype)."""
+    dtype = [] if any(e.startswith("dtype=") for e in extra) else ["dtype=float64"]
+    trainer, _ = build_run(make_cfg(*SHORT, *dtype, f"trainer.compile={mode}", *extra))
     trainer.run()
     return trainer
 
@@ -58,16 +60,18 @@ def test_compiled_mlp_with_learned_affine_model_equals_eager():
 
 
 def test_auto_reports_why_it_stays_eager(capsys):
-    trainer = run("auto", "population=2")                     # a few hundred steps: no pay-off
+    trainer = run("auto", "population=2", "dtype=float32")   # a few hundred steps: no pay-off
     assert not trainer.compiled.active
     assert "compiling would not pay" in trainer.compiled.reason
     assert trainer.compiled.reason in capsys.readouterr().out
+    trainer = run("auto", "population=2")                     # float64: exact comparisons
+    assert not trainer.compiled.active and "float64" in trainer.compiled.reason
 
 
 def test_auto_falls_back_where_compile_is_unavailable_or_fails(monkeypatch, capsys):
-    eager = run("false", "population=2")
+    eager = run("false", "population=2", "dtype=float32")
     monkeypatch.setattr(compiled, "unavailable", lambda trainer: "no C++ compiler (test)")
-    trainer = run("auto", "population=2")
+    trainer = run("auto", "population=2", "dtype=float32")
     assert trainer.compiled.reason == "trainer.compile=auto: eager (no C++ compiler (test))"
     with pytest.raises(RuntimeError, match=r"cannot compile \(no C\+\+ compiler"):
         run("true", "population=2")
@@ -81,7 +85,7 @@ def test_auto_falls_back_where_compile_is_unavailable_or_fails(monkeypatch, caps
     monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
     monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
     monkeypatch.setattr(compiled.torch, "compile", broken)
-    trainer = run("auto", "population=2")
+    trainer = run("auto", "population=2", "dtype=float32")
     assert not trainer.compiled.active
     assert trainer.compiled.reason == "trainer.compile=auto: eager (compiling failed: " \
                                       "backend exploded)"

@@ -27,6 +27,9 @@ class Approximator(nn.Module):
     in_dim: int
     out_dim: int
     periodic: tuple[bool, ...]
+    # True where ``forward(x) == bmm(features(x), weight)``: the output is linear in the weights
+    # over features that the weights do not change (NRBF), so dV/dw is the features themselves
+    linear_in_features: bool = False
 
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
         """Draw learner ``i``'s initial parameters from ``generators[i]`` (DESIGN 2.1)."""

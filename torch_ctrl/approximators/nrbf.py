@@ -37,6 +37,8 @@ class NRBF(Approximator):
         init_scale: learner weights start uniform in ``[-init_scale, init_scale]`` (0: zero).
     """
 
+    linear_in_features = True
+
     def __init__(self, population: int, low: Sequence[float], high: Sequence[float],
                  counts: Sequence[int], out_dim: int = 1, periodic: Sequence[bool] | None = None,
                  width: float | Sequence[float] = 1.0, init_scale: float = 0.0) -> None:

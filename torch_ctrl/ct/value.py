@@ -70,6 +70,8 @@ class ValueLearner:
         self.value, self.dt, self.tau_v, self.kappa = value, dt, tau_v, kappa
         self.integrator = integrator
         self.params = list(value.parameters())
+        # features of the last x(t), reused as those of x(t - dt) at the next step (NRBF)
+        self._features: tuple[torch.Tensor, torch.Tensor, tuple] | None = None
         ref = self.params[0]
         self.eta_v = torch.as_tensor(eta_v, dtype=ref.dtype, device=ref.device).expand(
             value.population).clone()
@@ -95,11 +97,32 @@ class ValueLearner:
         (``torch.func.vjp`` inside ``torch.compile``)."""
         if torch.compiler.is_compiling():
             return self._evaluate_func(x_prev, x)
+        if self.value.linear_in_features:
+            return self._evaluate_features(x_prev, x)
         x = x.detach().requires_grad_(True)
         v = self.value(torch.stack([x_prev.detach(), x], dim=1))[..., 0]   # (P, 2)
         grad_w = torch.autograd.grad(v[:, 0].sum(), self.params, retain_graph=True)
         (grad_x,) = torch.autograd.grad(v[:, 1].sum(), x)
         return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), list(grad_w), grad_x)
+
+    def _evaluate_features(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
+        """``evaluate`` for ``V = Phi~(x) w`` (NRBF, B.8): ``dV/dw`` at ``x(t - dt)`` is
+        ``Phi~(x(t - dt))``, the features computed for ``x(t)`` at the last step when ``x_prev``
+        is that very tensor (and the centres have not moved since); ``dV/dx`` by autograd."""
+        net = self.value
+        key = tuple((id(b), b._version) for b in net.buffers())
+        cached = self._features
+        if cached is not None and cached[0] is x_prev and cached[2] == key:
+            phi_prev = cached[1]
+        else:
+            phi_prev = net.features(x_prev.detach()[:, None])
+        x_now = x.detach().requires_grad_(True)
+        phi = net.features(x_now[:, None])
+        v = torch.bmm(torch.cat([phi_prev, phi], 1), net.weight)[..., 0]     # (P, 2)
+        (grad_x,) = torch.autograd.grad(v[:, 1].sum(), x_now)
+        self._features = (x, phi.detach(), key)
+        return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), [phi_prev[:, 0, :, None]],
+                             grad_x)
 
     def _evaluate_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
         """``evaluate`` by ``torch.func``: one forward pass over both states, two pullbacks."""

@@ -15,7 +15,8 @@ Modes:
 - ``"false"``: eager (the reference; the population contract and the results of the thesis runs
   are those of this path).
 - ``"true"``: compile; an error if ``torch.compile`` cannot run here.
-- ``"auto"``: run ``PROBE_STEPS`` eager steps, estimate the run's remaining eager time from them
+- ``"auto"``: eager in float64 (the dtype of exact comparisons, whose results compiling would
+  change in the last bits); otherwise run ``PROBE_STEPS`` eager steps, estimate the run's remaining eager time from them
   and compile only where that exceeds the compile time plus the compiled run (a compile time
   measured before with the same graphs, from ``compile_times.json`` in the inductor cache, or
   ``COLD_COMPILE_S``); falls back to eager, saying why, where compiling is not possible or fails.
@@ -111,6 +112,9 @@ class Plan:
             self._say(f"trainer.compile=auto: eager ({why})")
         elif mode == "true":
             self._compile("trainer.compile=true: compiling")
+        elif trainer.env.x.dtype == torch.float64:
+            self._say("trainer.compile=auto: eager (float64 is for exact comparisons; "
+                      "trainer.compile=true compiles it)")
         else:
             self.learn_and_act = self._probing
 
