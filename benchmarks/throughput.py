@@ -8,8 +8,10 @@ with like on a shared machine (docs/performance.md).
 - ``rates``: eager (``trainer.compile=false``) and compiled (``trainer.compile=true``) steps per
   second for P = 1, 64, 1024, 4096, 16384 (NRBF 15x15 value, known model), and for the MLP value
   and the control-affine learned model at P = 1 and 1024, float32, with each compile time.
+- ``split``: microseconds per call of the parts of a P=1 step, eager and compiled.
 - ``swing``: wall seconds (build and compile included) until learner 0 of ``population=1
-  seed=0`` has its first successful trial, per mode (``auto`` included).
+  seed=0`` has its first successful trial, per mode, each in a fresh process: compiled with an
+  empty inductor cache (cold) and again with the cache that run left (warm).
 - ``train``: wall seconds of ``python train.py logger=none`` per mode (a subprocess each).
 - ``memory``: peak resident memory of a P=16384 process (subprocess), and the resident memory of
   a P=16 run at trials 100, 500 and 1,000 (short trials).
@@ -20,9 +22,11 @@ Last line: ``compiled_over_eager_P1: value``.
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -75,6 +79,32 @@ def rates(steps: int) -> float:
     return ratio_p1
 
 
+def split(population: int = 1, calls: int = 200) -> None:
+    """Microseconds per call of the parts of a step, eager and compiled (``--parts split``)."""
+    print(f"\n| part of a step (P={population}) | eager us | compiled us |")
+    print("| --- | ---: | ---: |")
+    timings = {}
+    for mode in ("false", "true"):
+        trainer, _ = build_run(config(f"population={population}", "trials=100",
+                                      f"trainer.compile={mode}"))
+        for _ in range(5):
+            trainer.step()
+        x, active = trainer.env.x, trainer.active
+        n = trainer.noise.advance(active)
+        u = torch.zeros(population, 1)
+        parts = {"whole step": trainer.step,
+                 "learning and acting": lambda: trainer.compiled.learn_and_act(x, active, n),
+                 "plant step and masks": lambda: trainer.compiled.plant(u, active),
+                 "exploration noise": lambda: trainer.noise.advance(active)}
+        for name, fn in parts.items():
+            start = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            timings.setdefault(name, []).append(1e6 * (time.perf_counter() - start) / calls)
+    for name, (eager, comp) in timings.items():
+        print(f"| {name} | {eager:,.0f} | {comp:,.0f} |", flush=True)
+
+
 def swing_up(mode: str) -> tuple[float, int | None]:
     """Wall seconds until the first successful trial of ``population=1 seed=0`` (and which)."""
     start = time.perf_counter()
@@ -89,6 +119,16 @@ def swing_up(mode: str) -> tuple[float, int | None]:
     trainer.learner_callbacks.append(watch)
     trainer.run()
     return found.get("s", float("nan")), found.get("trial")
+
+
+def swing_up_in_child(mode: str, cache: str, threads: int) -> tuple[float, int | None]:
+    """``swing_up`` in a fresh process whose inductor cache is ``cache`` (this script with
+    ``--swing``)."""
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache}
+    out = subprocess.run([sys.executable, __file__, "--threads", str(threads), "--swing", mode],
+                         check=True, capture_output=True, text=True, cwd=ROOT, env=env).stdout
+    s, trial = out.split()[-2:]
+    return float(s), None if trial == "None" else int(trial)
 
 
 def train_wall(mode: str) -> float:
@@ -130,25 +170,34 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100, help="timed steps at P <= 64")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--parts", nargs="+", default=["rates", "swing", "train", "memory"],
-                    choices=["rates", "swing", "train", "memory"])
+    ap.add_argument("--parts", nargs="+", default=["rates", "split", "swing", "train", "memory"],
+                    choices=["rates", "split", "swing", "train", "memory"])
     ap.add_argument("--rss", nargs=2, metavar=("P", "MODE"), help=argparse.SUPPRESS)
+    ap.add_argument("--swing", metavar="MODE", help=argparse.SUPPRESS)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     if args.rss:                     # the child process of peak_rss_mb
         rate(int(args.rss[0]), args.rss[1], 5, [])
         print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
         return
+    if args.swing:                   # the child process of swing_up_in_child
+        print(*swing_up(args.swing))
+        return
     print(f"torch {torch.__version__}, {args.threads} thread(s), CPU", flush=True)
     ratio = float("nan")
     if "rates" in args.parts:
         ratio = rates(args.steps)
+    if "split" in args.parts:
+        split()
     if "swing" in args.parts:
-        print("\n| trainer.compile | wall s to first swing-up (P=1, seed 0) | trial |")
-        print("| --- | ---: | ---: |")
-        for mode in ("false", "true", "auto"):
-            s, trial = swing_up(mode)
-            print(f"| {mode} | {s:.1f} | {trial} |", flush=True)
+        print("\n| trainer.compile | inductor cache | wall s to first swing-up (P=1, seed 0) "
+              "| trial |")
+        print("| --- | --- | ---: | ---: |")
+        with tempfile.TemporaryDirectory() as cache:
+            for mode, state in (("false", "-"), ("true", "cold"), ("true", "warm"),
+                                ("auto", "warm")):
+                s, trial = swing_up_in_child(mode, cache, args.threads)
+                print(f"| {mode} | {state} | {s:.1f} | {trial} |", flush=True)
     if "train" in args.parts:
         print("\n| trainer.compile | `python train.py logger=none` wall s |")
         print("| --- | ---: |")

@@ -26,8 +26,15 @@ finished a trial (what changes a learner goes here, keeping DESIGN 2.1's contrac
 ``load_state_dict`` is saved in the trainer's checkpoint state. ``request_stop(reason)`` ends a
 run early.
 
+The environment's ``x`` must be rebound by ``step``, never written to in place (the trainer
+keeps it as ``x(t - dt)`` without a copy). ``compile`` (``trainer.compile``) runs steps 1-3 as
+one ``torch.compile`` graph and step 4 compiled where the environment allows
+(``torch_ctrl.trainers.compiled``; docs/performance.md).
+
 Divergence (``on_divergence``): a non-finite TD error, value or model error of a learner is
-caught before its weights are used again. ``"freeze"`` puts the learner back at its last finite
+caught before its weights are used again (eager: one host sync per step for all three checks;
+compiled: restored and frozen on the device, and recorded there until the host looks, every
+``check_every`` steps and at trial ends). ``"freeze"`` puts the learner back at its last finite
 weights, stops its learning (it keeps acting in a time-based run, and stops stepping in a
 trial-bounded one) and records it in ``diverged``; the others go on. ``"stop"`` does the same and
 then stops the run. Either way the run returns normally, so that its summary and checkpoint hold
