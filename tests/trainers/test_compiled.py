@@ -8,7 +8,12 @@ from tests.conftest import make_cfg
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import validate
 from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.approximators.nrbf import NRBF
+from torch_ctrl.ct.policy import ValueGradientPolicy
+from torch_ctrl.ct.value import ValueLearner
+from torch_ctrl.systems.transition import Transition
 from torch_ctrl.trainers import compiled
+from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 SHORT = ["trials=2", "env.trial_time=0.6", "env.start=random",
          "env.over_rotation=3.0", "env.penalty_time=0.1", "learner.test_trial=false"]
@@ -99,3 +104,45 @@ def test_trainer_compile_is_validated():
         validate(make_cfg(f"trainer.compile={ok}"))
     with pytest.raises(ConfigError, match="trainer.compile"):
         validate(make_cfg("trainer.compile=sometimes"))
+
+
+class ClockEnv:
+    """Two learners whose plant step reads a Python step counter (as the docking simulator's
+    tick), so a compiled plant step would need a new graph at every step."""
+
+    metrics = ("duration",)
+
+    def __init__(self) -> None:
+        self.P, self.dt, self.k = 2, 0.02, 0
+        self.x = torch.tensor([[0.3, -0.2], [0.1, 0.4]], dtype=torch.float64)
+
+    def step(self, u, active=None) -> Transition:
+        self.k += 1
+        self.x = self.x + 0.01 * u - 0.001 * self.k * self.x
+        none = torch.zeros(2, dtype=torch.bool)
+        return Transition(-self.x.pow(2).sum(1), none, none, none, {})
+
+
+class GainOne:
+    learns, action_dim = False, 1
+
+    def gain_vjp(self, x, a):
+        return a[:, 1:2]
+
+
+def clock_trainer(mode):
+    value = NRBF(2, [-1, -1], [1, 1], [5, 5], 1, [False, False], 1.0).double()
+    learner = ValueLearner(value, dt=0.02, tau_v=1.0, kappa=0.1, eta_v=2.0)
+    return CTTrainer(ClockEnv(), learner, ValueGradientPolicy(GainOne(), 1.0, 0.1), None,
+                     trials=None, max_steps=60, compile=mode)
+
+
+def test_a_plant_step_that_recompiles_every_step_runs_eager(capsys):
+    comp, eager = clock_trainer("true"), clock_trainer("false")
+    comp.run()
+    eager.run()
+    assert comp.compiled.active and comp.compiled.plant == comp._plant    # learning compiled
+    assert "the plant step recompiles at every step (ClockEnv)" in capsys.readouterr().out
+    torch.testing.assert_close(comp.learner.value.weight, eager.learner.value.weight,
+                               rtol=1e-9, atol=1e-12)
+    assert comp.learner.value.weight.abs().max() > 0

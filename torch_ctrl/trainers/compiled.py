@@ -50,6 +50,8 @@ PROBE_STEPS = 20          # eager steps timed by "auto" before it decides
 COLD_COMPILE_S = 40.0     # compile time assumed where none was measured (2 shared CPU cores)
 EXPECTED_SPEEDUP = 3.0    # compiled over eager step time assumed by "auto"
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
+WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
+MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
 
 
 def mode_of(value: str | bool) -> str:
@@ -130,10 +132,31 @@ class Plan:
                 setattr(torch._dynamo.config, key,
                         max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
         self.compile_s, self._uncompiled = 0.0, 2
+        self._watched, self._new_graphs = 0, 0
         self.learn_and_act = self._first_call(
             torch.compile(t._learn_and_act, dynamic=False, fullgraph=True), "learn_and_act")
-        self.plant = self._first_call(torch.compile(t._plant, dynamic=False), "plant")
+        self._plant_compiled = torch.compile(t._plant, dynamic=False)
+        self.plant = self._first_call(self._watched_plant, "plant")
         self.active = True
+
+    def _watched_plant(self, *args):
+        """The compiled plant step, for its first ``WATCH_STEPS`` calls: an environment whose
+        step depends on a Python value that changes every step (the docking simulator's clock
+        tick) makes dynamo compile a new graph at each call; after ``MAX_NEW_GRAPHS`` such
+        graphs the plant step runs eager (the learning graph stays compiled)."""
+        from torch._dynamo.utils import counters   # dynamo's compile statistics (imported
+        before = counters["stats"]["unique_graphs"]  # here: eager runs never load dynamo)
+        out = self._plant_compiled(*args)
+        self._watched += 1
+        if self._watched > 1:
+            self._new_graphs += counters["stats"]["unique_graphs"] - before
+        if self._new_graphs > MAX_NEW_GRAPHS:
+            self.plant = self.trainer._plant
+            self._say(f"trainer.compile: the plant step recompiles at every step "
+                      f"({type(self.trainer.env).__name__}); it runs eager")
+        elif self._watched >= WATCH_STEPS:
+            self.plant = self._plant_compiled
+        return out
 
     def _first_call(self, compiled, name: str):
         """``compiled`` wrapped so that its first call (the compile) is timed; in ``auto`` mode
