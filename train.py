@@ -21,6 +21,7 @@ from typing import TextIO
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from torch_ctrl import experiments
@@ -84,9 +85,18 @@ def main(cfg: DictConfig) -> float | None:
             print(f"run stopped: {exc}", file=sys.stderr)
             sys.exit(3)
         direction = summary.get("objective_direction")
-        print(f"summary: {run_dir / 'summary.json'} (objective {summary['objective']:.6g}"
+        objective = summary.get("objective")
+        if summary.get("status", "ok") != "ok":
+            # a diverged learner or plant: the summary holds what was computed; exit 3 (a sweep
+            # gets the worst objective instead, so that it goes on)
+            print(f"run diverged: see {run_dir / 'summary.json'} (status "
+                  f"{summary['status']}, diverged {summary.get('diverged')})", file=sys.stderr)
+            if HydraConfig.get().mode != RunMode.MULTIRUN:
+                sys.exit(3)
+            return float("-inf") if direction == "maximize" else float("inf")
+        print(f"summary: {run_dir / 'summary.json'} (objective {objective:.6g}"
               + (f", to {direction})" if direction else ")"))
-    return float(summary["objective"])
+    return float(objective)
 
 
 if __name__ == "__main__":

@@ -190,6 +190,8 @@ def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monk
     assert "simulation 1" in summary["error"] and "t=301 s" in summary["error"]
     disk = json.loads((tmp_path / "summary.json").read_text())
     assert disk["status"] == "diverged" and disk["simulated_s"] == 301.0
+    assert disk["objective"] is None and disk["windows_done"] == 0      # nothing looks perfect
+    assert not disk["all_windows_inside_bounds"] and disk["last_400s"]["rms_e_p2p"] is None
     state = load_checkpoint(tmp_path / "checkpoint.pt")["state"]["trainer"]
     assert all(math.isfinite(v) for v in state["env"]["sim"]["x"].flatten().tolist())
 
@@ -203,6 +205,7 @@ def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monk
     (("env.controller_dt=1.0",), "learner.integrator"),
     (("policy.exploration.v0=[0,0]", "policy.exploration.v1=[1,-1]"), "policy.exploration.v1"),
     (("policy.squash=tanh",), "policy.squash"),
+    (("policy.squash=atan",), "policy.squash"),
 ])
 def test_bad_docking_ctrl_values_name_their_key(overrides, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

@@ -170,3 +170,22 @@ def test_som_monitor_learner_out_of_range_is_a_config_error():
     from torch_ctrl.errors import ConfigError
     with pytest.raises(ConfigError, match="monitor.learner"):
         experiments.validate(make_cfg("population=2", "monitor=som", "monitor.learner=5"))
+
+
+def test_a_frozen_learner_does_not_hold_back_the_others_reports():
+    seen = []
+    cfg = make_cfg("population=3", "trials=3", "env.trial_time=1.0", "logger.progress_every=0",
+                   "learner.test_trial=false", "learner.eta_v=[50.0,1e30,50.0]")
+    trainer, _ = build_run(cfg, callbacks=[lambda tr, k: seen.append(k)])
+    trainer.run()
+    assert trainer.frozen.tolist() == [False, True, False]
+    assert seen == [0, 1, 2]                 # reports (TensorBoard, checkpoints) go on
+
+
+def test_a_diverged_run_exits_3(tmp_path):
+    out = subprocess.run([sys.executable, "train.py", "population=2", "trials=1",
+                          "env.trial_time=1.0", "learner.eta_v=[50.0,1e30]", "logger=none",
+                          "learner.test_trial=false", f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
+    assert out.returncode == 3 and "diverged" in out.stderr
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "diverged"

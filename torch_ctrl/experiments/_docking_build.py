@@ -201,7 +201,9 @@ def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials
         noise = FilteredNoise(n, 1, p.controller_dt, ex.tau_n, ex.sigma_0, per_axis(ex.v0),
                               per_axis(ex.v1), round(NOISE_BLOCK_S / p.controller_dt), gens,
                               dtype, device, discretisation=ex.discretisation)
-    info = {"pd_fit_error": fit_error, "generators": gens}
+    design = p.loops["lateral"]
+    info = {"pd_fit_error": fit_error, "generators": gens,   # frozen learners fly the PD law
+            "fallback": lateral_pd(p, design.bandwidth, design.damping, n, dtype, device)}
     return learner, policy, noise, info
 
 

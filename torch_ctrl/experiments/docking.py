@@ -41,7 +41,7 @@ from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 POLICIES = ("pd", "lqg", "neurofuzzy", "value_gradient")
 INITS = ("zero", "random", "pd")
-RESUMABLE = ("resume", "logger.", "env.duration")   # may differ between checkpoint and resume
+RESUMABLE = ("resume", "logger.")   # may differ between a checkpoint and the run resuming it
 
 
 def uses(cfg: DictConfig) -> tuple[str, ...]:
@@ -142,6 +142,9 @@ def _validate_ct(cfg: DictConfig) -> None:
                           f"learner.kappa={kappa} is unstable (trace decay 1 - dt/kappa <= 0): "
                           "use learner.integrator=exact or a smaller env.controller_dt")
     kind = require_choice(cfg, "init.kind", INITS)
+    if kind == "pd" and cfg.policy.squash != "clip":
+        raise ConfigError(f"init=pd with policy.squash={cfg.policy.squash}: the PD-shaped start "
+                          "leaves out the sigmoid (thesis 7.3); use policy.squash=clip")
     if kind == "random":
         require_positive(cfg, "init.scale")
     if kind == "pd":
@@ -192,7 +195,7 @@ def build_run(cfg: DictConfig, logger: RunLogger | None = None, run_dir: Path | 
     trainer = CTTrainer(env, learner, policy, noise, trials=None,
                         max_steps=round(p.duration / p.controller_dt),
                         step_callbacks=[recorder], interval_callbacks=intervals,
-                        on_divergence=on_div)
+                        on_divergence=on_div, fallback=info.get("fallback"))
     if logger is not None:
         trainer.learner_callbacks.append(TrialLogger(logger))
     return trainer, recorder, checkpointer, info
@@ -250,12 +253,27 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         logger.close()
     write_json(Path(run_dir) / "summary.json", summary)
     last = summary["last_400s"]
+    tail = ("last 400 s: RMS e_p2p " + (f"{1e3 * last['rms_e_p2p']:.2f} mm, fuel "
+                                         f"{last['fuel_per_400s']:.0f} N s"
+                                         if last["rms_e_p2p"] is not None else "not reached"))
     print(f"windows inside bounds {summary['windows_inside_bounds']:.3f} (last 2000 s "
           f"{summary['windows_inside_bounds_last_2000s']:.3f}) | failures per simulation "
-          f"{summary['failures_per_simulation']:.2f} | last 400 s: RMS e_p2p "
-          f"{1e3 * last['rms_e_p2p']:.2f} mm, fuel {last['fuel_per_400s']:.0f} N s | "
-          f"{summary['wall_s']:.1f} s | status {summary['status']}", flush=True)
+          f"{summary['failures_per_simulation']:.2f} | {tail} | {summary['wall_s']:.1f} s | "
+          f"status {summary['status']}", flush=True)
     return summary
+
+
+def simulation_trial(h, i: int, k: int) -> dict[str, float]:
+    """Trial ``k`` of simulation ``i`` from its two axis learners ``2i`` (y) and ``2i + 1`` (z):
+    RMS over both axes, the larger maximum, the fuel of both thrusters."""
+    y, z = ({m: float(h[m][j, k]) for m in TRIAL_METRICS} for j in (2 * i, 2 * i + 1))
+    both = {"duration": y["duration"], "success": y["success"]}
+    for m in ("rms_e_p2p", "rms_e_p2p_rate"):
+        both[m] = math.sqrt((y[m] ** 2 + z[m] ** 2) / 2)
+    for m in ("max_e_p2p", "max_e_p2p_rate"):
+        both[m] = max(y[m], z[m])
+    both["fuel_per_400s"] = y["fuel_per_400s"] + z["fuel_per_400s"]
+    return both
 
 
 def _mean(values: list[float]) -> float | None:
@@ -267,14 +285,15 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
               error: str | None = None, info: dict | None = None) -> dict:
     """The ``summary.json`` dict of a (finished or stopped) run."""
     h, completed = trainer.history, trainer.completed
-    trials = [[{m: float(h[m][j, k]) for m in TRIAL_METRICS}
-               for k in range(int(completed[j]))] for j in range(0, trainer.P, 2)]
+    trials = [[simulation_trial(h, i, k) for k in range(int(completed[2 * i]))]
+              for i in range(trainer.P // 2)]
     finished = [t for rs in trials for t in rs]
     failures = [sum(t["success"] == 0 for t in rs) for rs in trials]
     wf = recorder.window_failures
     windows_done = min(recorder.n_windows, trainer.env.sim.plant_tick // recorder.window_ticks)
     tail = max(0, windows_done - round(2000.0 / cfg.env.success_time))
-    last = recorder.values("last")
+    last = {k: [v if math.isfinite(v) else None for v in vs]
+            for k, vs in recorder.values("last").items()}
     status = "diverged" if (error is not None or trainer.diverged) else "ok"
     summary = {
         "task": "docking", "policy": cfg.policy.name, "seed": cfg.seed,
@@ -285,17 +304,22 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
         if windows_done else 0.0,
         "windows_inside_bounds_last_2000s": float((wf[:, tail:windows_done] == 0).double().mean())
         if windows_done > tail else 0.0,
-        "all_windows_inside_bounds": bool((wf[:, :windows_done] == 0).all()),
+        "all_windows_inside_bounds": bool(windows_done and (wf[:, :windows_done] == 0).all()),
+        "windows_done": windows_done,
         "failures_per_simulation": float(np.mean(failures)), "failures": failures,
         "trials": len(finished),
         "trial_success_rate": (sum(t["success"] for t in finished) / len(finished))
         if finished else 0.0,
+        "trial_success_rate_per_simulation": [
+            (sum(t["success"] for t in rs) / len(rs)) if rs else 0.0 for rs in trials],
+        "trials_per_simulation": trials,
         "trial_durations": [[t["duration"] for t in rs] for rs in trials],
         "trial_mean": {m: _mean([t[m] for t in finished]) for m in TRIAL_METRICS},
         "run": {k: _mean(v) for k, v in recorder.values("run").items()},
-        "last_400s": {k: _mean(v) for k, v in last.items()},
+        "last_400s": {k: _mean([x for x in v if x is not None]) for k, v in last.items()},
         "last_400s_per_simulation": last,
-        "last_400s_reward_7_5_per_s": _mean(recorder.mean_reward_last()),
+        "last_400s_reward_7_5_per_s": _mean(recorder.mean_reward_last())
+        if recorder.trace_time else None,
         "trials_per_learner": [[{m: float(h[m][j, k]) for m in h.data}
                                 for k in range(int(completed[j]))] for j in range(trainer.P)],
         "steps_per_second": trainer.global_step / max(trainer.wall_s, 1e-9),
@@ -305,7 +329,7 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
         summary["pd_fit_error"] = info["pd_fit_error"]
     if summary["last_400s"]["rms_e_p2p"] is None:
         summary["last_400s"] = {k: None for k in summary["last_400s"]}
-    summary["objective"] = summary["last_400s"]["rms_e_p2p"]
+    summary["objective"] = summary["last_400s"]["rms_e_p2p"] if status == "ok" else None
     summary["objective_direction"] = "minimize"
     if status == "ok" and not all(v is not None and math.isfinite(v)
                                   for v in summary["last_400s"].values()):

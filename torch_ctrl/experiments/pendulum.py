@@ -159,22 +159,22 @@ class TrialReporter:
         rate = trainer.learner_steps / max(trainer.elapsed, 1e-9)
         step = k + 1
         self.logger.scalars({
-            "charts/t_up": col["t_up"].mean().item(),
-            "charts/duration": col["duration"].mean().item(),
-            "charts/success_rate": col["success"].mean().item(),
+            "charts/t_up": col["t_up"].nanmean().item(),
+            "charts/duration": col["duration"].nanmean().item(),
+            "charts/success_rate": col["success"].nanmean().item(),
             "charts/ever_success_rate": ever,
-            "charts/return": col["return"].mean().item(),
-            "losses/td_rms": col["td_rms"].mean().item(),
-            "values/v_mean": col["value_mean"].mean().item(),
+            "charts/return": col["return"].nanmean().item(),
+            "losses/td_rms": col["td_rms"].nanmean().item(),
+            "values/v_mean": col["value_mean"].nanmean().item(),
             "perf/learner_steps_per_s": rate,
         }, step)
         if trainer.model.learns:
-            self.logger.scalar("losses/model_rms", col["model_rms"].mean().item(), step)
+            self.logger.scalar("losses/model_rms", col["model_rms"].nanmean().item(), step)
         every = self.cfg.logger.progress_every
         if every and (step % every == 0 or step == trainer.trials):
-            print(f"trial {step:4d}/{trainer.trials} | success {col['success'].mean():.2f} "
-                  f"(ever {ever:.2f}) | t_up {col['t_up'].mean():5.2f} s | TD rms "
-                  f"{col['td_rms'].mean():.3f} | {rate:,.0f} learner-steps/s", flush=True)
+            print(f"trial {step:4d}/{trainer.trials} | success {col['success'].nanmean():.2f} "
+                  f"(ever {ever:.2f}) | t_up {col['t_up'].nanmean():5.2f} s | TD rms "
+                  f"{col['td_rms'].nanmean():.3f} | {rate:,.0f} learner-steps/s", flush=True)
         ck = self.cfg.logger.checkpoint_every
         if ck and step % ck == 0:
             _save(self.run_dir / "checkpoint.pt", trainer, self.gens, self.cfg)

@@ -28,8 +28,9 @@ run early.
 
 Divergence (``on_divergence``): a non-finite TD error, value or model error of a learner is
 caught before its weights are used again. ``"freeze"`` puts the learner back at its last finite
-weights, stops its learning (it keeps acting in a time-based run, and stops stepping in a
-trial-bounded one) and records it in ``diverged``; the others go on. ``"stop"`` does the same and
+weights, stops its learning (in a time-based run it keeps acting, by the ``fallback`` policy if
+one is given; in a trial-bounded one it stops stepping) and records it in ``diverged``; the
+others go on. ``"stop"`` does the same and
 then stops the run. Either way the run returns normally, so that its summary and checkpoint hold
 everything computed.
 """
@@ -108,6 +109,8 @@ class CTTrainer:
         learn: update value and model weights (``False`` for test trials, figure 5.4).
         early_stop: stop once every learner has had a successful trial (``success`` metric).
         on_divergence: ``"freeze"`` or ``"stop"`` (module docstring).
+        fallback: a policy (``act(x)``) that commands the frozen learners of a time-based run
+            (the docking's lateral PD law), or ``None``: they act with their frozen weights.
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
@@ -117,12 +120,14 @@ class CTTrainer:
                  learner_callbacks: list[LearnerCallback] | None = None,
                  step_callbacks: list[StepCallback] | None = None,
                  interval_callbacks: list[tuple[int, IntervalCallback]] | None = None,
-                 max_steps: int | None = None, on_divergence: str = "freeze") -> None:
+                 max_steps: int | None = None, on_divergence: str = "freeze",
+                 fallback=None) -> None:
         if (trials is None) == (max_steps is None):
             raise ValueError("give exactly one of trials and max_steps")
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         self.env, self.learner, self.policy, self.noise = env, learner, policy, noise
+        self.fallback = fallback
         self.model = getattr(policy, "model", None)
         self.trials, self.max_steps = trials, max_steps
         self.learn, self.early_stop, self.on_divergence = learn, early_stop, on_divergence
@@ -218,6 +223,8 @@ class CTTrainer:
             n = self.noise.advance(active)
             noise = self.noise.sigma(value, self.completed.to(x.device))[:, None] * n
         u = self.policy.act(x, grad_x, noise)
+        if self.fallback is not None and bool(self.frozen.any()):
+            u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
         if self.record_trajectory:
             self.trajectory.append((x.detach().clone(), u.detach().clone()))
         self.x_prev, self.u_prev = x.detach().clone(), u.detach()
@@ -248,22 +255,24 @@ class CTTrainer:
         """TD update (terminal where the last step failed), then the model update; a learner
         whose TD error, value, model error or weights become non-finite is frozen."""
         learner = self.learner
+        for g, p in zip(self._good, self._params):
+            g.copy_(p.detach())                     # the last finite weights (checked below)
         update = self.has_prev & active & ~self.frozen
         delta = learner.td_error(self._reward, est)
         delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
         bad = update & ~(torch.isfinite(delta) & torch.isfinite(est.value))
         if bool(bad.any()):
             update = self._diverge(bad, update, "TD error", delta, est.value)
-        for g, p in zip(self._good, self._params):
-            g.copy_(p.detach())                     # the last finite weights
         delta = torch.where(update, delta, 0)      # nothing non-finite reaches a masked learner
         learner.update(delta, est, update)
         self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
-        if bool(self.terminal.any()):
-            learner.reset_traces(self.terminal & active)   # a failed trial ends here
+        term = self.terminal & active
+        if bool(term.any()):
+            learner.reset_traces(term)              # a failed trial ends here
             self.terminal = self.terminal & ~active
         err = None
-        if self.model is not None and self.model.learns:
+        if self.model is not None and self.model.learns:   # not on the jump to a restart
+            update = update & ~term
             err = self.model.update(self.x_prev, self.u_prev, x, self.env.dt, update)
             bad = update & ~torch.isfinite(err)
             if bool(bad.any()):
@@ -290,7 +299,8 @@ class CTTrainer:
         for i in bad.nonzero().flatten().tolist():
             rec = {"learner": i, "trial": int(self.completed[i]) + 1,
                    "step": int(steps[i]) if steps is not None else None,
-                   "global_step": self.global_step, "what": what,
+                   "global_step": self.global_step,
+                   "time": getattr(self.env, "time", None), "what": what,
                    "value": _json_number(values[i]), "V": _json_number(value[i])}
             self.diverged.append(rec)
             print(f"learner {i} diverged in trial {rec['trial']} at global step "
@@ -300,6 +310,8 @@ class CTTrainer:
             for g, p in zip(self._good, self._params):
                 p[bad] = g[bad]
         self.frozen |= bad
+        if self.trials is not None and bool((~self.frozen).any()):
+            self._report()
         if self.on_divergence == "stop":
             self.request_stop(f"learner {int(bad.nonzero()[0])} diverged")
         return update & ~bad
@@ -323,8 +335,13 @@ class CTTrainer:
             a[ended] = 0
         for cb in self.learner_callbacks:
             cb(self, ended)
-        bound = int(self.completed.min()) if self.trials is None else min(
-            int(self.completed.min()), self.trials)
+        self._report()
+
+    def _report(self) -> None:
+        """Run the trial callbacks of every trial all running learners have finished (diverged
+        learners, frozen in a trial-bounded run, do not hold the others' reports back)."""
+        done = self.completed.where(~self.frozen.cpu(), torch.iinfo(torch.long).max)
+        bound = int(done.min()) if self.trials is None else min(int(done.min()), self.trials)
         while self.reported < bound:
             k = self.reported
             self.reported += 1                      # a checkpoint taken in a callback is complete

@@ -33,12 +33,15 @@ class IntervalStats:
         self.fuel += force.abs().sum(1) * dt
 
     def values(self) -> dict[str, torch.Tensor]:
-        """The metrics (each (P,)) of the interval so far."""
+        """The metrics (each (P,)) of the interval so far; NaN where it has no sample yet
+        (the duration is then 0)."""
+        empty = self.samples == 0
         n = self.samples.clamp_min(1)
-        return {"duration": self.time, "rms_e_p2p": (self.sum_e2 / n).sqrt(),
-                "max_e_p2p": self.max_e, "rms_e_p2p_rate": (self.sum_ed2 / n).sqrt(),
-                "max_e_p2p_rate": self.max_ed,
-                "fuel_per_400s": self.fuel * 400.0 / self.time.clamp_min(1e-12)}
+        nan = lambda v: torch.where(empty, float("nan"), v)  # noqa: E731
+        return {"duration": self.time, "rms_e_p2p": nan((self.sum_e2 / n).sqrt()),
+                "max_e_p2p": nan(self.max_e), "rms_e_p2p_rate": nan((self.sum_ed2 / n).sqrt()),
+                "max_e_p2p_rate": nan(self.max_ed),
+                "fuel_per_400s": nan(self.fuel * 400.0 / self.time.clamp_min(1e-12))}
 
     def clear(self, mask: torch.Tensor) -> None:
         """Start a new interval for the learners in ``mask`` (P,)."""
