@@ -38,11 +38,14 @@ ROWS = {
     "CT-RL PD init": CT,
     "CT-RL PD init, reward 7.4": CT + ("env.reward=linear",),
     "CT-RL PD init, reward 7.6": CT + ("env.reward=sqrt",),
+    "CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1": CT + ("policy.c=1.35", "learner.tau_v=30",
+                                                        "learner.eta_v=0.1"),
 }
 SHORT = {"PD": "PD", "LQG": "LQG", "NF": "neuro-fuzzy", "CT-RL-random":
          "CT-RL random init (thesis 7.2)", "CT-RL-zero": "CT-RL zero init",
          "CT-RL-PD": "CT-RL PD init", "CT-RL-PD-7.4": "CT-RL PD init, reward 7.4",
-         "CT-RL-PD-7.6": "CT-RL PD init, reward 7.6"}
+         "CT-RL-PD-7.6": "CT-RL PD init, reward 7.6",
+         "CT-RL-PD-slow": "CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1"}
 
 
 def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:

@@ -348,7 +348,8 @@ def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer,
             logger.figure(f"figures/{tag}", fig)
     durations = [[float(d) for d in trainer.history["duration"][j, : int(trainer.completed[j])]]
                  for j in range(0, trainer.P, 2)]
-    logger.figure("figures/trial_durations", viz.trial_durations_figure(durations))
+    logger.figure("figures/trial_durations",
+                  viz.trial_durations_figure(durations, float(cfg.env.success_time)))
     if trainer.learner is not None and trainer.env.input_dim == 2:
         traj = torch.stack(recorder.last_success) if recorder.last_success else None
         logger.figure("figures/value_function",

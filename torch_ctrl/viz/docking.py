@@ -48,17 +48,24 @@ def last_window_figures(t: np.ndarray, traces: dict[str, np.ndarray], error_boun
     }
 
 
-def trial_durations_figure(durations: list[list[float]]) -> plt.Figure:
-    """Duration of each trial against its index, one line per learner (thesis figure 7.8)."""
+def trial_durations_figure(durations: list[list[float]], success_time: float = 400.0
+                           ) -> plt.Figure:
+    """Duration of each trial against its index, one line per simulation (thesis figure 7.8);
+    a trial that reaches ``success_time`` succeeded, a shorter one left the bounds."""
+    from matplotlib.ticker import MaxNLocator
+
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for i, d in enumerate(durations):
-        ax.plot(np.arange(len(d)), d, marker=".", lw=0.8, label=f"learner {i}")
+        ax.plot(np.arange(1, len(d) + 1), d, marker=".", lw=0.8, label=f"simulation {i}")
+    ax.axhline(success_time, color="k", ls="--", lw=0.7, label="success")
+    ax.set_ylim(0, success_time * 1.08)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("trial")
     ax.set_ylabel("duration (s)")
-    ax.set_title("Time until trial termination (success at 400 s)")
+    ax.set_title("Time until trial termination")
     ax.grid(alpha=0.3)
     if 0 < len(durations) <= 8:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     return fig
 
