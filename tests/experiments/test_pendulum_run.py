@@ -59,6 +59,7 @@ def test_learned_model_run_logs_model_error_and_gain_figure(tmp_path):
 RESUME = [*TINY, "dtype=float64", "env.trial_time=2.0", "env.start=random",
           "env.over_rotation=3.0", "env.penalty_time=0.2"]     # trials of different lengths
 MLP = ["approximator=mlp", "approximator.hidden=[8]"]          # with vario-eta state
+AFFINE = ["model=affine"]                                       # a learned model's state
 
 
 @pytest.mark.parametrize("extra", [[], MLP])
@@ -76,7 +77,7 @@ def test_resume_from_the_command_line_continues_exactly(tmp_path, extra):
     assert not torch.allclose(full["history"]["return"][:, 1], full["history"]["return"][:, 3])
 
 
-@pytest.mark.parametrize("extra", [[], MLP])
+@pytest.mark.parametrize("extra", [[], MLP, AFFINE])
 def test_resume_from_a_mid_run_checkpoint_is_exact(extra):
     """A state taken in a trial callback (as the periodic checkpoints are), while other learners
     are mid-trial, continues exactly as the uninterrupted run."""
@@ -189,3 +190,38 @@ def test_a_diverged_run_exits_3(tmp_path):
                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
     assert out.returncode == 3 and "diverged" in out.stderr
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "diverged"
+
+
+@pytest.mark.parametrize("extra", [[], MLP, AFFINE])
+def test_a_run_killed_with_sigkill_resumes_exactly(tmp_path, extra):
+    """Issue 10: a subprocess killed with SIGKILL mid-run, resumed from its last periodic
+    checkpoint, ends as the uninterrupted run."""
+    import signal
+    import time
+    args = [*RESUME, *extra, "trials=12", "logger.checkpoint_every=1", "learner.test_trial=false",
+            "logger.tensorboard=false", "logger.figures=false"]
+    train(make_cfg(*args), tmp_path / "full")
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "train.py", *args, f"hydra.run.dir={killed}"],
+                            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    ck, reported = killed / "checkpoint.pt", 0
+    deadline = time.time() + 60
+    while reported < 3 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+        if ck.is_file():
+            try:
+                reported = load_checkpoint(ck)["state"]["trainer"]["reported"]
+            except CheckpointError:
+                pass                                 # caught between write and rename: retry
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    at_kill = load_checkpoint(ck)["state"]["trainer"]["reported"]
+    assert 3 <= at_kill < 12                        # killed mid-run, after some checkpoints
+    train(make_cfg(*args, f"resume={ck}"), tmp_path / "resumed")
+    full, resumed = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
+                     for d in ("full", "resumed"))
+    for name, h in full["history"].items():
+        assert torch.equal(resumed["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
+    for key, w in full["value"].items():
+        assert torch.equal(resumed["value"][key], w), key
