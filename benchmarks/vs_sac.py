@@ -17,8 +17,9 @@ Docking lateral loops (``torch_ctrl/DockingLateral-v0``, both axes, the rest PD)
 online for ``--docking-time`` simulated seconds (one controller step of 1 s per environment step);
 reported: the fraction of 400 s windows without a bound crossing and the RMS of the true
 port-to-port error ``e_p2p`` over the last 400 s, as ``experiment=docking_pd`` reports them; the
-lateral PD law on the same environment and seeds is the reference row. The CT-RL docking column
-is left to the docking controller (TODO in docs/ecosystem.md).
+lateral PD law on the same environment and seeds is the reference row; the CT-RL rows are
+``experiment=docking_ctrl`` (PD start) at the same uniform 1 s rates, with the thesis's parameters
+and with the setting that holds the bounds (docs/docking.md).
 
 All runs on 1 thread, one after the other in one process. Last line:
 ``vs_sac_pendulum_median_steps: ctrl=<value> sac=<value>`` (with ``--only docking``:
@@ -184,6 +185,27 @@ class SACAgent:
             m.train(gradient_steps=1, batch_size=m.batch_size)
 
 
+CTRL_DOCKING = {"CT-RL, thesis parameters": [],
+                "CT-RL, c 1.35, tau_v 30, eta_v 0.1": ["policy.c=1.35", "learner.tau_v=30",
+                                                        "learner.eta_v=0.1"]}
+
+
+def ctrl_docking(seed: int, extra: list[str], args) -> dict:
+    """The CT-RL docking controller (PD start) on seed ``seed``: windows inside bounds, RMS."""
+    import tempfile
+
+    from torch_ctrl.experiments import docking as docking_task
+    cfg = compose_cfg(["experiment=docking_ctrl", "population=1", f"seed={seed}",
+                       "env.controller_dt=1.0", "learner.integrator=exact",
+                       f"env.duration={args.docking_time}", "logger=none", *extra])
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as run_dir:
+        summary = docking_task.run(cfg, Path(run_dir))
+    return {"windows_inside_bounds": summary["windows_inside_bounds"],
+            "rms_e_p2p_last_400s": summary["last_400s"]["rms_e_p2p"],
+            "wall_s": time.perf_counter() - start}
+
+
 def docking(seed: int, agent: str, args) -> dict:
     env = DockingLateralEnv()
     act = PDAgent(env) if agent == "pd" else SACAgent(env, seed, args)
@@ -253,15 +275,16 @@ def main() -> None:
                 r = docking(s, agent, args)
                 results[key].append(r)
                 print(f"  docking {name} seed {s}: {r}", flush=True)
+        for name, extra in CTRL_DOCKING.items():
+            results[f"docking {name}"] = [ctrl_docking(s, extra, args) for s in args.seeds]
         print(f"\n| docking, {args.docking_time:g} s | windows inside bounds | "
               f"RMS e_p2p last 400 s [mm] | wall [s] |")
         print("| --- | ---: | ---: | ---: |")
-        for name in ("PD (reference)", "SAC (SB3)"):
+        for name in ("PD (reference)", "SAC (SB3)", *CTRL_DOCKING):
             rs = results[f"docking {name}"]
             print(f"| {name} | {_cell([r['windows_inside_bounds'] for r in rs], 2)} | "
                   f"{_cell([1000 * r['rms_e_p2p_last_400s'] for r in rs], 1)} | "
                   f"{_cell([r['wall_s'] for r in rs], 0)} |")
-        print("| CT-RL | TODO | TODO | TODO |")
     _figure(results, args)
     if args.json:
         Path(args.json).write_text(json.dumps({"args": vars(args), "results": results},
@@ -300,14 +323,15 @@ def _figure(results: dict, args) -> None:
                    title="pendulum swing-up")
             ax.legend(fontsize=8)
         else:
-            names = ("PD (reference)", "SAC (SB3)")
+            names = ("PD (reference)", "SAC (SB3)", *CTRL_DOCKING)
+            width = 0.8 / len(names)
             for j, name in enumerate(names):
                 rs = results[f"docking {name}"]
-                ax.bar(np.arange(len(args.seeds)) + 0.4 * j,
-                       [r["windows_inside_bounds"] for r in rs], width=0.4, label=name)
-            ax.set(xticks=np.arange(len(args.seeds)) + 0.2, xticklabels=args.seeds,
+                ax.bar(np.arange(len(args.seeds)) + width * j,
+                       [r["windows_inside_bounds"] for r in rs], width=width, label=name)
+            ax.set(xticks=np.arange(len(args.seeds)) + 0.4 - width / 2, xticklabels=args.seeds,
                    xlabel="seed", ylabel="400 s windows inside the bounds",
-                   title=f"docking, {args.docking_time:g} s (CT-RL: TODO)", ylim=(0, 1.05))
+                   title=f"docking, {args.docking_time:g} s", ylim=(0, 1.05))
             ax.legend(fontsize=8)
     Path(args.figure).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.figure, dpi=110, bbox_inches="tight")
