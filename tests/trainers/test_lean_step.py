@@ -1,8 +1,9 @@
 """The lean eager step (issue 11) gives bit-identical results to the step it replaced.
 
 ``ReferenceTrainer`` is the trainer's step as it was before (three host syncs for the
-divergence checks, clones of every state, index-assignment restores), kept here verbatim except
-for the host copy of ``frozen`` that the trainer's ``done`` now reads.
+divergence checks, clones of every state, index-assignment restores, a sync per step for trial
+failures and one for the learner-step count), kept here verbatim except for the host copy of
+``frozen`` that the trainer's ``done`` and reports now read.
 """
 
 import math
@@ -56,21 +57,23 @@ class ReferenceTrainer(CTTrainer):
 
     def _learn(self, est, x, active) -> None:
         learner = self.learner
+        for g, p in zip(self._good, self._params):
+            g.copy_(p.detach())
         update = self.has_prev & active & ~self.frozen
         delta = learner.td_error(self._reward, est)
         delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
         bad = update & ~(torch.isfinite(delta) & torch.isfinite(est.value))
         if bool(bad.any()):
             update = self._ref_diverge(bad, update, "TD error", delta, est.value)
-        for g, p in zip(self._good, self._params):
-            g.copy_(p.detach())
         delta = torch.where(update, delta, 0)
         learner.update(delta, est, update)
         self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
-        if bool(self.terminal.any()):
-            learner.reset_traces(self.terminal & active)
+        term = self.terminal & active
+        if bool(term.any()):
+            learner.reset_traces(term)
             self.terminal = self.terminal & ~active
         if self.model is not None and self.model.learns:
+            update = update & ~term
             err = self.model.update(self.x_prev, self.u_prev, x, self.env.dt, update)
             bad = update & ~torch.isfinite(err)
             if bool(bad.any()):
@@ -86,7 +89,8 @@ class ReferenceTrainer(CTTrainer):
         for i in bad.nonzero().flatten().tolist():
             self.diverged.append({"learner": i, "trial": int(self.completed[i]) + 1,
                                   "step": int(self.env.steps[i]),
-                                  "global_step": self.global_step, "what": what,
+                                  "global_step": self.global_step, "time": None,
+                                  "what": what,
                                   "value": _json_number(values[i]),
                                   "V": _json_number(value[i])})
         with torch.no_grad():
@@ -94,6 +98,8 @@ class ReferenceTrainer(CTTrainer):
                 p[bad] = g[bad]
         self.frozen |= bad
         self._frozen_cpu |= bad.cpu()
+        if bool((~self.frozen).any()):
+            self._report()
         return update & ~bad
 
 

@@ -35,8 +35,9 @@ Divergence (``on_divergence``): a non-finite TD error, value or model error of a
 caught before its weights are used again (eager: one host sync per step for all three checks;
 compiled: restored and frozen on the device, and recorded there until the host looks, every
 ``check_every`` steps and at trial ends). ``"freeze"`` puts the learner back at its last finite
-weights, stops its learning (it keeps acting in a time-based run, and stops stepping in a
-trial-bounded one) and records it in ``diverged``; the others go on. ``"stop"`` does the same and
+weights, stops its learning (in a time-based run it keeps acting, by the ``fallback`` policy if
+one is given; in a trial-bounded one it stops stepping) and records it in ``diverged``; the
+others go on. ``"stop"`` does the same and
 then stops the run. Either way the run returns normally, so that its summary and checkpoint hold
 everything computed.
 """
@@ -118,6 +119,8 @@ class CTTrainer:
         learn: update value and model weights (``False`` for test trials, figure 5.4).
         early_stop: stop once every learner has had a successful trial (``success`` metric).
         on_divergence: ``"freeze"`` or ``"stop"`` (module docstring).
+        fallback: a policy (``act(x)``) that commands the frozen learners of a time-based run
+            (the docking's lateral PD law), or ``None``: they act with their frozen weights.
         compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step's learning and acting
             as one ``torch.compile`` graph (``torch_ctrl.trainers.compiled``).
     """
@@ -130,12 +133,13 @@ class CTTrainer:
                  step_callbacks: list[StepCallback] | None = None,
                  interval_callbacks: list[tuple[int, IntervalCallback]] | None = None,
                  max_steps: int | None = None, on_divergence: str = "freeze",
-                 compile: str = "false") -> None:
+                 fallback=None, compile: str = "false") -> None:
         if (trials is None) == (max_steps is None):
             raise ValueError("give exactly one of trials and max_steps")
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         self.env, self.learner, self.policy, self.noise = env, learner, policy, noise
+        self.fallback = fallback
         self.model = getattr(policy, "model", None)
         self.trials, self.max_steps = trials, max_steps
         self.learn, self.early_stop, self.on_divergence = learn, early_stop, on_divergence
@@ -172,10 +176,8 @@ class CTTrainer:
         self.terminal = torch.zeros(self.P, dtype=torch.bool, device=device)
         self._reward = torch.zeros(self.P, dtype=dtype, device=device)
         self._params = self._learned_params()
-        # the last finite weights: before this step's update (_good), before the last (_spare)
-        self._good = ([p.detach().clone() for p in self._params]
+        self._good = ([p.detach().clone() for p in self._params]       # the last finite weights
                       if learn and self._params else [])
-        self._spare = [g.clone() for g in self._good]
         # divergence found inside a compiled step, recorded on the device until the host looks:
         # per learner (code, trial, env step, value, V, global step); see _flush_divergence
         self._div = torch.zeros(self.P, 6, dtype=dtype, device=device)
@@ -253,8 +255,9 @@ class CTTrainer:
         x = env.x                                   # rebound by env.step, never written to
         active = self.active
         n = self.noise.advance(active) if self.noise is not None else None
-        self._good, self._spare = self._spare, self._good
         u = self.compiled.learn_and_act(x, active, n)
+        if self.fallback is not None and bool(self.frozen.any()):
+            u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
         if self.record_trajectory:
             self.trajectory.append((x, u))
         self.x_prev, self.u_prev = x, u
@@ -318,26 +321,26 @@ class CTTrainer:
 
     def _learn(self, est: ValueEstimate, x: torch.Tensor, active: torch.Tensor) -> None:
         """TD update (terminal where the last step failed), then the model update; a learner
-        whose TD error, value, model error or weights become non-finite is frozen (one host
-        sync for all three checks: the weights are snapshot twice, before this step's update
-        and before the last, so that every restore can wait until the step's end)."""
+        whose TD error, value, model error or weights become non-finite is frozen at the
+        weights it started the step with (one host sync for all three checks, at the end)."""
         learner = self.learner
+        for g, p in zip(self._good, self._params):
+            g.copy_(p.detach())                     # the last finite weights (checked below)
         update = self.has_prev & active & ~self.frozen
         delta = learner.td_error(self._reward, est)
         delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
         bad_td = update & ~(torch.isfinite(delta) & torch.isfinite(est.value))
         update = update & ~bad_td
-        self._good, self._spare = self._spare, self._good
-        for g, p in zip(self._good, self._params):
-            g.copy_(p.detach())                     # before this step's update
         delta = torch.where(update, delta, 0)      # nothing non-finite reaches a masked learner
         learner.update(delta, est, update)
         self._acc["td_sq"] += torch.where(update, delta ** 2, 0)
-        learner.reset_traces(self.terminal & active)   # a failed trial ends here
+        term = self.terminal & active
+        learner.reset_traces(term)                  # a failed trial ends here
         self.terminal &= ~active
         err = None
         bad_model = torch.zeros_like(update)
-        if self.model is not None and self.model.learns:
+        if self.model is not None and self.model.learns:   # not on the jump to a restart
+            update = update & ~term
             err = self.model.update(self.x_prev, self.u_prev, x, self.env.dt, update)
             bad_model = update & ~torch.isfinite(err)
             update = update & ~bad_model
@@ -350,9 +353,9 @@ class CTTrainer:
         if torch.compiler.is_compiling():
             self._freeze_on_device(bad_td, bad_model, bad_w, delta, err, est.value)
         elif bool((bad_td | bad_model | bad_w).any()):
-            self._diverge(bad_td, "TD error", delta, est.value, self._spare)
-            self._diverge(bad_model, "model error", err, est.value, self._good)
-            self._diverge(bad_w, "weights", delta, est.value, self._good)
+            self._diverge(bad_td, "TD error", delta, est.value)
+            self._diverge(bad_model, "model error", err, est.value)
+            self._diverge(bad_w, "weights", delta, est.value)
 
     def _freeze_on_device(self, bad_td: torch.Tensor, bad_model: torch.Tensor,
                           bad_w: torch.Tensor, delta: torch.Tensor, err: torch.Tensor | None,
@@ -360,12 +363,9 @@ class CTTrainer:
         """``_diverge`` without a host sync: restore and freeze by ``torch.where``, and keep
         the first record of each learner on the device until ``_flush_divergence``."""
         newly = bad_td | bad_model | bad_w
-        later = bad_model | bad_w
         with torch.no_grad():
-            for g, s, p in zip(self._good, self._spare, self._params):
-                shape = (-1,) + (1,) * (p.dim() - 1)
-                p.copy_(torch.where(bad_td.view(shape), s,
-                                    torch.where(later.view(shape), g, p)))
+            for g, p in zip(self._good, self._params):
+                p.copy_(torch.where(newly.view((-1,) + (1,) * (p.dim() - 1)), g, p))
         dtype = value.dtype
         code = torch.where(bad_td, 0, torch.where(bad_model, 1, 2)).to(dtype)
         values = delta if err is None else torch.where(bad_model, err, delta)
@@ -378,20 +378,27 @@ class CTTrainer:
         self.frozen |= newly
 
     def _flush_divergence(self) -> None:
-        """Records and messages of the divergences a compiled step found (host side)."""
+        """Records and messages of the divergences a compiled step found (host side). The
+        environment's time of a record (``env.time``, where it has one) is reconstructed from
+        the steps taken since, ``dt`` each."""
         if not bool(self._pending.any()):
             return
         idx = self._pending.nonzero().flatten().tolist()
         rows = self._div[self._pending].cpu()
         steps = getattr(self.env, "steps", None)
+        now = getattr(self.env, "time", None)
         for i, row in zip(idx, rows):
-            rec = {"learner": i, "trial": int(row[1]) + 1,
-                   "step": int(row[2]) if steps is not None else None,
-                   "global_step": int(row[5]), "what": DIVERGENCE[int(row[0])],
-                   "value": _json_number(row[3]), "V": _json_number(row[4])}
-            self._report_divergence(rec)
+            g = int(row[5])
+            self._report_divergence({
+                "learner": i, "trial": int(row[1]) + 1,
+                "step": int(row[2]) if steps is not None else None, "global_step": g,
+                "time": now - (self.global_step - g) * self.env.dt if now is not None else None,
+                "what": DIVERGENCE[int(row[0])], "value": _json_number(row[3]),
+                "V": _json_number(row[4])})
         self._frozen_cpu |= self._pending.cpu()
         self._pending.zero_()
+        if self.trials is not None and bool((~self._frozen_cpu).any()):
+            self._report()
         if self.on_divergence == "stop":
             self.request_stop(f"learner {idx[0]} diverged")
 
@@ -408,8 +415,9 @@ class CTTrainer:
         return params
 
     def _diverge(self, bad: torch.Tensor, what: str, values: torch.Tensor | None,
-                 value: torch.Tensor, good: list[torch.Tensor]) -> None:
-        """Freeze the learners in ``bad`` at the weights ``good`` and record them."""
+                 value: torch.Tensor) -> None:
+        """Freeze the learners in ``bad`` at their last finite weights (those this step started
+        with) and record them."""
         steps = getattr(self.env, "steps", None)
         if values is None or not bool(bad.any()):
             return
@@ -417,13 +425,15 @@ class CTTrainer:
             self._report_divergence({
                 "learner": i, "trial": int(self.completed[i]) + 1,
                 "step": int(steps[i]) if steps is not None else None,
-                "global_step": self.global_step, "what": what,
-                "value": _json_number(values[i]), "V": _json_number(value[i])})
+                "global_step": self.global_step, "time": getattr(self.env, "time", None),
+                "what": what, "value": _json_number(values[i]), "V": _json_number(value[i])})
         with torch.no_grad():
-            for g, p in zip(good, self._params):
+            for g, p in zip(self._good, self._params):
                 p[bad] = g[bad]
         self.frozen |= bad
         self._frozen_cpu |= bad.cpu()
+        if self.trials is not None and bool((~self._frozen_cpu).any()):
+            self._report()
         if self.on_divergence == "stop":
             self.request_stop(f"learner {int(bad.nonzero()[0])} diverged")
 
@@ -447,8 +457,13 @@ class CTTrainer:
             a[ended] = 0
         for cb in self.learner_callbacks:
             cb(self, ended)
-        bound = int(self.completed.min()) if self.trials is None else min(
-            int(self.completed.min()), self.trials)
+        self._report()
+
+    def _report(self) -> None:
+        """Run the trial callbacks of every trial all running learners have finished (diverged
+        learners, frozen in a trial-bounded run, do not hold the others' reports back)."""
+        done = self.completed.where(~self._frozen_cpu, torch.iinfo(torch.long).max)
+        bound = int(done.min()) if self.trials is None else min(int(done.min()), self.trials)
         while self.reported < bound:
             k = self.reported
             self.reported += 1                      # a checkpoint taken in a callback is complete
