@@ -146,3 +146,19 @@ def test_a_plant_step_that_recompiles_every_step_runs_eager(capsys):
     torch.testing.assert_close(comp.learner.value.weight, eager.learner.value.weight,
                                rtol=1e-9, atol=1e-12)
     assert comp.learner.value.weight.abs().max() > 0
+
+
+class Hold:
+    """A fixed controller (no value learner)."""
+
+    action_dim = 1
+
+    def act(self, x, grad_x=None, noise=None):
+        return -x[:, :1]
+
+
+def test_a_trainer_without_a_value_learner_runs_eager_and_says_so(capsys):
+    trainer = CTTrainer(ClockEnv(), None, Hold(), None, trials=None, max_steps=5, compile="true")
+    trainer.run()
+    assert not trainer.compiled.active and trainer.global_step == 5
+    assert "trainer.compile=true: eager (no value learner to compile)" in capsys.readouterr().out

@@ -16,14 +16,16 @@ Modes:
   are those of this path).
 - ``"true"``: compile; an error if ``torch.compile`` cannot run here.
 - ``"auto"``: eager in float64 (the dtype of exact comparisons, whose results compiling would
-  change in the last bits); otherwise run ``PROBE_STEPS`` eager steps, estimate the run's remaining eager time from them
-  and compile only where that exceeds the compile time plus the compiled run (a compile time
-  measured before with the same graphs, from ``compile_times.json`` in the inductor cache, or
-  ``COLD_COMPILE_S``); falls back to eager, saying why, where compiling is not possible or fails.
+  change in the last bits); otherwise run ``PROBE_STEPS`` eager steps, estimate the run's
+  remaining eager time from them and compile only where that exceeds the compile time plus the
+  compiled run (a compile time measured before with the same graphs, kept in
+  ``torch_ctrl_compile_times.json`` in the inductor cache directory, or ``COLD_COMPILE_S``);
+  falls back to eager, saying why, where compiling is not possible or fails.
   The decision is printed.
 
 Inductor's FX-graph cache (on by default, ``TORCHINDUCTOR_CACHE_DIR``) makes a second run with
-the same graphs compile in a fraction of the first run's time.
+the same graphs compile in a fraction of the first run's time. A trainer without a value learner
+(a fixed or self-learning controller) always runs eager.
 """
 
 from __future__ import annotations
@@ -67,9 +69,7 @@ def validate(cfg: DictConfig) -> str:
 
 
 def unavailable(trainer: CTTrainer) -> str | None:
-    """Why this trainer's step cannot be compiled here (``None``: it can)."""
-    if trainer.learner is None:
-        return "no value learner (the policy acts alone)"
+    """Why ``torch.compile`` cannot run this trainer's step here (``None``: it can)."""
     if trainer.env.x.device.type == "cpu" and not (
             shutil.which(os.environ.get("CXX", "g++")) or shutil.which("c++")):
         return "no C++ compiler for inductor's CPU backend"
@@ -106,6 +106,9 @@ class Plan:
         self.plant = trainer._plant
         self._probe: list[float] = []
         if mode == "false":
+            return
+        if trainer.learner is None:          # a fixed or self-learning controller: no graph
+            self._say(f"trainer.compile={mode}: eager (no value learner to compile)")
             return
         why = unavailable(trainer)
         if why is not None:
