@@ -1,6 +1,7 @@
 """Learner-steps per second of the thesis pendulum learner, eager and compiled, side by side.
 
-    python benchmarks/throughput.py [--threads 2] [--steps 100] [--parts rates swing train memory]
+    python benchmarks/throughput.py [--threads 1] [--steps 100]
+        [--parts rates split swing train memory] [--baseline PATH]
 
 All numbers of one invocation come from one process on one machine, so the ratios compare like
 with like on a shared machine (docs/performance.md).
@@ -8,6 +9,8 @@ with like on a shared machine (docs/performance.md).
 - ``rates``: eager (``trainer.compile=false``) and compiled (``trainer.compile=true``) steps per
   second for P = 1, 64, 1024, 4096, 16384 (NRBF 15x15 value, known model), and for the MLP value
   and the control-affine learned model at P = 1 and 1024, float32, with each compile time.
+- ``--baseline PATH``: eager steps/s of another checkout and of this tree, interleaved (the
+  best of two fresh processes each), for P = 1, 64, 1024, 4096.
 - ``split``: microseconds per call of the parts of a P=1 step, eager and compiled.
 - ``swing``: wall seconds (build and compile included) until learner 0 of ``population=1
   seed=0`` has its first successful trial, per mode, each in a fresh process: compiled with an
@@ -77,6 +80,48 @@ def rates(steps: int) -> float:
         print(f"| {name} | {p} | {eager:,.0f} | {comp:,.0f} | {comp / eager:.1f} | "
               f"{compile_s:.1f} |", flush=True)
     return ratio_p1
+
+
+CHILD_RATE = """
+import sys, time, torch
+from hydra import compose, initialize_config_dir
+from torch_ctrl.experiments.pendulum import build_run
+torch.set_num_threads({threads})
+with initialize_config_dir(config_dir={conf!r}, version_base="1.3"):
+    cfg = compose("config", overrides={overrides!r})
+trainer, _ = build_run(cfg)
+for _ in range(5):
+    trainer.step()
+start = time.perf_counter()
+for _ in range({steps}):
+    trainer.step()
+print({population} * {steps} / (time.perf_counter() - start))
+"""
+
+
+def eager_rate_of(tree: Path, population: int, steps: int, threads: int, own: bool) -> float:
+    """Eager learner-steps/s of the checkout ``tree`` in a fresh process (``own``: this tree,
+    which needs ``trainer.compile=false``; another tree may predate the key)."""
+    overrides = [f"population={population}", "trials=100"]
+    overrides += ["trainer.compile=false"] if own else []
+    code = CHILD_RATE.format(threads=threads, conf=str(tree / "conf"), overrides=overrides,
+                             steps=steps, population=population)
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True, cwd=tree, env=env).stdout
+    return float(out.split()[-1])
+
+
+def against(baseline: Path, steps: int, threads: int) -> None:
+    """Eager steps/s of ``baseline`` and of this tree, interleaved, twice (``--baseline``)."""
+    print(f"\n| P | eager steps/s, {baseline.name} | eager steps/s, this tree | ratio |")
+    print("| ---: | ---: | ---: | ---: |")
+    for p in (1, 64, 1024, 4096):
+        n = max(10, min(steps, steps * 64 // p))
+        base = [eager_rate_of(baseline, p, n, threads, False) for _ in range(2)]
+        mine = [eager_rate_of(ROOT, p, n, threads, True) for _ in range(2)]
+        b, m = max(base), max(mine)
+        print(f"| {p} | {b:,.0f} | {m:,.0f} | {m / b:.2f} |", flush=True)
 
 
 def split(population: int = 1, calls: int = 200) -> None:
@@ -172,6 +217,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--parts", nargs="+", default=["rates", "split", "swing", "train", "memory"],
                     choices=["rates", "split", "swing", "train", "memory"])
+    ap.add_argument("--baseline", type=Path, help="another checkout (such as main before "
+                    "issue 11) whose eager rates are measured interleaved with this tree's")
     ap.add_argument("--rss", nargs=2, metavar=("P", "MODE"), help=argparse.SUPPRESS)
     ap.add_argument("--swing", metavar="MODE", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -189,6 +236,8 @@ def main() -> None:
         ratio = rates(args.steps)
     if "split" in args.parts:
         split()
+    if args.baseline is not None:
+        against(args.baseline.resolve(), args.steps, args.threads)
     if "swing" in args.parts:
         print("\n| trainer.compile | inductor cache | wall s to first swing-up (P=1, seed 0) "
               "| trial |")
