@@ -33,3 +33,7 @@ loops:                      # PD designs: gains K_p = M w^2, K_d = 2 zeta w M (M
   range: {bandwidth: 0.1, damping: 0.7}     # x range hold (assumption)
   attitude: {bandwidth: 0.3, damping: 0.7}  # roll, pitch, yaw (assumption)
   lateral: {bandwidth: 0.2, damping: 0.7}   # y, z lateral PD design (assumption, docs/docking.md)
+mismatch:                   # the plant departs from the design model (issue 12; docs/docking_beyond.md)
+  mass: 0.0                 # relative change of the plant's chaser mass (0.3: +30 %)
+  thrust: 1.0               # fraction of the commanded lateral thrust the thrusters deliver
+  disturbance: [1.0, 1.0]   # factors of the port motion's amplitude and period

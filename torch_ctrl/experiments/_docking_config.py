@@ -6,10 +6,10 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from torch_ctrl.config import (is_finite_number, require, require_bool, require_choice,
-                               require_nonnegative, require_positive, require_positive_int,
-                               require_positive_list)
+                               require_nonnegative, require_number, require_positive,
+                               require_positive_int, require_positive_list)
 from torch_ctrl.errors import ConfigError
-from torch_ctrl.systems.docking.params import LOOPS, DockingParams, Loop
+from torch_ctrl.systems.docking.params import LOOPS, DockingParams, Loop, Mismatch
 from torch_ctrl.systems.docking.rewards import REWARDS
 
 
@@ -40,6 +40,9 @@ def validate(cfg: DictConfig) -> None:
     for loop in LOOPS:
         require_positive(cfg, f"env.loops.{loop}.bandwidth")
         require_positive(cfg, f"env.loops.{loop}.damping")
+    require_number(cfg, "env.mismatch.mass", gt=-1)
+    require_positive(cfg, "env.mismatch.thrust")
+    require_positive_list(cfg, "env.mismatch.disturbance", length=2)
     for key, base in (("plant_dt", "controller_dt"), ("sensor_period", "plant_dt"),
                       ("success_time", "plant_dt"), ("duration", "success_time")):
         value, unit = cfg.env[key], cfg.env[base]
@@ -49,8 +52,9 @@ def validate(cfg: DictConfig) -> None:
 
 
 def from_config(env: DictConfig) -> DockingParams:
-    """Build ``DockingParams`` from a validated ``cfg.env``."""
-    d, s = env.disturbance, env.sensor
+    """Build ``DockingParams`` (the design model, with the plant's ``mismatch``) from a validated
+    ``cfg.env``."""
+    d, s, m = env.disturbance, env.sensor, env.mismatch
     return DockingParams(
         orbit_rate=float(env.orbit_rate), mass=float(env.mass),
         inertia=tuple(float(v) for v in env.inertia), port_arm=float(env.port_arm),
@@ -65,5 +69,7 @@ def from_config(env: DictConfig) -> DockingParams:
         rate_bound=float(env.bounds.rate), success_time=float(env.success_time),
         duration=float(env.duration), reward=str(env.reward),
         loops={k: Loop(float(env.loops[k].bandwidth), float(env.loops[k].damping))
-               for k in LOOPS})
+               for k in LOOPS},
+        mismatch=Mismatch(mass=float(m.mass), thrust=float(m.thrust),
+                          disturbance=tuple(float(v) for v in m.disturbance)))
 

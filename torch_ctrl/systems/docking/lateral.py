@@ -16,8 +16,9 @@ The trial metrics of each learner are those of its own axis (``TRIAL_METRICS``),
 plant step from the true port-to-port error, its rate and the applied force.
 
 ``LateralErrorModel`` is the known model of a learner: the continuous-time dynamics of its
-normalised errors under its normalised thrust, evaluated through the simulator's own ``f`` (so
-``df/du`` comes from autograd through the plant, DESIGN 2.2). The error ``e = guidance - chaser``
+normalised errors under its normalised thrust, evaluated through the simulator's design model
+``f`` (so ``df/du`` comes from autograd through the dynamics, DESIGN 2.2): the nominal parameters,
+never the plant's departures ``p.mismatch``. The error ``e = guidance - chaser``
 falls under the chaser's acceleration: ``d(de/dt)/dt = -(y_dd)``; the guidance point's own motion
 (the disturbance) is not in the model, nor is the attitude's share of ``e_p2p``.
 """
@@ -46,7 +47,7 @@ def axis_onehots(population: int, dtype: torch.dtype, device: torch.device
 
 
 class LateralErrorModel:
-    """Known dynamics of the learners' normalised lateral errors, through the plant's ``f``."""
+    """Known dynamics of the learners' normalised lateral errors, through the design ``f``."""
 
     action_dim = 1
     u_max = 1.0

@@ -7,7 +7,7 @@ assumption. Units: m, s, kg, N, N m, rad.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 LOOPS = ("range", "attitude", "lateral")
 
@@ -18,6 +18,30 @@ class Loop:
 
     bandwidth: float
     damping: float
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """How the simulated plant departs from the design model (``env.mismatch``; issue 12's
+    robustness test of the thesis's claim that learning compensates for incomplete modelling,
+    wear and environmental fluctuations, chapter 8). Every controller, the navigation filter and
+    the learners' known model keep the nominal ``DockingParams``; only the plant changes.
+
+    ``mass``: relative change of the chaser's mass (0.3: +30 %; all three translation axes).
+    ``thrust``: fraction of the commanded lateral (y, z) thrust the thrusters deliver.
+    ``disturbance``: factors of the port motion's amplitude and of its period (both axes).
+    """
+
+    mass: float = 0.0
+    thrust: float = 1.0
+    disturbance: tuple[float, float] = (1.0, 1.0)
+
+    def plant(self, p: "DockingParams") -> "DockingParams":
+        """The plant's parameters: the design ``p`` with this mass and port motion."""
+        amp, per = self.disturbance
+        return replace(p, mass=p.mass * (1.0 + self.mass),
+                       amplitude=tuple(a * amp for a in p.amplitude),
+                       period=tuple(t * per for t in p.period), mismatch=Mismatch())
 
 
 @dataclass(frozen=True)
@@ -50,6 +74,7 @@ class DockingParams:
     duration: float                   # length of the run, s
     reward: str                       # linear (7.4), saddle (7.5) or sqrt (7.6)
     loops: dict[str, Loop]            # PD designs of the range, attitude and lateral loops
+    mismatch: Mismatch = field(default_factory=Mismatch)  # the plant's departures (not designed for)
 
     @property
     def plant_every(self) -> int:

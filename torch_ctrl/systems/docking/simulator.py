@@ -12,7 +12,9 @@ exceeds ``error_bound`` or their rates exceed ``rate_bound`` (thesis 7.2); that 
 restarts on its own in perfect alignment at the current time (the ISS keeps moving);
 ``Step.errors`` keeps the lateral errors of the crossing instant, taken before the restart. A trial
 succeeds when it has stayed inside the bounds for ``success_time``; it is then closed and the next
-trial continues from the same state. Randomness (disturbance phases, sensor noise) comes from one
+trial continues from the same state. ``p`` is the design model; the plant departs from it by
+``p.mismatch`` (mass, lateral thrust delivered, port motion): ``f`` and the navigation filter keep
+the nominal model and the commanded forces. Randomness (disturbance phases, sensor noise) comes from one
 ``torch.Generator`` per learner seeded ``seed + i``, so learner ``i`` of a population run equals a
 population-1 run with seed ``seed + i``.
 """
@@ -55,16 +57,17 @@ class DockingSim:
     def __init__(self, p: DockingParams, population: int, seed: int,
                  dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> None:
         self.p, self.population = p, population
+        self.plant = plant = p.mismatch.plant(p)
         self.dtype, self.device = dtype, torch.device(device)
         self._gens = [torch.Generator().manual_seed(seed + i) for i in range(population)]
         phase = (torch.stack([2 * math.pi * torch.rand(2, generator=g, dtype=torch.float64)
                               for g in self._gens]) if p.random_phase
                  else torch.zeros(population, 2, dtype=torch.float64))
-        self.motion = PortMotion(p.amplitude, p.period, p.rise_fraction, p.harmonics,
+        self.motion = PortMotion(plant.amplitude, plant.period, p.rise_fraction, p.harmonics,
                                  phase.to(dtype=dtype, device=self.device))
         a, b = dynamics.continuous_matrices(p, dtype)
         self.a, self.b = a.to(self.device), b.to(self.device)
-        ad, bd = dynamics.discretize(self.a, self.b, p.plant_dt)
+        ad, bd = dynamics.discretize(*self._plant_matrices(dtype), p.plant_dt)
         self._ad, self._bd = ad, bd
         self._loop = geometry.loop_matrix(p, dtype).to(self.device)
         self._loop_offset = torch.zeros(6, dtype=dtype, device=self.device)
@@ -93,8 +96,16 @@ class DockingSim:
 
     # ------------------------------------------------------------------ model
     def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """Continuous-time dynamics ``X_d = f(X, F)`` of the 12-state plant (differentiable)."""
+        """Continuous-time dynamics ``X_d = f(X, F)`` of the 12-state design model (differentiable;
+        the nominal ``p``: the plant departs from it by ``p.mismatch``)."""
         return dynamics.f(x, u, self.a, self.b)
+
+    def _plant_matrices(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(A, B)`` of the simulated plant: the plant's mass, and its lateral thrusters
+        delivering ``p.mismatch.thrust`` of the command."""
+        a, b = dynamics.continuous_matrices(self.plant, dtype)
+        b[:, geometry.LATERAL] *= self.p.mismatch.thrust
+        return a.to(self.device), b.to(self.device)
 
     def saturate(self, u: torch.Tensor) -> torch.Tensor:
         """Commands (P, 6) clipped to the thrust and torque limits."""
