@@ -1,0 +1,157 @@
+"""RMS port-to-port error against fuel: the docking controllers' frontier (issue 12).
+
+    python benchmarks/docking_frontier.py                    # 8 seeds, 10,000 s; writes the PNG
+    python benchmarks/docking_frontier.py --population 2 --duration 2000 --png /tmp/f.png
+    python benchmarks/docking_frontier.py --bandwidths 0.15 0.2 --weights 1e-5 3e-5 --points PD-CT
+
+Two curves of linear controllers, each a sweep of its one design knob: PD (``policy.bandwidth``,
+damping 0.7) and LQG with the error weight alone (``policy.state_weight=error``, the frontier's
+weight per docs/lqg.md; a sweep of ``policy.control_weight`` R), and the points of the
+neuro-fuzzy controller and of the CT-RL controllers (PD init; known model and ``model=affine``).
+Every run is ``train.py``'s docking task through ``docking_table.run_row`` on the same seeds
+(float64, uniform ``--controller-dt``, ``learner.integrator=exact`` for CT-RL at 1 s: Euler is
+unstable at ``dt >= kappa = 0.1``, so it has no valid point at these rates). Both axes of the
+last 400 s: RMS of the true ``e_p2p`` and the lateral fuel (commanded impulse) per 400 s, mean
+over seeds. A point's "vs LQG" / "vs PD" is its RMS over the curve's RMS at the same fuel (log-log
+interpolation along the curve; ``-`` outside its fuel range): below 1 is better than that linear
+controller. Prints the markdown table and, last, ``ctrl_pd_rms_vs_lqg_at_equal_fuel: value``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import torch
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from docking_table import run_row  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CT = ("experiment=docking_ctrl",)
+POINTS = {
+    "NF": ("neuro-fuzzy", ("experiment=docking_neurofuzzy",)),
+    "CT-RL-PD": ("CT-RL PD init, known model", CT),
+    "CT-RL-PD-affine": ("CT-RL PD init, model=affine", CT + ("model=affine",)),
+}
+
+
+def facts(s: dict) -> dict:
+    """Mean and spread over seeds of the last 400 s, and the windows, of one run's summary."""
+    last = s["last_400s_per_simulation"]
+    rms, fuel = np.asarray(last["rms_e_p2p"]) * 1e3, np.asarray(last["fuel_per_400s"])
+    return {"rms": float(rms.mean()), "rms_std": float(rms.std()), "fuel": float(fuel.mean()),
+            "fuel_std": float(fuel.std()), "windows": s["windows_inside_bounds"],
+            "windows_last_2000s": s["windows_inside_bounds_last_2000s"], "status": s["status"]}
+
+
+def at_fuel(curve: list[dict], fuel: float) -> float:
+    """The curve's RMS at ``fuel`` (straight in log RMS against log fuel between its points, as
+    the figure draws them; NaN outside them)."""
+    pts = sorted((c["fuel"], c["rms"]) for c in curve)
+    f, r = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    if len(f) < 2 or not f[0] <= math.log(fuel) <= f[-1]:
+        return math.nan
+    return float(np.exp(np.interp(math.log(fuel), f, r)))
+
+
+def ratio(point: dict, curve: list[dict]) -> float:
+    return point["rms"] / at_fuel(curve, point["fuel"])
+
+
+def plot(curves: dict[str, list[dict]], points: dict[str, dict], path: Path, title: str) -> None:
+    fig, ax = plt.subplots(figsize=(7.0, 4.8))
+    for (name, curve), style in zip(curves.items(), ("o-", "s-")):
+        fuel = [c["fuel"] for c in curve]
+        ax.errorbar(fuel, [c["rms"] for c in curve], yerr=[c["rms_std"] for c in curve],
+                    fmt=style, capsize=2, label=name)
+        for c in curve:
+            ax.annotate(c["label"], (c["fuel"], c["rms"]), fontsize=7,
+                        textcoords="offset points", xytext=(4, 4))
+    for (name, p), marker in zip(points.items(), ("^", "D", "*", "P", "X")):
+        ax.errorbar([p["fuel"]], [p["rms"]], xerr=[p["fuel_std"]], yerr=[p["rms_std"]],
+                    fmt=marker, markersize=9, capsize=2, label=name)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("lateral fuel per 400 s (N s), last 400 s")
+    ax.set_ylabel("RMS e_p2p (mm), last 400 s")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def fmt_ratio(v: float) -> str:
+    return "-" if math.isnan(v) else f"{v:.3f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--population", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=10000.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--controller-dt", type=float, default=1.0)
+    parser.add_argument("--bandwidths", nargs="*", type=float,
+                        default=[0.1, 0.14, 0.2, 0.28, 0.4])
+    parser.add_argument("--weights", nargs="*", type=float,
+                        default=[3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3])
+    parser.add_argument("--points", nargs="*", default=list(POINTS), choices=list(POINTS))
+    parser.add_argument("--extra", nargs="*", default=[], help="overrides for every run")
+    parser.add_argument("--png", type=Path, default=ROOT / "docs/figures/docking_frontier.png")
+    parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    def run(overrides: tuple[str, ...], label: str) -> dict:
+        r = facts(run_row(overrides, args))
+        print(f"# {label}: {r['rms']:.2f} mm, {r['fuel']:.0f} N s", file=sys.stderr, flush=True)
+        return {**r, "label": label}
+
+    curves = {
+        "PD (bandwidth sweep)": [run(("experiment=docking_pd", f"policy.bandwidth={w}"),
+                                     f"w {w:g}") for w in args.bandwidths],
+        "LQG (error Q, R sweep)": [run(("experiment=docking_lqg", "policy.state_weight=error",
+                                        f"policy.control_weight={r}"), f"R {r:g}")
+                                   for r in args.weights],
+    }
+    points = {POINTS[k][0]: run(POINTS[k][1], POINTS[k][0]) for k in args.points}
+    pd_curve, lqg_curve = curves.values()
+    if args.json is not None:
+        args.json.write_text(json.dumps({"curves": curves, "points": points}, indent=1))
+    title = (f"docking frontier: seeds {args.seed}..{args.seed + args.population - 1}, "
+             f"{args.duration:.0f} s, controller dt {args.controller_dt:g} s")
+    plot(curves, points, args.png, title)
+    print(f"Seeds {args.seed}..{args.seed + args.population - 1}, {args.duration:.0f} s, "
+          f"controller dt {args.controller_dt:g} s, float64; last 400 s, both lateral axes; "
+          f"figure: {args.png.name}.\n")
+    print("| controller | setting | RMS e_p2p (mm) | fuel per 400 s (N s) | windows inside "
+          "bounds | last 2,000 s | RMS vs LQG at equal fuel | RMS vs PD at equal fuel |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    rows = [(name.split(" (")[0], c) for name, curve in curves.items() for c in curve]
+    rows += [(name, p) for name, p in points.items()]
+    for name, r in rows:
+        setting = r["label"] if r["label"] != name else ""
+        status = "" if r["status"] == "ok" else f" ({r['status']})"
+        print(f"| {name}{status} | {setting} | {r['rms']:.2f} ± {r['rms_std']:.2f} "
+              f"| {r['fuel']:.0f} ± {r['fuel_std']:.0f} | {r['windows']:.3f} "
+              f"| {r['windows_last_2000s']:.3f} | {fmt_ratio(ratio(r, lqg_curve))} "
+              f"| {fmt_ratio(ratio(r, pd_curve))} |")
+    key = POINTS["CT-RL-PD"][0]
+    if key in points:
+        print(f"\nctrl_pd_rms_vs_lqg_at_equal_fuel: {fmt_ratio(ratio(points[key], lqg_curve))}")
+
+
+if __name__ == "__main__":
+    main()
