@@ -26,6 +26,7 @@ import sys
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 import torch
 
@@ -42,6 +43,7 @@ POINTS = {
     "NF": ("neuro-fuzzy", ("experiment=docking_neurofuzzy",)),
     "CT-RL-PD": ("CT-RL PD init, known model", CT),
     "CT-RL-PD-affine": ("CT-RL PD init, model=affine", CT + ("model=affine",)),
+    "CT-RL-PD-slow": ("CT-RL PD init, eta_v 0.2", CT + ("learner.eta_v=0.2",)),
 }
 
 
@@ -82,6 +84,9 @@ def plot(curves: dict[str, list[dict]], points: dict[str, dict], path: Path, tit
                     fmt=marker, markersize=9, capsize=2, label=name)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("lateral fuel per 400 s (N s), last 400 s")
     ax.set_ylabel("RMS e_p2p (mm), last 400 s")
     ax.set_title(title, fontsize=9)

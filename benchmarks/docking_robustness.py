@@ -39,10 +39,12 @@ ROWS = {
     "NF": ("experiment=docking_neurofuzzy",),
     "CT-RL-PD": CT,
     "CT-RL-PD-affine": CT + ("model=affine",),
+    "CT-RL-PD-slow": CT + ("learner.eta_v=0.2",),
 }
 NAMES = {"PD": "PD (w 0.2)", "LQG": "LQG (reward Q, R 3e-5)",
          "LQG-error": "LQG (error Q, R 3e-5)", "NF": "neuro-fuzzy",
-         "CT-RL-PD": "CT-RL PD init, known model", "CT-RL-PD-affine": "CT-RL PD init, model=affine"}
+         "CT-RL-PD": "CT-RL PD init, known model", "CT-RL-PD-affine": "CT-RL PD init, model=affine",
+         "CT-RL-PD-slow": "CT-RL PD init, known model, eta_v 0.2"}
 CASES = {
     "nominal": (),
     "mass +30%": ("env.mismatch.mass=0.3",),
@@ -50,7 +52,7 @@ CASES = {
     "port x2 amplitude, /2 period": ("env.mismatch.disturbance=[2.0,0.5]",),
 }
 LINEAR = ("PD", "LQG", "LQG-error")
-LEARNING = ("CT-RL-PD", "CT-RL-PD-affine")
+LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow")
 
 
 def row_facts(s: dict) -> dict:
