@@ -2,7 +2,8 @@
 
     python benchmarks/docking_frontier.py                    # 8 seeds, 10,000 s; writes the PNG
     python benchmarks/docking_frontier.py --population 2 --duration 2000 --png /tmp/f.png
-    python benchmarks/docking_frontier.py --bandwidths 0.15 0.2 --weights 1e-5 3e-5 --points PD-CT
+    python benchmarks/docking_frontier.py --bandwidths 0.15 0.2 --weights 1e-5 3e-5 --points NF
+    python benchmarks/docking_frontier.py --json new.json --reuse old.json   # rerun only new points
 
 Two curves of linear controllers, each a sweep of its one design knob: PD (``policy.bandwidth``,
 damping 0.7) and LQG with the error weight alone (``policy.state_weight=error``, the frontier's
@@ -39,11 +40,14 @@ from docking_table import run_row  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CT = ("experiment=docking_ctrl",)
+SLOW = ("policy.c=1.35", "learner.tau_v=30", "learner.eta_v=0.1")   # docs/docking.md's setting
 POINTS = {
     "NF": ("neuro-fuzzy", ("experiment=docking_neurofuzzy",)),
     "CT-RL-PD": ("CT-RL PD init, known model", CT),
     "CT-RL-PD-affine": ("CT-RL PD init, model=affine", CT + ("model=affine",)),
-    "CT-RL-PD-slow": ("CT-RL PD init, eta_v 0.2", CT + ("learner.eta_v=0.2",)),
+    "CT-RL-PD-slow": ("CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1", CT + SLOW),
+    "CT-RL-PD-slow-affine": ("CT-RL PD init, model=affine, c 1.35, tau_v 30, eta_v 0.1",
+                             CT + SLOW + ("model=affine",)),
 }
 
 
@@ -116,10 +120,24 @@ def main() -> None:
     parser.add_argument("--extra", nargs="*", default=[], help="overrides for every run")
     parser.add_argument("--png", type=Path, default=ROOT / "docs/figures/docking_frontier.png")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument("--reuse", type=Path, default=None,
+                        help="an earlier --json of the same seeds, duration and rates: its runs "
+                             "are taken, not rerun (to add points to a figure)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    settings = {k: getattr(args, k) for k in ("population", "seed", "duration", "controller_dt",
+                                              "extra")}
+    done: dict[str, dict] = {}
+    if args.reuse is not None:
+        old = json.loads(args.reuse.read_text())
+        if old.get("settings") != settings:
+            raise SystemExit(f"--reuse {args.reuse}: other settings {old.get('settings')}")
+        done = {r["label"]: r for curve in old["curves"].values() for r in curve}
+        done.update({r["label"]: r for r in old["points"].values()})
 
     def run(overrides: tuple[str, ...], label: str) -> dict:
+        if label in done:
+            return done[label]
         r = facts(run_row(overrides, args))
         print(f"# {label}: {r['rms']:.2f} mm, {r['fuel']:.0f} N s", file=sys.stderr, flush=True)
         return {**r, "label": label}
@@ -134,7 +152,8 @@ def main() -> None:
     points = {POINTS[k][0]: run(POINTS[k][1], POINTS[k][0]) for k in args.points}
     pd_curve, lqg_curve = curves.values()
     if args.json is not None:
-        args.json.write_text(json.dumps({"curves": curves, "points": points}, indent=1))
+        args.json.write_text(json.dumps({"settings": settings, "curves": curves,
+                                         "points": points}, indent=1))
     title = (f"docking frontier: seeds {args.seed}..{args.seed + args.population - 1}, "
              f"{args.duration:.0f} s, controller dt {args.controller_dt:g} s")
     plot(curves, points, args.png, title)

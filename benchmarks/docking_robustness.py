@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from docking_table import run_row  # noqa: E402
 
 CT = ("experiment=docking_ctrl",)
+SLOW = ("policy.c=1.35", "learner.tau_v=30", "learner.eta_v=0.1")   # docs/docking.md's setting
 ROWS = {
     "PD": ("experiment=docking_pd",),
     "LQG": ("experiment=docking_lqg",),
@@ -39,12 +40,14 @@ ROWS = {
     "NF": ("experiment=docking_neurofuzzy",),
     "CT-RL-PD": CT,
     "CT-RL-PD-affine": CT + ("model=affine",),
-    "CT-RL-PD-slow": CT + ("learner.eta_v=0.2",),
+    "CT-RL-PD-slow": CT + SLOW,
+    "CT-RL-PD-slow-affine": CT + SLOW + ("model=affine",),
 }
 NAMES = {"PD": "PD (w 0.2)", "LQG": "LQG (reward Q, R 3e-5)",
          "LQG-error": "LQG (error Q, R 3e-5)", "NF": "neuro-fuzzy",
          "CT-RL-PD": "CT-RL PD init, known model", "CT-RL-PD-affine": "CT-RL PD init, model=affine",
-         "CT-RL-PD-slow": "CT-RL PD init, known model, eta_v 0.2"}
+         "CT-RL-PD-slow": "CT-RL PD init, known model, c 1.35, tau_v 30, eta_v 0.1",
+         "CT-RL-PD-slow-affine": "CT-RL PD init, model=affine, c 1.35, tau_v 30, eta_v 0.1"}
 CASES = {
     "nominal": (),
     "mass +30%": ("env.mismatch.mass=0.3",),
@@ -52,7 +55,7 @@ CASES = {
     "port x2 amplitude, /2 period": ("env.mismatch.disturbance=[2.0,0.5]",),
 }
 LINEAR = ("PD", "LQG", "LQG-error")
-LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow")
+LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow", "CT-RL-PD-slow-affine")
 
 
 def row_facts(s: dict) -> dict:

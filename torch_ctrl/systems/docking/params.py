@@ -74,7 +74,7 @@ class DockingParams:
     duration: float                   # length of the run, s
     reward: str                       # linear (7.4), saddle (7.5) or sqrt (7.6)
     loops: dict[str, Loop]            # PD designs of the range, attitude and lateral loops
-    mismatch: Mismatch = field(default_factory=Mismatch)  # the plant's departures (not designed for)
+    mismatch: Mismatch = field(default_factory=Mismatch)  # the plant's departures from this design
 
     @property
     def plant_every(self) -> int:

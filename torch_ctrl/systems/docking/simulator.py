@@ -14,9 +14,9 @@ restarts on its own in perfect alignment at the current time (the ISS keeps movi
 succeeds when it has stayed inside the bounds for ``success_time``; it is then closed and the next
 trial continues from the same state. ``p`` is the design model; the plant departs from it by
 ``p.mismatch`` (mass, lateral thrust delivered, port motion): ``f`` and the navigation filter keep
-the nominal model and the commanded forces. Randomness (disturbance phases, sensor noise) comes from one
-``torch.Generator`` per learner seeded ``seed + i``, so learner ``i`` of a population run equals a
-population-1 run with seed ``seed + i``.
+the nominal model and the commanded forces. Randomness (disturbance phases, sensor noise) comes
+from one ``torch.Generator`` per learner seeded ``seed + i``, so learner ``i`` of a population run
+equals a population-1 run with seed ``seed + i``.
 """
 
 from __future__ import annotations
