@@ -15,7 +15,9 @@ unstable at ``dt >= kappa = 0.1``, so it has no valid point at these rates). Bot
 last 400 s: RMS of the true ``e_p2p`` and the lateral fuel (commanded impulse) per 400 s, mean
 over seeds. A point's "vs LQG" / "vs PD" is its RMS over the curve's RMS at the same fuel (log-log
 interpolation along the curve; ``-`` outside its fuel range): below 1 is better than that linear
-controller. Prints the markdown table and, last, ``ctrl_pd_rms_vs_lqg_at_equal_fuel: value``.
+controller. Prints the markdown table and, last, the best CT-RL point's RMS over LQG's at its
+fuel (``-`` if none lies within the LQG curve's fuel range): ``best_ctrl_rms_vs_lqg_at_equal_fuel:
+value``.
 """
 
 from __future__ import annotations
@@ -115,7 +117,7 @@ def main() -> None:
     parser.add_argument("--bandwidths", nargs="*", type=float,
                         default=[0.1, 0.14, 0.2, 0.28, 0.4])
     parser.add_argument("--weights", nargs="*", type=float,
-                        default=[3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3])
+                        default=[1e-6, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3])
     parser.add_argument("--points", nargs="*", default=list(POINTS), choices=list(POINTS))
     parser.add_argument("--extra", nargs="*", default=[], help="overrides for every run")
     parser.add_argument("--png", type=Path, default=ROOT / "docs/figures/docking_frontier.png")
@@ -172,9 +174,9 @@ def main() -> None:
               f"| {r['fuel']:.0f} ± {r['fuel_std']:.0f} | {r['windows']:.3f} "
               f"| {r['windows_last_2000s']:.3f} | {fmt_ratio(ratio(r, lqg_curve))} "
               f"| {fmt_ratio(ratio(r, pd_curve))} |")
-    key = POINTS["CT-RL-PD"][0]
-    if key in points:
-        print(f"\nctrl_pd_rms_vs_lqg_at_equal_fuel: {fmt_ratio(ratio(points[key], lqg_curve))}")
+    ct = [ratio(p, lqg_curve) for name, p in points.items() if name.startswith("CT-RL")]
+    best = min((r for r in ct if not math.isnan(r)), default=math.nan)
+    print(f"\nbest_ctrl_rms_vs_lqg_at_equal_fuel: {fmt_ratio(best)}")
 
 
 if __name__ == "__main__":
