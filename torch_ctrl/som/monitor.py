@@ -72,6 +72,16 @@ class SOMMonitor:
         self._start = 0                       # first trajectory step of the current trials
         self.history: list[dict] = []
 
+    def trajectory_needed_from(self, trainer) -> int:
+        """The first trajectory step of the next fit."""
+        return self._start
+
+    def state_dict(self) -> dict:
+        return {"start": self._start, "history": list(self.history)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._start, self.history = state["start"], list(state["history"])
+
     def __call__(self, trainer, ended: torch.Tensor) -> None:
         """Per-learner hook: the learners in ``ended (P,)`` have just finished a trial."""
         if not bool(ended[self.learner]):

@@ -3,7 +3,8 @@ states the learner visits (end of thesis section 4.3; ``approximator=nrbf_som``)
 
 ``SOMPlacement`` is a per-learner trial-end hook of the trainer, ``fn(trainer, ended)``: when
 learner ``i`` has finished a multiple of ``every`` trials, it takes the states that learner
-visited since its last placement (``trainer.trajectory``, kept when the trainer records it), fits
+visited since its last placement (``trainer.trajectory``, kept when the trainer records it, and
+trimmed to what placement still needs), fits
 that learner's map to them starting from its current centres (the map's nodes *are* the
 centres, node ``i`` = basis ``i``), moves the centres there with ``ScatteredNRBF.place`` (which
 re-fits the weights to keep the value function) and zeroes the learner's eligibility traces,
@@ -85,6 +86,24 @@ class SOMPlacement:
         self._start: list[int] | None = None      # per learner: first unread trajectory step
         self._chunks: list[list[torch.Tensor]] = []
         self.history: list[dict] = []
+
+    def trajectory_needed_from(self, trainer) -> int:
+        """The first trajectory step a learner that still places has not read."""
+        if self._start is None:
+            return 0
+        running = [s for i, s in enumerate(self._start) if int(trainer.completed[i]) <
+                   trainer.trials]
+        return min(running, default=len(trainer.trajectory))
+
+    def state_dict(self) -> dict:
+        """Read positions, the states kept since each learner's last placement, the records."""
+        return {"start": self._start, "chunks": [list(c) for c in self._chunks],
+                "history": list(self.history)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._start = None if state["start"] is None else list(state["start"])
+        self._chunks = [list(c) for c in state["chunks"]]
+        self.history = list(state["history"])
 
     def __call__(self, trainer, ended: torch.Tensor) -> None:
         """Per-learner hook: the learners in ``ended (P,)`` have just finished a trial."""
