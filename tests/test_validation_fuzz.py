@@ -49,6 +49,7 @@ DOMAIN = {
     "env.sensor.beta": {"0"}, "env.disturbance.random_phase": {"True"},     # [0, 2), boolean
     "policy.init_q": {"-1", "0"}, "policy.epsilon": {"0"},                  # finite, [0, 1]
     "init.fit_seed": {"0"},                                                  # integer >= 0
+    "env.mismatch.mass": {"0"},                                              # > -1
 }
 
 
