@@ -13,9 +13,9 @@ the saturation then gives the saturated PD law. (With the thesis's sigmoid the t
 ``s^{-1}`` of the PD command, which is steep near saturation and fitted less exactly.)
 
 solved by Levenberg-Marquardt with the Jacobian from ``torch.func`` (``dV/dx`` by autograd
-inside the residual, the Jacobian through it). The step is taken in its dual form,
-``dw = J^T (J J^T + mu I)^{-1} r``, which costs a solve of the size of the grid whatever the
-number of weights (an MLP's thousands). The small ``lam`` picks, among the value surfaces with
+inside the residual, the Jacobian through it). The step is solved in the smaller of its two
+forms: ``dw = J^T (J J^T + mu I)^{-1} r`` (the size of the grid, whatever the number of weights:
+an MLP's thousands) or ``(J^T J + mu I)^{-1} J^T r`` (the number of weights). The small ``lam`` picks, among the value surfaces with
 that gradient along ``df/du``, one near zero: the command fixes ``V`` only along ``df/du``.
 The gain ``df/du`` is the design model's, constant over the grid (the docking's lateral error
 dynamics are linear).
@@ -71,11 +71,14 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
     loss = float(r @ r)
     mu, fresh = 1e-9, False
     jac = jacrev(residual)(flat)                                          # (R, W)
+    dual = jac.shape[0] <= jac.shape[1]     # solve in the smaller of the two sizes
     for _ in range(iterations):
-        gram = jac @ jac.T
-        eye = torch.eye(len(r), dtype=r.dtype, device=r.device)
+        gram = jac @ jac.T if dual else jac.T @ jac
+        eye = torch.eye(gram.shape[0], dtype=r.dtype, device=r.device)
         scale_mu = float(gram.diagonal().mean())
-        step = jac.T @ torch.linalg.solve(gram + mu * scale_mu * eye, r)
+        damped = gram + mu * scale_mu * eye
+        step = (jac.T @ torch.linalg.solve(damped, r) if dual
+                else torch.linalg.solve(damped, jac.T @ r))
         trial = flat - step
         r_trial = residual(trial)
         new = float(r_trial @ r_trial)

@@ -153,7 +153,8 @@ def _validate_ct(cfg: DictConfig) -> None:
                 raise ConfigError(f"init=pd needs a PD design: init.{key} is missing")
             require_positive(cfg, f"init.{key}")
         require(cfg, "init.grid_points", lambda v: isinstance(v, int)
-                and not isinstance(v, bool) and v >= 3, "an integer >= 3")
+                and not isinstance(v, bool) and 3 <= v and v ** n <= 4096,
+                f"an integer >= 3 with grid_points^{n} <= 4096 fit states (controller.input={n})")
         require(cfg, "init.value_weight", lambda v: is_finite_number(v) and v > 0
                 and math.isfinite(v), "a number > 0")
         require(cfg, "init.fit_seed", lambda v: isinstance(v, int) and not isinstance(v, bool)
