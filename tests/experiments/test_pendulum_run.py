@@ -60,6 +60,9 @@ RESUME = [*TINY, "dtype=float64", "env.trial_time=2.0", "env.start=random",
           "env.over_rotation=3.0", "env.penalty_time=0.2"]     # trials of different lengths
 MLP = ["approximator=mlp", "approximator.hidden=[8]"]          # with vario-eta state
 AFFINE = ["model=affine"]                                       # a learned model's state
+NRBF_SOM = ["approximator=nrbf_som", "approximator.rows=7", "approximator.cols=7",
+            "approximator.placement.som.epochs=3"]              # SOM placement's buffers
+MONITOR = ["monitor=som", "monitor.every=1", "monitor.rows=2", "monitor.cols=3"]
 
 
 @pytest.mark.parametrize("extra", [[], MLP])
@@ -77,7 +80,7 @@ def test_resume_from_the_command_line_continues_exactly(tmp_path, extra):
     assert not torch.allclose(full["history"]["return"][:, 1], full["history"]["return"][:, 3])
 
 
-@pytest.mark.parametrize("extra", [[], MLP, AFFINE])
+@pytest.mark.parametrize("extra", [[], MLP, AFFINE, NRBF_SOM])
 def test_resume_from_a_mid_run_checkpoint_is_exact(extra):
     """A state taken in a trial callback (as the periodic checkpoints are), while other learners
     are mid-trial, continues exactly as the uninterrupted run."""
@@ -192,7 +195,7 @@ def test_a_diverged_run_exits_3(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "diverged"
 
 
-@pytest.mark.parametrize("extra", [[], MLP, AFFINE])
+@pytest.mark.parametrize("extra", [[], MLP, AFFINE, NRBF_SOM, MONITOR])
 def test_a_run_killed_with_sigkill_resumes_exactly(tmp_path, extra):
     """Issue 10: a subprocess killed with SIGKILL mid-run, resumed from its last periodic
     checkpoint, ends as the uninterrupted run."""
@@ -225,3 +228,16 @@ def test_a_run_killed_with_sigkill_resumes_exactly(tmp_path, extra):
         assert torch.equal(resumed["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
     for key, w in full["value"].items():
         assert torch.equal(resumed["value"][key], w), key
+
+
+def test_som_placement_keeps_only_the_states_it_still_needs():
+    """The recorded trajectory is trimmed at trial ends to what placement has not read: its
+    memory does not grow with the trials."""
+    cfg = make_cfg(*RESUME, *NRBF_SOM, "trials=6")
+    trainer, _ = build_run(cfg)
+    kept = []
+    trainer.callbacks.append(lambda tr, k: kept.append(len(tr.trajectory.steps)))
+    trainer.run()
+    assert len(trainer.trajectory) == trainer.global_step            # globally indexed
+    longest = max(trainer.history["duration"].nan_to_num(0).flatten().tolist())
+    assert max(kept) <= 2 * longest / cfg.env.dt + 1                 # about one trial kept

@@ -41,7 +41,7 @@ from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 POLICIES = ("pd", "lqg", "neurofuzzy", "value_gradient")
 INITS = ("zero", "random", "pd")
-RESUMABLE = ("resume", "logger.")   # may differ between a checkpoint and the run resuming it
+RESUMABLE = ("resume", "logger.", "trainer.")   # may differ between a checkpoint and its resume
 
 
 def uses(cfg: DictConfig) -> tuple[str, ...]:

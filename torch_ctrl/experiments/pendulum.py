@@ -31,7 +31,7 @@ from torch_ctrl.viz import pendulum as viz
 # the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
 USES = ("env", "approximator", "model", "policy", "learner", "init", "logger", "monitor", "resume")
 # config keys that may differ between a checkpoint and the run that resumes it
-RESUMABLE = ("trials", "resume", "logger.")
+RESUMABLE = ("trials", "resume", "logger.", "trainer.")
 
 
 def validate(cfg: DictConfig) -> None:

@@ -53,6 +53,7 @@ import torch
 from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.ct.value import ValueEstimate, ValueLearner
 from torch_ctrl.systems.transition import Transition
+from torch_ctrl.trainers.trajectory import Trajectory
 from torch_ctrl.trainers import compiled
 
 TRAINER_METRICS = ("td_rms", "value_mean", "model_rms")
@@ -160,7 +161,7 @@ class CTTrainer:
         self.stop_reason: str | None = None
         self.diverged: list[dict] = []
         self.record_trajectory = record_trajectory
-        self.trajectory: list[tuple[torch.Tensor, torch.Tensor]] = []
+        self.trajectory = Trajectory()      # globally indexed, trimmed to what hooks need
         dtype, device = env.x.dtype, env.x.device
         self._acc = {k: torch.zeros(self.P, dtype=dtype, device=device)
                      for k in ("td_sq", "value", "model_sq", "n")}
@@ -457,7 +458,16 @@ class CTTrainer:
             a[ended] = 0
         for cb in self.learner_callbacks:
             cb(self, ended)
+        self._trim_trajectory()
         self._report()
+
+    def _trim_trajectory(self) -> None:
+        """Forget the recorded steps no hook needs any more (hooks that read the trajectory
+        say from where with ``trajectory_needed_from``; with none, nothing is forgotten)."""
+        needs = [h.trajectory_needed_from(self) for h in self._hooks()
+                 if hasattr(h, "trajectory_needed_from")]
+        if self.record_trajectory and needs:
+            self.trajectory.trim(min(needs))
 
     def _report(self) -> None:
         """Run the trial callbacks of every trial all running learners have finished (diverged
@@ -493,7 +503,9 @@ class CTTrainer:
                 "wall_s": self.elapsed, "acc": self._acc, "x_prev": self.x_prev,
                 "u_prev": self.u_prev, "has_prev": self.has_prev, "terminal": self.terminal,
                 "frozen": self.frozen, "diverged": self.diverged, "reward": self._reward,
-                "hooks": [h.state_dict() for h in self._hooks()]}
+                "hooks": [h.state_dict() for h in self._hooks()],
+                "trajectory": (self.trajectory.state_dict() if self.record_trajectory
+                               else None)}
 
     def load_state_dict(self, state: dict) -> None:
         device = self.env.x.device
@@ -528,3 +540,5 @@ class CTTrainer:
         self._reward = to(state["reward"]).clone()
         for hook, saved in zip(self._hooks(), state.get("hooks", [])):
             hook.load_state_dict(saved)
+        if self.record_trajectory and state.get("trajectory") is not None:
+            self.trajectory.load_state_dict(state["trajectory"])
