@@ -26,10 +26,19 @@ class Trajectory:
     def __len__(self) -> int:
         return self.base + len(self.steps)
 
-    def __getitem__(self, index: slice) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        if not isinstance(index, slice) or index.step not in (None, 1):
-            raise TypeError("a Trajectory is read by slices of global step numbers")
+    def __iter__(self):
+        """The kept steps, oldest first."""
+        return iter(self.steps)
+
+    def __getitem__(self, index: int | slice):
         n = len(self)
+        if isinstance(index, int):
+            i = n + index if index < 0 else index
+            if not self.base <= i < n:
+                raise IndexError(f"trajectory step {index} is not kept (kept {self.base}..{n})")
+            return self.steps[i - self.base]
+        if index.step not in (None, 1):
+            raise TypeError("a Trajectory is read by unit-step slices of global step numbers")
         start = self.base if index.start is None else (
             max(n + index.start, self.base) if index.start < 0 else index.start)
         stop = n if index.stop is None else (n + index.stop if index.stop < 0 else index.stop)
