@@ -16,8 +16,9 @@ evaluate:
   checkpoint: ???     # path of a run's checkpoint.pt
   start: fixed        # fixed: from (pi, 0), the run's own test trial; random: random angles;
                       # or a list of [theta, omega] start states, one test trial each
-  seeds: [0]          # start=random: learner i of seed s draws its starts from seed s + i
-  trials: 1           # start=random: test trials per seed
+  seeds: [0]          # start=random: learner i of seed s draws its starts from seed s + i;
+                      # docking: one fresh simulation population per seed
+  trials: 1           # start=random: test trials per seed; docking: test run of trials x 400 s
   learner: 0          # the learner whose first test trial is drawn and replayed
   gif: true           # write replay.gif (the pendulum swinging up)
   gif_fps: 10         # GIF frames per simulated second (played in real time)

@@ -84,3 +84,22 @@ def test_docking_gif_draws_errors_and_forces(tmp_path):
     f = 100 * np.stack([np.cos(t / 30), -np.sin(t / 40)], 1)
     docking_gif(t, e, f, 0.3, 150.0, tmp_path / "docking.gif", seconds_per_frame=20.0)
     assert Image.open(tmp_path / "docking.gif").n_frames == 10
+
+
+def test_evaluate_a_docking_checkpoint_runs_greedy_and_writes_the_replay(tmp_path):
+    """A docking_ctrl checkpoint: its trained value flies fresh simulations greedily."""
+    run_dir = tmp_path / "run"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    args = ["experiment=docking_ctrl", "population=1", "env.controller_dt=1.0",
+            "learner.integrator=exact", "env.duration=800", "init.grid_points=9",
+            "logger.tensorboard=false", "logger.figures=false", "logger.progress_every=0"]
+    out = subprocess.run([sys.executable, "train.py", *args, f"hydra.run.dir={run_dir}"],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    cfg = make_cfg("experiment=evaluate", f"evaluate.checkpoint={run_dir / 'checkpoint.pt'}",
+                   "evaluate.seeds=[3,4]", "evaluate.trials=1")
+    summary = train(cfg, tmp_path / "eval")
+    assert summary["of"] == "docking" and [t["seed"] for t in summary["trials"]] == [3, 4]
+    assert all(0 <= t["windows_inside_bounds"] <= 1 for t in summary["trials"])
+    assert summary["trials"][0]["last_400s"] != summary["trials"][1]["last_400s"]   # two seeds
+    assert Image.open(tmp_path / "eval" / "replay.gif").n_frames > 10

@@ -13,7 +13,15 @@ did, in the run's device and dtype: ``evaluate.start=fixed`` gives exactly the r
 and learner: start state, ``t_up``, success, return, duration), the figures of the first trial of
 learner ``evaluate.learner`` (``figures/``) and its replay ``replay.gif``.
 
-One function per task of the checkpoint (``EVALUATORS``): today the pendulum.
+A docking checkpoint (``experiment=docking_*``): each seed of ``evaluate.seeds`` runs a fresh
+docking simulation population of the run's size from perfect alignment for ``evaluate.trials`` x
+``env.success_time`` seconds, with the checkpoint's trained lateral controllers, learning and
+exploration off (the value, model and neuro-fuzzy qualities are loaded; a PD or LQG run has
+nothing trained); the summary gives windows inside the bounds, failures, RMS ``e_p2p`` and fuel of
+the last 400 s per seed, and ``replay.gif`` animates the port-to-port errors and forces of the
+last 400 s of simulation ``evaluate.learner // 2``.
+
+One function per task of the checkpoint (``EVALUATORS``): the pendulum and the docking.
 """
 
 from __future__ import annotations
@@ -40,7 +48,7 @@ from torch_ctrl.systems.pendulum import PendulumTrials, TrialSpec  # noqa: E402
 from torch_ctrl.trainers.ct_trainer import CTTrainer  # noqa: E402
 from torch_ctrl.viz import pendulum as viz  # noqa: E402
 
-TASKS = ("pendulum",)
+TASKS = ("pendulum", "docking")
 USES = ("evaluate",)
 
 
@@ -177,7 +185,49 @@ def evaluate_pendulum(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> di
             "gif": None if gif is None else str(gif)}
 
 
-EVALUATORS = {"pendulum": evaluate_pendulum}
+# ---------------------------------------------------------------------------------- docking
+def evaluate_docking(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
+    """Greedy test runs of a docking checkpoint's lateral controllers on fresh simulations."""
+    from torch_ctrl.experiments import docking
+
+    state = load_checkpoint(Path(cfg.evaluate.checkpoint))["state"]["trainer"]
+    duration = cfg.evaluate.trials * float(run_cfg.env.success_time)
+    per_seed, gif = [], None
+    for seed in cfg.evaluate.seeds:
+        test_cfg = OmegaConf.merge(run_cfg, {"seed": seed, "env": {"duration": duration},
+                                             "logger": {"progress_every": 0}})
+        trainer, recorder, _, _ = docking.build_run(test_cfg)
+        try:
+            if trainer.learner is not None:
+                trainer.learner.value.load_state_dict(state["value"])
+                if trainer.model is not None and trainer.model.learns:
+                    trainer.model.load_state_dict(state["model"])
+            elif run_cfg.policy.name == "neurofuzzy":
+                trainer.policy.load_state_dict(state["policy"])
+        except (KeyError, RuntimeError) as exc:
+            raise CheckpointError(f"checkpoint {cfg.evaluate.checkpoint} does not fit the run "
+                                  f"config beside it: {exc}") from exc
+        trainer.learn, trainer.noise = False, None
+        if hasattr(trainer.policy, "controller"):
+            trainer.policy.controller.epsilon = 0.0          # greedy neuro-fuzzy
+        trainer.run()
+        summary = docking.summarise(test_cfg, trainer, recorder)
+        per_seed.append({"seed": seed, "windows_inside_bounds": summary["windows_inside_bounds"],
+                         "failures_per_simulation": summary["failures_per_simulation"],
+                         "last_400s": summary["last_400s"]})
+        if gif is None and cfg.evaluate.gif:
+            t, traces = recorder.trace_arrays()
+            sim = min(cfg.evaluate.learner // 2, trainer.P // 2 - 1)
+            gif = docking_gif(t, traces["e_real"][:, sim], traces["force"][:, sim],
+                              float(run_cfg.env.bounds.error), float(run_cfg.env.thrust_max),
+                              run_dir / "replay.gif", fps=cfg.evaluate.gif_fps)
+    inside = [r["windows_inside_bounds"] for r in per_seed]
+    return {"trials": per_seed, "success_rate": float(np.mean(inside)),
+            "rms_e_p2p_mean": float(np.mean([r["last_400s"]["rms_e_p2p"] for r in per_seed])),
+            "gif": None if gif is None else str(gif)}
+
+
+EVALUATORS = {"pendulum": evaluate_pendulum, "docking": evaluate_docking}
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
