@@ -101,3 +101,33 @@ def test_export_refuses_a_learned_model_and_a_bad_learner(tmp_path, checkpoint):
     learned = _train(tmp_path / "affine", "model=affine")
     with pytest.raises(ConfigError, match="model.kind"):
         export_pendulum(learned, 0)
+
+
+def test_exported_docking_controller_equals_the_library_policy(tmp_path):
+    """A docking CT-RL checkpoint's lateral learner, exported, commands as the library does."""
+    from torch_ctrl.experiments import docking
+    from torch_ctrl.export import export_docking
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run_dir = tmp_path / "run"
+    out = subprocess.run([sys.executable, "train.py", "experiment=docking_ctrl", "population=1",
+                          "env.controller_dt=1.0", "learner.integrator=exact",
+                          "env.duration=400", "init.grid_points=9", "logger=none",
+                          f"hydra.run.dir={run_dir}"], capture_output=True, text=True, cwd=ROOT,
+                         env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    checkpoint = run_dir / "checkpoint.pt"
+    g = torch.linspace(-1.2, 1.2, 9, dtype=torch.float64)
+    states = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    trainer = docking.build_run(evaluate.run_config(checkpoint))[0]
+    trainer.learner.value.load_state_dict(
+        evaluate.load_checkpoint(checkpoint)["state"]["trainer"]["value"])
+    for learner in (0, 1):
+        program = export_docking(checkpoint, learner)
+        expected = []
+        for s in states:
+            x = s.expand(trainer.P, 2).clone()
+            est = trainer.learner.evaluate(x, x)
+            expected.append(trainer.policy.act(x, est.grad_x)[learner])
+        expected = torch.stack(expected)
+        assert expected.abs().max() > 0.5                 # the PD-shaped command, saturating
+        torch.testing.assert_close(program(states), expected, rtol=1e-12, atol=1e-12)

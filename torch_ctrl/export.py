@@ -17,7 +17,9 @@ program (no exploration; call it with grad mode on, the default). It loads with 
 Inputs are converted to the run's dtype. The model gain ``df/du`` at ``u = 0`` is stored as a
 constant: exported runs use the known model (``model=known``) of a system whose gain does not
 depend on the state, which the export checks on a grid of states (the pendulum's gain is
-``(0, 1/(m l^2))``). Today: pendulum checkpoints (``task=pendulum``).
+``(0, 1/(m l^2))``; the docking's lateral error model has ``(0, -thrust_max / (m r_max))``).
+Pendulum checkpoints and docking CT-RL checkpoints (one lateral learner, normalised errors in,
+thrust fraction out, ``policy.squash`` kept).
 """
 
 from __future__ import annotations
@@ -39,11 +41,12 @@ class GreedyController(nn.Module):
     """``u = u_max s((1/c) (dV/dx) B)`` with ``V`` a traced one-learner value approximator and
     ``B`` (n, m) the constant model gain."""
 
-    def __init__(self, value: nn.Module, gain: torch.Tensor, u_max: float, c: float) -> None:
+    def __init__(self, value: nn.Module, gain: torch.Tensor, u_max: float, c: float,
+                 clip: bool = False) -> None:
         super().__init__()
         self.value_net = value
         self.register_buffer("gain", gain)
-        self.u_max, self.c = float(u_max), float(c)
+        self.u_max, self.c, self.clip = float(u_max), float(c), bool(clip)
 
     @torch.jit.export
     def value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -61,6 +64,8 @@ class GreedyController(nn.Module):
         """Greedy command (B, m) for states (B, n) (eq. 3.20)."""
         _, dv_dx = self.value(x)
         z = (dv_dx @ self.gain) / self.c
+        if self.clip:                            # policy.squash=clip (the PD-shaped start)
+            return self.u_max * z.clamp(-1.0, 1.0)
         return self.u_max * (2.0 / math.pi) * torch.atan((math.pi / 2.0) * z)
 
 
@@ -120,13 +125,45 @@ def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModul
                                                  trainer.policy.c))
 
 
+def export_docking(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
+    """The greedy lateral controller of learner ``learner`` (axis ``learner % 2`` of simulation
+    ``learner // 2``) of a docking CT-RL checkpoint: normalised ``(e_rtrans / 0.3,
+    de_rtrans/dt / 0.03[, e_p2p, de_p2p/dt])`` in, thrust as a fraction of ``thrust_max`` out."""
+    from torch_ctrl.experiments import _docking_build, docking, evaluate
+
+    cfg = evaluate.run_config(Path(checkpoint))
+    if cfg.policy.name != "value_gradient" or cfg.model.kind != "known":
+        raise ConfigError("the export supports docking CT-RL runs (policy=value_gradient) with "
+                          "the known model")
+    if not 0 <= learner < 2 * cfg.population:
+        raise ConfigError(f"learner={learner} is invalid: the checkpoint has "
+                          f"{2 * cfg.population} lateral learners")
+    trainer = docking.build_run(cfg)[0]
+    trainer.learner.value.load_state_dict(
+        evaluate.load_checkpoint(Path(checkpoint))["state"]["trainer"]["value"])
+    value = one_learner(trainer.learner.value, learner).eval()
+    dtype = next(value.parameters()).dtype
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        traced = torch.jit.trace(value, torch.zeros(1, 4, value.in_dim, dtype=dtype),
+                                 check_trace=False)
+        gain = _docking_build._design_gain(trainer.model.system, dtype)
+        return torch.jit.script(GreedyController(traced, gain, trainer.policy.u_max,
+                                                 trainer.policy.c,
+                                                 clip=cfg.policy.squash == "clip"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", type=Path)
     ap.add_argument("out", type=Path)
     ap.add_argument("--learner", type=int, default=0)
     args = ap.parse_args()
-    program = export_pendulum(args.checkpoint, args.learner)
+    from torch_ctrl.experiments import evaluate
+    task = evaluate.run_config(args.checkpoint).task
+    program = (export_docking if task == "docking" else export_pendulum)(args.checkpoint,
+                                                                        args.learner)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     program.save(str(args.out))
     print(f"exported learner {args.learner} of {args.checkpoint} to {args.out}")
