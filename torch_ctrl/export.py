@@ -78,6 +78,11 @@ def one_learner(value: Approximator, learner: int) -> Approximator:
         owner = single.get_submodule(module_name) if module_name else single
         setattr(owner, attr, nn.Parameter(p.detach()[learner:learner + 1].clone(),
                                           requires_grad=False))
+    for name, b in list(single.named_buffers()):     # per-learner buffers (SOM-placed centres)
+        if b.dim() >= 2 and b.shape[0] == value.population and value.population > 1:
+            module_name, _, attr = name.rpartition(".")
+            owner = single.get_submodule(module_name) if module_name else single
+            owner.register_buffer(attr, b[learner:learner + 1].clone())
     single.population = 1
     return single
 

@@ -14,6 +14,7 @@ from torch_ctrl.experiments.pendulum import build_run
 from torch_ctrl.experiments._som_build import placement_callbacks
 from torch_ctrl.som.placement import SOMPlacement, embed, unembed, validate
 from torch_ctrl.som.settings import SOMSettings
+from torch_ctrl.trainers.trajectory import Trajectory
 
 LOW, HIGH = [-math.pi, -4.0], [math.pi, 4.0]
 SETTINGS = SOMSettings(lattice="rectangular", epochs=10)
@@ -40,8 +41,10 @@ def fake_trainer(net, trials=5):
     learner = ValueLearner(net, dt=0.02, tau_v=1.0, kappa=0.1, eta_v=1.0)
     for e in learner.traces:
         e.fill_(1.0)
-    return SimpleNamespace(learner=learner, trajectory=[], trials=trials, P=net.population,
-                           completed=torch.zeros(net.population, dtype=torch.long))
+    return SimpleNamespace(learner=learner, trajectory=Trajectory(), trials=trials,
+                           P=net.population,
+                           completed=torch.zeros(net.population, dtype=torch.long),
+                           frozen=torch.zeros(net.population, dtype=torch.bool))
 
 
 def end_trial(placement, trainer):

@@ -233,6 +233,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         print(f"docking: {cfg.population} simulations x 2 lateral learners, policy "
               f"{cfg.policy.name}, {cfg.env.duration:g} s at controller dt "
               f"{cfg.env.controller_dt:g} s", flush=True)
+        if OmegaConf.select(cfg, "trainer.compile") is True:
+            print("trainer.compile=true: the docking runs eager (its simulator is not compiled)",
+                  flush=True)
         if info.get("pd_fit_error") is not None:
             print(f"PD-shaped start: largest command error on the fit grid "
                   f"{info['pd_fit_error']:.2e} u_max", flush=True)

@@ -72,9 +72,10 @@ class SOMMonitor:
         self._start = 0                       # first trajectory step of the current trials
         self.history: list[dict] = []
 
-    def trajectory_needed_from(self, trainer) -> int:
-        """The first trajectory step of the next fit."""
-        return self._start
+    def trajectory_needed_from(self, trainer) -> int | None:
+        """The first trajectory step of the next fit (``None``: the watched learner is frozen
+        and fits no more, trim nothing for it)."""
+        return None if bool(trainer.frozen[self.learner]) else self._start
 
     def state_dict(self) -> dict:
         return {"start": self._start, "history": list(self.history)}

@@ -87,13 +87,14 @@ class SOMPlacement:
         self._chunks: list[list[torch.Tensor]] = []
         self.history: list[dict] = []
 
-    def trajectory_needed_from(self, trainer) -> int:
-        """The first trajectory step a learner that still places has not read."""
+    def trajectory_needed_from(self, trainer) -> int | None:
+        """The first trajectory step a learner that still places (not finished, not frozen) has
+        not read; ``None`` (trim nothing) once none does, so the last trials stay readable."""
         if self._start is None:
             return 0
         running = [s for i, s in enumerate(self._start) if int(trainer.completed[i]) <
-                   trainer.trials]
-        return min(running, default=len(trainer.trajectory))
+                   trainer.trials and not bool(trainer.frozen[i])]
+        return min(running, default=None)
 
     def state_dict(self) -> dict:
         """Read positions, the states kept since each learner's last placement, the records."""
@@ -112,7 +113,9 @@ class SOMPlacement:
             self._start = [0] * trainer.P
             self._chunks = [[] for _ in range(trainer.P)]
         for i in ended.nonzero().flatten().tolist():
-            steps = trainer.trajectory[self._start[i]:now]
+            # a learner that sat finished while the others ran (a resumed run with more trials)
+            # reads from what is kept
+            steps = trainer.trajectory[max(self._start[i], trainer.trajectory.base):now]
             self._start[i] = now
             if steps:
                 self._chunks[i].append(torch.stack([x[i] for x, _ in steps]))

@@ -463,10 +463,11 @@ class CTTrainer:
 
     def _trim_trajectory(self) -> None:
         """Forget the recorded steps no hook needs any more (hooks that read the trajectory
-        say from where with ``trajectory_needed_from``; with none, nothing is forgotten)."""
+        say from where with ``trajectory_needed_from``, or ``None`` for nothing; with no such
+        hook, nothing is forgotten)."""
         needs = [h.trajectory_needed_from(self) for h in self._hooks()
                  if hasattr(h, "trajectory_needed_from")]
-        if self.record_trajectory and needs:
+        if self.record_trajectory and needs and None not in needs:
             self.trajectory.trim(min(needs))
 
     def _report(self) -> None:

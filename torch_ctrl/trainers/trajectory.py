@@ -40,7 +40,7 @@ class Trajectory:
         if index.step not in (None, 1):
             raise TypeError("a Trajectory is read by unit-step slices of global step numbers")
         start = self.base if index.start is None else (
-            max(n + index.start, self.base) if index.start < 0 else index.start)
+            max(n + index.start, 0) if index.start < 0 else index.start)
         stop = n if index.stop is None else (n + index.stop if index.stop < 0 else index.stop)
         if start < self.base:
             raise IndexError(f"trajectory step {start} was trimmed (kept from {self.base})")
