@@ -1,4 +1,5 @@
-"""Shared helpers of the pendulum benchmarks: compose a config, train a population, summarise."""
+"""Shared helpers of the benchmarks: compose a config, train a pendulum population, summarise;
+the docking benchmarks' common options."""
 
 from __future__ import annotations
 
@@ -57,3 +58,11 @@ def fmt(v: float | None, digits: int = 2) -> str:
 
 def setup(threads: int = 1) -> None:
     torch.set_num_threads(threads)
+
+
+def add_docking_run_args(parser) -> None:
+    """The options every docking benchmark shares: seeds, run length, rates."""
+    parser.add_argument("--population", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=10000.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--controller-dt", type=float, default=1.0)

@@ -38,6 +38,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import add_docking_run_args  # noqa: E402
 from docking_table import run_row  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,10 +111,7 @@ def fmt_ratio(v: float) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--population", type=int, default=8)
-    parser.add_argument("--duration", type=float, default=10000.0)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--controller-dt", type=float, default=1.0)
+    add_docking_run_args(parser)
     parser.add_argument("--bandwidths", nargs="*", type=float,
                         default=[0.1, 0.14, 0.2, 0.28, 0.4])
     parser.add_argument("--weights", nargs="*", type=float,

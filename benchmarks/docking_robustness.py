@@ -29,6 +29,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import add_docking_run_args  # noqa: E402
 from docking_table import run_row  # noqa: E402
 
 CT = ("experiment=docking_ctrl",)
@@ -82,10 +83,7 @@ def holds_where_linear_fails(results: dict) -> int:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--population", type=int, default=8)
-    parser.add_argument("--duration", type=float, default=10000.0)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--controller-dt", type=float, default=1.0)
+    add_docking_run_args(parser)
     parser.add_argument("--rows", nargs="*", default=list(ROWS), choices=list(ROWS))
     parser.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     parser.add_argument("--extra", nargs="*", default=[], help="overrides for every row")

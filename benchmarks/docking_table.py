@@ -24,7 +24,9 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import add_docking_run_args  # noqa: E402
 from tests.conftest import make_cfg  # noqa: E402
 from train import train  # noqa: E402
 
@@ -68,10 +70,7 @@ def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--population", type=int, default=8)
-    parser.add_argument("--duration", type=float, default=10000.0)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--controller-dt", type=float, default=1.0)
+    add_docking_run_args(parser)
     parser.add_argument("--rows", nargs="*", default=list(SHORT), choices=list(SHORT))
     parser.add_argument("--extra", nargs="*", default=[], help="overrides for every row")
     args = parser.parse_args()
