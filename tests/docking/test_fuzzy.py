@@ -55,7 +55,6 @@ def test_learning_reward_is_the_running_reward_times_the_controller_step():
     seen = {}
     policy.controller.learn = lambda r, done, x: seen.update(r=r, done=done)
     reward = torch.tensor([-0.5, -0.2, -25.0, -50.0], dtype=torch.float64)
-    no = torch.zeros(4, dtype=torch.bool)
     restarted = torch.tensor([False, False, True, True])
     terminated = torch.tensor([False, False, True, False])
     policy.observe(Transition(reward, restarted, terminated, restarted, {}),
@@ -63,4 +62,4 @@ def test_learning_reward_is_the_running_reward_times_the_controller_step():
     penalty = policy.env.sim.penalty
     torch.testing.assert_close(seen["r"], torch.tensor([[-0.01, -0.004], [penalty, penalty]],
                                                        dtype=torch.float64))
-    assert seen["done"].tolist() == [False, True] and not no.any()
+    assert seen["done"].tolist() == [False, True]

@@ -24,6 +24,7 @@ from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.shaping import fit_command
 from torch_ctrl.experiments import _ct_build as ct_build
+from torch_ctrl.experiments import _docking_config as docking_config
 from torch_ctrl.experiments._docking_config import from_config
 from torch_ctrl.fuzzy.fql import FuzzyQController
 from torch_ctrl.fuzzy.partition import TriangularGrid
@@ -195,9 +196,8 @@ def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials
     noise = None
     ex = cfg.policy.exploration
     if ex.enabled:
-        per_axis = lambda v: torch.tensor([float(a) for a in v] if not isinstance(  # noqa: E731
-            v, (int, float)) else [float(v)] * 2, dtype=dtype, device=device).repeat(
-                cfg.population)
+        per_axis = lambda v: torch.tensor(  # noqa: E731
+            docking_config.per_axis(v), dtype=dtype, device=device).repeat(cfg.population)
         noise = FilteredNoise(n, 1, p.controller_dt, ex.tau_n, ex.sigma_0, per_axis(ex.v0),
                               per_axis(ex.v1), round(NOISE_BLOCK_S / p.controller_dt), gens,
                               dtype, device, discretisation=ex.discretisation)

@@ -3,7 +3,7 @@ from it (the experiment layer; ``systems/docking`` knows nothing of config)."""
 
 from __future__ import annotations
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from torch_ctrl.config import (is_finite_number, require, require_bool, require_choice,
                                require_nonnegative, require_number, require_positive,
@@ -11,6 +11,16 @@ from torch_ctrl.config import (is_finite_number, require, require_bool, require_
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.systems.docking.params import LOOPS, DockingParams, Loop, Mismatch
 from torch_ctrl.systems.docking.rewards import REWARDS
+
+
+def per_axis(v) -> list[float] | None:
+    """A number or a list of 2 finite numbers (y, z axis) as a list of 2 floats; ``None`` if
+    it is neither."""
+    values = [v, v] if is_finite_number(v) else (
+        list(v) if isinstance(v, (list, tuple)) or OmegaConf.is_list(v) else None)
+    if values is None or len(values) != 2 or not all(is_finite_number(x) for x in values):
+        return None
+    return [float(x) for x in values]
 
 
 def _multiple(value: float, step: float) -> bool:

@@ -104,16 +104,6 @@ def _validate_neurofuzzy(cfg: DictConfig) -> None:
     require_positive(cfg, "policy.explore_until")
 
 
-def _per_axis(v) -> list[float] | None:
-    """A number or a list of 2 finite numbers (y, z), as a list; ``None`` if neither."""
-    values = [v, v] if is_finite_number(v) else (list(v) if isinstance(v, list) or
-                                                        OmegaConf.is_list(v) else None)
-    if values is None or len(values) != 2 or not all(
-            is_finite_number(x) and math.isfinite(x) for x in values):
-        return None
-    return [float(x) for x in values]
-
-
 def _validate_ct(cfg: DictConfig) -> None:
     """Checks of the continuous-time learner on the docking (``policy=value_gradient``)."""
     if cfg.get("controller") is None:
@@ -128,13 +118,13 @@ def _validate_ct(cfg: DictConfig) -> None:
     _ct_build.validate_approximator(cfg, "approximator", in_dim=n)
     _ct_build.validate_model(cfg, state_dim=n, action_dim=1)
     ex = "policy.exploration"
-    v0 = require(cfg, f"{ex}.v0", lambda v: _per_axis(v) is not None,
+    v0 = require(cfg, f"{ex}.v0", lambda v: docking_config.per_axis(v) is not None,
                  "a number or a list of 2 numbers (y, z axis)")
-    v1 = require(cfg, f"{ex}.v1", lambda v: _per_axis(v) is not None and all(
-        b > a for a, b in zip(_per_axis(v0), _per_axis(v))),
+    v1 = require(cfg, f"{ex}.v1", lambda v: docking_config.per_axis(v) is not None and all(
+        b > a for a, b in zip(docking_config.per_axis(v0), docking_config.per_axis(v))),
         f"a number or a list of 2 numbers, each > {ex}.v0={v0}")
     scalar = OmegaConf.merge(cfg, {"policy": {"exploration": {
-        "v0": min(_per_axis(v0)), "v1": max(_per_axis(v1)) + 1.0}}})
+        "v0": min(docking_config.per_axis(v0)), "v1": max(docking_config.per_axis(v1)) + 1.0}}})
     _ct_build.validate_learner(scalar)
     dt, kappa = float(cfg.env.controller_dt), float(cfg.learner.kappa)
     if cfg.learner.integrator == "euler" and dt >= kappa:

@@ -257,7 +257,7 @@ class CTTrainer:
         active = self.active
         n = self.noise.advance(active) if self.noise is not None else None
         u = self.compiled.learn_and_act(x, active, n)
-        if self.fallback is not None and bool(self.frozen.any()):
+        if self.fallback is not None and bool(self._frozen_cpu.any()):   # host copy: no sync
             u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
         if self.record_trajectory:
             self.trajectory.append((x, u))
