@@ -7,7 +7,8 @@
 Every row runs ``train.py``'s docking task through the one trainer, float64, seeds
 ``seed..seed+P-1`` (the same disturbance phases and sensor noise in every row). Rates: uniform
 ``--controller-dt`` (default 1 s: controller, sensor and plant together; the CT-RL rows then use
-``learner.integrator=exact``, as Euler is unstable at ``dt >= kappa``). Prints a markdown table
+``learner.integrator=exact`` unless the row names its integrator: Euler is unstable at ``dt >=
+kappa``). Prints a markdown table
 (mean over seeds, ± the standard deviation where it helps) and, last, the ratio of the PD-shaped
 CT-RL's RMS ``e_p2p`` to PD's: ``ctrl_pd_vs_pd_rms_ratio: value``.
 """
@@ -31,6 +32,11 @@ from tests.conftest import make_cfg  # noqa: E402
 from train import train  # noqa: E402
 
 CT = ("experiment=docking_ctrl",)
+SLOW = ("policy.c=1.35", "learner.tau_v=30", "learner.eta_v=0.1")   # the bound-holding setting
+FIT_DECAY = ("policy.exploration.schedule=time_decay",)                 # sigma to 0 at the end
+MLP4 = ("init.grid_points=5", "init.iterations=100")             # a 4-D MLP's PD start
+DECAY = ("policy.exploration.schedule=time_decay",)                 # sigma to 0 at the end
+MLP4 = ("controller.input=4", "approximator=mlp", "approximator.hidden=[32,32]", *FIT_MLP4)
 ROWS = {
     "PD": ("experiment=docking_pd",),
     "LQG": ("experiment=docking_lqg",),
@@ -40,14 +46,32 @@ ROWS = {
     "CT-RL PD init": CT,
     "CT-RL PD init, reward 7.4": CT + ("env.reward=linear",),
     "CT-RL PD init, reward 7.6": CT + ("env.reward=sqrt",),
-    "CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1": CT + ("policy.c=1.35", "learner.tau_v=30",
-                                                        "learner.eta_v=0.1"),
+    "CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1": CT + SLOW,
+    "CT-RL per-axis, NRBF 9x9 (slow setting)": CT + SLOW + ("approximator.counts=[9,9]",),
+    "CT-RL MIMO, NRBF 9^4 (slow setting)": ("experiment=docking_mimo",),
+    "CT-RL per-axis 4-D input, MLP 32x32 (slow setting)": CT + SLOW + MLP4,
+    "CT-RL MIMO, MLP 32x32 (slow setting)": ("experiment=docking_mimo", "approximator=mlp",
+                                             "approximator.hidden=[32,32]", *FIT_MLP4),
+    "CT-RL slow setting, kappa 2, exact": CT + SLOW + ("learner.kappa=2",
+                                                       "learner.integrator=exact"),
+    "CT-RL slow setting, kappa 2, Euler": CT + SLOW + ("learner.kappa=2",
+                                                       "learner.integrator=euler"),
+    "CT-RL slow setting, exploration decaying over the run": CT + SLOW + DECAY,
+    "CT-RL PD init, exploration decaying over the run": CT + DECAY,
 }
 SHORT = {"PD": "PD", "LQG": "LQG", "NF": "neuro-fuzzy", "CT-RL-random":
          "CT-RL random init (thesis 7.2)", "CT-RL-zero": "CT-RL zero init",
          "CT-RL-PD": "CT-RL PD init", "CT-RL-PD-7.4": "CT-RL PD init, reward 7.4",
          "CT-RL-PD-7.6": "CT-RL PD init, reward 7.6",
-         "CT-RL-PD-slow": "CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1"}
+         "CT-RL-PD-slow": "CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1",
+         "CT-RL-9x9": "CT-RL per-axis, NRBF 9x9 (slow setting)",
+         "CT-RL-MIMO": "CT-RL MIMO, NRBF 9^4 (slow setting)",
+         "CT-RL-MLP4": "CT-RL per-axis 4-D input, MLP 32x32 (slow setting)",
+         "CT-RL-MIMO-MLP": "CT-RL MIMO, MLP 32x32 (slow setting)",
+         "CT-RL-k2-exact": "CT-RL slow setting, kappa 2, exact",
+         "CT-RL-k2-euler": "CT-RL slow setting, kappa 2, Euler",
+         "CT-RL-slow-decay": "CT-RL slow setting, exploration decaying over the run",
+         "CT-RL-PD-decay": "CT-RL PD init, exploration decaying over the run"}
 
 
 def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:
@@ -56,7 +80,8 @@ def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:
               f"env.duration={args.duration}", f"env.controller_dt={args.controller_dt}",
               "logger.tensorboard=false", "logger.figures=false", "logger.progress_every=0",
               "logger.checkpoint_every=0", *args.extra]
-    if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1:
+    if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1 and not any(
+            o.startswith("learner.integrator=") for o in (*overrides, *args.extra)):
         common.append("learner.integrator=exact")
     if "experiment=docking_neurofuzzy" in overrides:
         common.append(f"policy.explore_until={max(args.duration - 400.0, 1.0)}")

@@ -5,4 +5,5 @@ bandwidth: ${env.loops.lateral.bandwidth}   # the PD design the controller start
 damping: ${env.loops.lateral.damping}       # ... and zeta
 grid_points: 21       # fit grid per dimension over [-1, 1] (bounds)
 value_weight: 1.0e-4  # lam of the fit: keeps V near zero where the command does not fix it
+iterations: 30        # Levenberg-Marquardt steps at most (an NRBF converges in a few; an MLP over a 4-D state wants ~100)
 fit_seed: 0           # the MLP's hidden layers start from this seed for every learner (a seed-free start)

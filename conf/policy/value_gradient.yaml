@@ -11,4 +11,5 @@ exploration:
   # euler: thesis (stationary std 0.14 at dt 0.02); unit: unit-variance OU. Default: what the
   # model's config asks for (model.exploration.discretisation: learned models need excitation)
   discretisation: ${oc.select:model.exploration.discretisation,euler}
-  schedule: value     # value: eq. 3.38; linear_decay: also times 1 - k/(trials-1), zero in the last trial (sec. 7.3)
+  schedule: value     # value: eq. 3.38; linear_decay: also times 1 - k/(trials-1), zero in the last trial (sec. 7.3); time_decay: also times 1 - t/decay_time
+  decay_time: null    # time_decay: seconds of run time over which sigma falls to zero (null: the docking's env.duration; required for the pendulum)

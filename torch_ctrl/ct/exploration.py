@@ -11,8 +11,11 @@ normal draw ``N`` per learner step:
   level of 1 whatever ``dt``, so that ``sigma_0`` is the noise amplitude itself.
 
 The amplitude is scaled by the value (eq. 3.38): ``sigma = sigma_0 clip((V_1 - V) / (V_1 - V_0),
-0, 1)``, full exploration in poor states and none in good ones. ``schedule="linear_decay"`` (section 7.3) multiplies ``sigma`` by
-``1 - k / (trials - 1)`` in trial ``k`` (0-based), reaching zero at the last trial.
+0, 1)``, full exploration in poor states and none in good ones. ``schedule="linear_decay"``
+(section 7.3) multiplies ``sigma`` by ``1 - k / (trials - 1)`` in trial ``k`` (0-based),
+reaching zero at the last trial; ``schedule="time_decay"``, its form for a time-based run such as
+the docking (whose trials do not end on a schedule), by ``max(0, 1 - t / decay_time)`` at the
+run's time ``t`` (steps taken times ``dt``).
 
 Each learner's normal draws come from its own generator, pre-drawn one block of
 ``steps_per_trial`` at a time (a new block at each trial start, and when a long trial, such as a
@@ -27,6 +30,8 @@ from collections.abc import Sequence
 
 import torch
 
+SCHEDULES = ("value", "linear_decay", "time_decay")
+
 
 class FilteredNoise:
     """Per-learner filtered noise ``n(t)`` of dimension ``action_dim`` with value-scaled
@@ -36,13 +41,16 @@ class FilteredNoise:
                  sigma_0: float, v0: float, v1: float, steps_per_trial: int,
                  generators: Sequence[torch.Generator], dtype: torch.dtype,
                  device: torch.device | str = "cpu", schedule: str = "value",
-                 trials: int = 1, discretisation: str = "euler") -> None:
+                 trials: int = 1, discretisation: str = "euler",
+                 decay_time: float | None = None) -> None:
         if discretisation not in ("euler", "unit"):
             raise ValueError(f"discretisation must be 'euler' or 'unit', got {discretisation!r}")
-        if schedule not in ("value", "linear_decay"):
-            raise ValueError(f"schedule must be 'value' or 'linear_decay', got {schedule!r}")
+        if schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
+        if schedule == "time_decay" and not (decay_time is not None and decay_time > 0):
+            raise ValueError(f"schedule='time_decay' needs a decay_time > 0, got {decay_time}")
         self.dt, self.tau_n, self.sigma_0, self.v0, self.v1 = dt, tau_n, sigma_0, v0, v1
-        self.schedule, self.trials = schedule, trials
+        self.schedule, self.trials, self.decay_time = schedule, trials, decay_time
         if discretisation == "euler":
             self.keep, self.gain = 1 - dt / tau_n, dt / tau_n
         else:
@@ -54,6 +62,7 @@ class FilteredNoise:
         self.draws = torch.zeros(population, steps_per_trial, action_dim, dtype=dtype,
                                  device=device)
         self.cursor = torch.zeros(population, dtype=torch.long, device=device)
+        self.steps = torch.zeros((), dtype=torch.long, device=device)   # filter steps taken
         self._left = steps_per_trial     # steps before some learner's block may run out (host)
         self.reset(torch.ones(population, dtype=torch.bool, device=device))
 
@@ -69,10 +78,12 @@ class FilteredNoise:
         self.n[mask] = 0
 
     def sigma(self, value: torch.Tensor, trial: torch.Tensor) -> torch.Tensor:
-        """Exploration amplitude (eq. 3.38), times the trial schedule: ``(P,)``."""
+        """Exploration amplitude (eq. 3.38), times the schedule: ``(P,)``."""
         s = self.sigma_0 * ((self.v1 - value) / (self.v1 - self.v0)).clamp(0, 1)
         if self.schedule == "linear_decay":
             s = s * (1 - trial.to(s.dtype) / max(self.trials - 1, 1)).clamp(min=0)
+        elif self.schedule == "time_decay":
+            s = s * (1 - self.steps.to(s.dtype) * (self.dt / self.decay_time)).clamp(min=0)
         return s
 
     def advance(self, active: torch.Tensor | None = None) -> torch.Tensor:
@@ -82,6 +93,7 @@ class FilteredNoise:
             self._draw(self.cursor >= self.steps_per_trial)
             self._left = self.steps_per_trial - int(self.cursor.max())
         self._left -= 1
+        self.steps = self.steps + 1
         idx = self.cursor.clamp(max=self.steps_per_trial - 1)
         big_n = self.draws[torch.arange(len(idx), device=idx.device), idx]
         new = self.keep * self.n + self.gain * big_n
@@ -94,9 +106,10 @@ class FilteredNoise:
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {"n": self.n.clone(), "draws": self.draws.clone(), "cursor": self.cursor.clone(),
-                "left": self._left}
+                "left": self._left, "steps": self.steps.clone()}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         self.n, self.draws = state["n"].clone(), state["draws"].clone()
         self.cursor = state["cursor"].clone()
         self._left = state.get("left", self.steps_per_trial - int(self.cursor.max()))
+        self.steps = state.get("steps", torch.zeros((), dtype=torch.long)).to(self.n.device)

@@ -23,6 +23,8 @@ dynamics are linear).
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch.func import functional_call, grad, jacrev
 
@@ -67,6 +69,7 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
     def residual(w: torch.Tensor) -> torch.Tensor:
         return torch.cat([(command(w) - target).flatten(), scale * values(w, states)])
 
+    linear = bool(getattr(value, "linear_in_features", False))
     r = residual(flat)
     loss = float(r @ r)
     mu, fresh = 1e-9, False
@@ -85,9 +88,14 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
         if new < loss:                 # accept; the same Jacobian again while it serves (exact
             drop = loss - new          # for an NRBF, whose residual is linear in its weights)
             flat, r, loss, mu = trial, r_trial, new, max(mu / 10, 1e-12)
-            if drop < 1e-10 * max(loss, 1e-30) + 1e-24:
+            if drop < 1e-10 * max(loss, 1e-30) + 1e-24 and (fresh or linear):
                 break
-            fresh = False
+            if linear:
+                fresh = False
+            else:                      # a nonlinear residual (an MLP) takes a new Jacobian at
+                jac, fresh = jacrev(residual)(flat), True   # every accepted step: a stale one
+                                                            # may stall (an MLP's first one has
+                                                            # no hidden-layer columns)
         elif not fresh:                # a stale Jacobian: take a new one
             jac, fresh = jacrev(residual)(flat), True
         else:                          # a fresh one that does not descend: damp more
@@ -99,3 +107,27 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
                              unflatten(flat).values()):
             p.copy_(t)
     return float((command(flat) - target).abs().max())
+
+
+def sum_of_blocks(block_weight: torch.Tensor, block_counts: tuple[int, ...],
+                  blocks: int) -> torch.Tensor:
+    """Grid-NRBF weights ``(prod(block_counts)^blocks, out)`` of ``V(x) = sum_b V_1(x_b)``, the
+    sum of one block value ``V_1`` (weights ``block_weight``, ``(prod(block_counts), out)``)
+    over ``blocks`` copies of its input (``x = (x_1, ..., x_blocks)``).
+
+    Exact: on a product grid the normalised features factorise over the blocks (5.9), and each
+    block's features sum to 1, so ``sum_k w_k Phi~_k(x)`` with ``w_(k_1..k_b) = sum_b
+    w1_(k_b)`` is ``sum_b V_1(x_b)``. This gives a joint (MIMO) value the per-block PD-shaped
+    start of ``fit_command`` without fitting over the joint grid.
+    """
+    k = block_weight.shape[0]
+    if k != math.prod(block_counts):
+        raise ValueError(f"block_weight has {k} rows, block_counts {block_counts} make "
+                         f"{math.prod(block_counts)}")
+    joint = torch.zeros((1,) * blocks + block_weight.shape[1:], dtype=block_weight.dtype,
+                        device=block_weight.device)
+    for b in range(blocks):
+        shape = [1] * blocks + [block_weight.shape[1]]
+        shape[b] = k
+        joint = joint + block_weight.reshape(shape)
+    return joint.reshape(k ** blocks, block_weight.shape[1])

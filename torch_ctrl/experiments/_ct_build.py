@@ -16,7 +16,7 @@ from torch_ctrl.approximators import Approximator
 from torch_ctrl.config import (domain, in_range, require, require_bool, require_choice,
                                require_nonnegative, require_number, require_number_or_list,
                                require_positive, require_positive_list, select)
-from torch_ctrl.ct.exploration import FilteredNoise
+from torch_ctrl.ct.exploration import SCHEDULES, FilteredNoise
 from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
 from torch_ctrl.ct.policy import ValueGradientPolicy
@@ -101,7 +101,9 @@ def validate_learner(cfg: DictConfig) -> None:
     require_nonnegative(cfg, f"{ex}.sigma_0")
     v0 = require_number(cfg, f"{ex}.v0")
     require(cfg, f"{ex}.v1", lambda v: in_range(v, gt=v0), f"a finite number > {ex}.v0={v0}")
-    require_choice(cfg, f"{ex}.schedule", ("value", "linear_decay"))
+    if require_choice(cfg, f"{ex}.schedule", SCHEDULES) == "time_decay" and (
+            select(cfg, f"{ex}.decay_time") is not None or select(cfg, "env.duration") is None):
+        require_positive(cfg, f"{ex}.decay_time")
     require_choice(cfg, f"{ex}.discretisation", DISCRETISATIONS)
 
 
@@ -159,4 +161,5 @@ def build_noise(cfg: DictConfig, population: int, action_dim: int, dt: float,
         return None
     return FilteredNoise(population, action_dim, dt, ex.tau_n, ex.sigma_0, ex.v0, ex.v1,
                          steps_per_trial, gens, dtype, device, schedule=ex.schedule,
-                         trials=cfg.trials, discretisation=ex.discretisation)
+                         trials=cfg.trials, discretisation=ex.discretisation,
+                         decay_time=ex.get("decay_time"))

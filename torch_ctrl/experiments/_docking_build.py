@@ -22,7 +22,7 @@ from torch_ctrl.classic.pd import PD, NormalisedPD, pd_gains
 from torch_ctrl.config import torch_dtype
 from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.ct.policy import ValueGradientPolicy
-from torch_ctrl.ct.shaping import fit_command
+from torch_ctrl.ct.shaping import fit_command, sum_of_blocks
 from torch_ctrl.experiments import _ct_build as ct_build
 from torch_ctrl.experiments import _docking_config as docking_config
 from torch_ctrl.experiments._docking_config import from_config
@@ -30,6 +30,7 @@ from torch_ctrl.fuzzy.fql import FuzzyQController
 from torch_ctrl.fuzzy.partition import TriangularGrid
 from torch_ctrl.fuzzy.policy import FuzzyLateralPolicy
 from torch_ctrl.systems.docking.lateral import LateralErrorModel, LateralTrials
+from torch_ctrl.systems.docking.mimo import JointAxes, MimoErrorModel, MimoTrials
 from torch_ctrl.systems.docking.params import DockingParams, Loop
 from torch_ctrl.systems.docking.simulator import DockingSim
 
@@ -63,9 +64,13 @@ def controller_seed(seed: int, *stream: int) -> int:
     return int(np.random.SeedSequence([seed, 1, *stream]).generate_state(1, np.uint64)[0] >> 1)
 
 
-def learner_generators(seed: int, population: int) -> list[torch.Generator]:
-    """Generator of learner ``2 i + a`` (axis ``a`` of simulation ``i``), from ``seed + i``
-    only (DESIGN 2.1)."""
+def learner_generators(seed: int, population: int, mimo: bool = False
+                       ) -> list[torch.Generator]:
+    """Generator of learner ``2 i + a`` (axis ``a`` of simulation ``i``), or with ``mimo`` of
+    learner ``i`` (both axes of simulation ``i``), from ``seed + i`` only (DESIGN 2.1)."""
+    if mimo:
+        return [torch.Generator().manual_seed(controller_seed(seed + i, 3))
+                for i in range(population)]
     return [torch.Generator().manual_seed(controller_seed(seed + i, 2, a))
             for i in range(population) for a in range(2)]
 
@@ -114,7 +119,10 @@ def value_grid(input_dim: int, points: int, dtype: torch.dtype) -> torch.Tensor:
 _PD_STARTS: dict[str, tuple[list[torch.Tensor], float]] = {}   # fits of this process, by inputs
 
 
-def pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
+ErrorModel = LateralErrorModel | MimoErrorModel
+
+
+def pd_start(cfg: DictConfig, p: DockingParams, system: ErrorModel,
              value: Approximator) -> float:
     """``init=pd``: fit one learner's value so that the greedy command is the lateral PD law
     (``ct.shaping``), from a start that does not depend on the seed, and give every learner
@@ -124,7 +132,7 @@ def pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
     ini = cfg.init
     key = repr((OmegaConf.to_container(cfg.approximator, resolve=True),
                 OmegaConf.to_container(ini, resolve=True), float(cfg.policy.c),
-                system.state_low, system.state_high, p))
+                system.state_low, system.state_high, system.action_dim, p))
     if key not in _PD_STARTS:
         _PD_STARTS[key] = _fit_pd_start(cfg, p, system)
     fitted, err = _PD_STARTS[key]
@@ -134,35 +142,63 @@ def pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
     return err
 
 
-def _fit_pd_start(cfg: DictConfig, p: DockingParams, system: LateralErrorModel
+def _fit_pd_start(cfg: DictConfig, p: DockingParams, system: ErrorModel
                   ) -> tuple[list[torch.Tensor], float]:
+    """The PD-shaped weights of one learner and the fit's largest command error. A MIMO grid
+    NRBF whose two blocks are alike is the sum of one block's fit (``shaping.sum_of_blocks``,
+    exact); any other value is fitted over its whole state."""
+    block = nrbf_block(cfg.approximator, system.axis.state_dim) \
+        if isinstance(system, MimoErrorModel) else None
+    if block is not None:
+        weights, err = _fit_pd_start(OmegaConf.merge(cfg, {"approximator": block}), p,
+                                     system.axis)
+        counts = tuple(int(c) for c in block["counts"])
+        return [sum_of_blocks(weights[0][0], counts, 2)[None]], err
     ini, dtype = cfg.init, torch.float64
     one = ct_build.build_approximator(cfg.approximator, 1, system.state_low, system.state_high,
-                                   system.periodic, 1,
-                                   [torch.Generator().manual_seed(int(ini.fit_seed))], dtype,
-                                   torch.device("cpu"))
+                                      system.periodic, 1,
+                                      [torch.Generator().manual_seed(int(ini.fit_seed))], dtype,
+                                      torch.device("cpu"))
     for t in output_parameters(one):
         with torch.no_grad():
             t.zero_()
     law = lateral_pd(p, ini.bandwidth, ini.damping, 1, dtype, torch.device("cpu"))
     states = value_grid(system.state_dim, int(ini.grid_points), dtype)
-    z_target = law.k_e[0] * states[:, :1] + law.k_r[0] * states[:, 1:2]
+    block = system.state_dim // system.action_dim        # each action's block of the state
+    z_target = torch.cat([law.k_e[0] * states[:, b:b + 1] + law.k_r[0] * states[:, b + 1:b + 2]
+                          for b in range(0, system.state_dim, block)], 1)
     gain = _design_gain(system, dtype)
     err = fit_command(one, gain, cfg.policy.c, states, z_target,
-                      value_weight=float(ini.value_weight))
+                      value_weight=float(ini.value_weight), iterations=int(ini.iterations))
     return [t.detach().clone() for t in one.parameters()], err
 
 
-def _design_gain(system: LateralErrorModel, dtype: torch.dtype) -> torch.Tensor:
-    """``df/du`` (n, 1) of the design model (learner 0's axis; both axes have the same gain)."""
-    x = torch.zeros(2 * system.sim.population, system.state_dim, dtype=system.sim.dtype,
-                    device=system.sim.device)
-    u = torch.zeros(x.shape[0], 1, dtype=x.dtype, device=x.device, requires_grad=True)
-    rows = [torch.autograd.grad(system.f(x, u)[0, k], u)[0][0] for k in range(system.state_dim)]
-    return torch.stack(rows).to(dtype).cpu()
+def nrbf_block(node: DictConfig, n: int) -> dict | None:
+    """The approximator config of one axis block (``n`` inputs) of a MIMO grid NRBF whose two
+    blocks have the same counts and widths (its PD start is fitted on the block alone);
+    ``None`` for anything else."""
+    if not node._target_.endswith(".NRBF"):
+        return None
+    counts = [int(c) for c in node.counts]
+    width = node.width
+    widths = [float(w) for w in width] if OmegaConf.is_list(width) else [float(width)] * 2 * n
+    if counts[:n] != counts[n:] or widths[:n] != widths[n:]:
+        return None
+    return {"counts": counts[:n], "width": widths[:n]}
 
 
-def apply_init(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
+def _design_gain(system: ErrorModel, dtype: torch.dtype) -> torch.Tensor:
+    """``df/du`` (n, m) of the design model at the origin (learner 0's; every learner's gain is
+    the same: the lateral error dynamics are linear and the axes alike)."""
+    axis = system.axis if isinstance(system, MimoErrorModel) else system
+    rows = 2 * axis.sim.population // (system.state_dim // axis.state_dim)
+    x = torch.zeros(rows, system.state_dim, dtype=axis.sim.dtype, device=axis.sim.device)
+    u = torch.zeros(rows, system.action_dim, dtype=x.dtype, device=x.device, requires_grad=True)
+    gain = [torch.autograd.grad(system.f(x, u)[0, k], u)[0][0] for k in range(system.state_dim)]
+    return torch.stack(gain).to(dtype).cpu()
+
+
+def apply_init(cfg: DictConfig, p: DockingParams, system: ErrorModel,
                value: Approximator, gens: list[torch.Generator]) -> float | None:
     """The value's start: ``zero`` (output layer at zero), ``random`` (output layer uniform in
     ``[-init.scale, init.scale]``, thesis 7.2) or ``pd`` (section 7.3); returns the PD fit's
@@ -180,31 +216,50 @@ def apply_init(cfg: DictConfig, p: DockingParams, system: LateralErrorModel,
 
 def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials
              ) -> tuple[object, ValueGradientPolicy, FilteredNoise | None, dict]:
-    """Value learner, value-gradient policy and exploration of ``policy=value_gradient``."""
-    sim, n = env.sim, 2 * cfg.population
+    """Value learner, value-gradient policy and exploration of ``policy=value_gradient``:
+    per axis (``LateralTrials``, learner ``2 i + a``) or MIMO (``MimoTrials``, learner ``i``)."""
+    sim, n = env.sim, env.P
     dtype, device = sim.dtype, sim.device
+    mimo = isinstance(env, MimoTrials)
+    system = MimoErrorModel(sim, env.input_dim) if mimo else LateralErrorModel(sim, env.input_dim)
     rng = float(cfg.controller.value_range)
-    system = LateralErrorModel(sim, env.input_dim)
-    system.state_low, system.state_high = [-rng] * env.input_dim, [rng] * env.input_dim
-    gens = learner_generators(cfg.seed, cfg.population)
+    for s in (system, system.axis) if mimo else (system,):
+        s.state_low, s.state_high = [-rng] * s.state_dim, [rng] * s.state_dim
+    gens = learner_generators(cfg.seed, cfg.population, mimo)
     model = ct_build.build_model(cfg, system, n, gens, dtype, device)
     value = ct_build.build_approximator(cfg.approximator, n, system.state_low, system.state_high,
-                                     system.periodic, 1, gens, dtype, device)
+                                        system.periodic, 1, gens, dtype, device)
     fit_error = apply_init(cfg, p, system, value, gens)
     learner = ct_build.build_value_learner(cfg, value, p.controller_dt)
     policy = ValueGradientPolicy(model, u_max=1.0, c=cfg.policy.c, squash=cfg.policy.squash)
-    noise = None
-    ex = cfg.policy.exploration
-    if ex.enabled:
-        per_axis = lambda v: torch.tensor(  # noqa: E731
-            docking_config.per_axis(v), dtype=dtype, device=device).repeat(cfg.population)
-        noise = FilteredNoise(n, 1, p.controller_dt, ex.tau_n, ex.sigma_0, per_axis(ex.v0),
-                              per_axis(ex.v1), round(NOISE_BLOCK_S / p.controller_dt), gens,
-                              dtype, device, discretisation=ex.discretisation)
+    noise = _build_noise(cfg, p, n, system.action_dim, gens, dtype, device)
     design = p.loops["lateral"]
+    fallback = lateral_pd(p, design.bandwidth, design.damping, 2 * cfg.population, dtype, device)
     info = {"pd_fit_error": fit_error, "generators": gens,   # frozen learners fly the PD law
-            "fallback": lateral_pd(p, design.bandwidth, design.damping, n, dtype, device)}
+            "fallback": JointAxes(fallback, env.input_dim) if mimo else fallback}
     return learner, policy, noise, info
+
+
+def _build_noise(cfg: DictConfig, p: DockingParams, learners: int, action_dim: int,
+                 gens: list[torch.Generator], dtype: torch.dtype, device: torch.device
+                 ) -> FilteredNoise | None:
+    """Exploration (eq. 3.37-3.38) with per-axis value thresholds ``v0``, ``v1``: a MIMO
+    learner, whose value is that of both axes, is given their sums."""
+    ex = cfg.policy.exploration
+    if not ex.enabled:
+        return None
+    per_sim = cfg.population
+    if action_dim == 1:
+        per_axis = lambda v: torch.tensor(  # noqa: E731
+            docking_config.per_axis(v), dtype=dtype, device=device).repeat(per_sim)
+    else:
+        per_axis = lambda v: torch.full(  # noqa: E731
+            (per_sim,), sum(docking_config.per_axis(v)), dtype=dtype, device=device)
+    return FilteredNoise(learners, action_dim, p.controller_dt, ex.tau_n, ex.sigma_0,
+                         per_axis(ex.v0), per_axis(ex.v1), round(NOISE_BLOCK_S / p.controller_dt),
+                         gens, dtype, device, schedule=ex.schedule,
+                         discretisation=ex.discretisation,
+                         decay_time=p.duration if ex.decay_time is None else ex.decay_time)
 
 
 def build(cfg: DictConfig) -> tuple[LateralTrials, object | None, object, FilteredNoise | None,
@@ -218,7 +273,8 @@ def build(cfg: DictConfig) -> tuple[LateralTrials, object | None, object, Filter
     loops = loop_pd(p, bandwidth, damping, sim.u_max)
     controller = cfg.get("controller")
     input_dim = int(controller.input) if controller is not None else 2
-    env = LateralTrials(sim, loops, input_dim)
+    trials = MimoTrials if controller is not None and controller.kind == "mimo" else LateralTrials
+    env = trials(sim, loops, input_dim)
     n = 2 * cfg.population
     if pol.name == "pd":
         return env, None, lateral_pd(p, bandwidth, damping, n, sim.dtype, sim.device), None, {}

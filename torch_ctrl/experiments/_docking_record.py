@@ -92,7 +92,7 @@ class DockingRecorder:
                 "charts/window_fuel_per_400s": v["fuel_per_400s"].mean().item()}, w)
         if self.progress_every and (w + 1) % self.progress_every == 0:
             done = self.window_failures[:, : w + 1]
-            trials = trainer.completed.view(-1, 2)[:, 0].double()
+            trials = trainer.completed.view(self.env.sim.population, -1)[:, 0].double()
             print(f"[docking] t={self.env.sim.time:8.0f} s | windows inside bounds "
                   f"{(done == 0).double().mean().item():.3f} | trials per simulation "
                   f"{trials.mean().item():.1f} (failures {done.sum(1).double().mean().item():.1f})"

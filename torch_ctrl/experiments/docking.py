@@ -40,6 +40,7 @@ from torch_ctrl.systems.docking.lateral import TRIAL_METRICS
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 POLICIES = ("pd", "lqg", "neurofuzzy", "value_gradient")
+CONTROLLERS = ("per_axis", "mimo")
 INITS = ("zero", "random", "pd")
 RESUMABLE = ("resume", "logger.", "trainer.")   # may differ between a checkpoint and its resume
 
@@ -108,15 +109,17 @@ def _validate_ct(cfg: DictConfig) -> None:
     """Checks of the continuous-time learner on the docking (``policy=value_gradient``)."""
     if cfg.get("controller") is None:
         raise ConfigError("controller is required for policy=value_gradient (controller=per_axis)")
-    require_choice(cfg, "controller.kind", ("per_axis",))
-    n = require(cfg, "controller.input", lambda v: v in (2, 4) and not isinstance(v, bool),
-                "2 (e_rtrans and its rate, thesis 7.2) or 4 (with e_p2p and its rate, eq. 7.1)")
+    layout = require_choice(cfg, "controller.kind", CONTROLLERS)
+    block = require(cfg, "controller.input", lambda v: v in (2, 4) and not isinstance(v, bool),
+                    "2 (e_rtrans and its rate, thesis 7.2) or 4 (with e_p2p and its rate, "
+                    "eq. 7.1)")
+    n, actions = (2 * block, 2) if layout == "mimo" else (block, 1)   # the learner's state, action
     require(cfg, "controller.value_range", lambda v: is_finite_number(v) and v >= 1
             and math.isfinite(v), "a number >= 1 (the value grid's half-width in bounds)")
     if cfg.get("approximator") is None or cfg.get("learner") is None:
         raise ConfigError("policy=value_gradient needs the approximator and learner groups")
     _ct_build.validate_approximator(cfg, "approximator", in_dim=n)
-    _ct_build.validate_model(cfg, state_dim=n, action_dim=1)
+    _ct_build.validate_model(cfg, state_dim=n, action_dim=actions)
     ex = "policy.exploration"
     v0 = require(cfg, f"{ex}.v0", lambda v: docking_config.per_axis(v) is not None,
                  "a number or a list of 2 numbers (y, z axis)")
@@ -126,6 +129,9 @@ def _validate_ct(cfg: DictConfig) -> None:
     scalar = OmegaConf.merge(cfg, {"policy": {"exploration": {
         "v0": min(docking_config.per_axis(v0)), "v1": max(docking_config.per_axis(v1)) + 1.0}}})
     _ct_build.validate_learner(scalar)
+    if cfg.policy.exploration.schedule == "linear_decay":
+        raise ConfigError(f"{ex}.schedule=linear_decay decays by trial, and a docking run's "
+                          f"trials end when the plant says: use {ex}.schedule=time_decay")
     dt, kappa = float(cfg.env.controller_dt), float(cfg.learner.kappa)
     if cfg.learner.integrator == "euler" and dt >= kappa:
         raise ConfigError(f"learner.integrator=euler with env.controller_dt={dt} >= "
@@ -142,11 +148,15 @@ def _validate_ct(cfg: DictConfig) -> None:
             if OmegaConf.select(cfg, f"init.{key}", default=None) is None:
                 raise ConfigError(f"init=pd needs a PD design: init.{key} is missing")
             require_positive(cfg, f"init.{key}")
+        lifted = layout == "mimo" and _docking_build.nrbf_block(cfg.approximator, block)
+        fit = block if lifted else n               # a MIMO grid NRBF is fitted on one block
         require(cfg, "init.grid_points", lambda v: isinstance(v, int)
-                and not isinstance(v, bool) and 3 <= v and v ** n <= 4096,
-                f"an integer >= 3 with grid_points^{n} <= 4096 fit states (controller.input={n})")
+                and not isinstance(v, bool) and 3 <= v and v ** fit <= 4096,
+                f"an integer >= 3 with grid_points^{fit} <= 4096 fit states (a {fit}-D fit: "
+                f"controller.kind={layout}, controller.input={block})")
         require(cfg, "init.value_weight", lambda v: is_finite_number(v) and v > 0
                 and math.isfinite(v), "a number > 0")
+        require_positive_int(cfg, "init.iterations")
         require(cfg, "init.fit_seed", lambda v: isinstance(v, int) and not isinstance(v, bool)
                 and v >= 0, "an integer >= 0")
 
@@ -220,7 +230,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             for g, s in zip(checkpointer.gens, state["generators"]):
                 g.set_state(s)
             print(f"resumed from {cfg.resume} at t={trainer.env.time:.0f} s", flush=True)
-        print(f"docking: {cfg.population} simulations x 2 lateral learners, policy "
+        layout = ("1 MIMO learner" if trainer.env.learners_per_simulation == 1
+                  else "2 lateral learners")
+        print(f"docking: {cfg.population} simulations x {layout}, policy "
               f"{cfg.policy.name}, {cfg.env.duration:g} s at controller dt "
               f"{cfg.env.controller_dt:g} s", flush=True)
         if OmegaConf.select(cfg, "trainer.compile") is True:
@@ -257,9 +269,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     return summary
 
 
-def simulation_trial(h, i: int, k: int) -> dict[str, float]:
-    """Trial ``k`` of simulation ``i`` from its two axis learners ``2i`` (y) and ``2i + 1`` (z):
-    RMS over both axes, the larger maximum, the fuel of both thrusters."""
+def simulation_trial(h, i: int, k: int, learners_per_simulation: int = 2) -> dict[str, float]:
+    """Trial ``k`` of simulation ``i``: a MIMO learner's own record (its metrics are over both
+    axes), or the combination of the two axis learners ``2i`` (y) and ``2i + 1`` (z): RMS over
+    both axes, the larger maximum, the fuel of both thrusters."""
+    if learners_per_simulation == 1:
+        return {m: float(h[m][i, k]) for m in TRIAL_METRICS}
     y, z = ({m: float(h[m][j, k]) for m in TRIAL_METRICS} for j in (2 * i, 2 * i + 1))
     both = {"duration": y["duration"], "success": y["success"]}
     for m in ("rms_e_p2p", "rms_e_p2p_rate"):
@@ -279,8 +294,9 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
               error: str | None = None, info: dict | None = None) -> dict:
     """The ``summary.json`` dict of a (finished or stopped) run."""
     h, completed = trainer.history, trainer.completed
-    trials = [[simulation_trial(h, i, k) for k in range(int(completed[2 * i]))]
-              for i in range(trainer.P // 2)]
+    per_sim = trainer.env.learners_per_simulation
+    trials = [[simulation_trial(h, i, k, per_sim) for k in range(int(completed[per_sim * i]))]
+              for i in range(cfg.population)]
     finished = [t for rs in trials for t in rs]
     failures = [sum(t["success"] == 0 for t in rs) for rs in trials]
     wf = recorder.window_failures
@@ -341,10 +357,11 @@ def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer,
                                                 cfg.env.bounds.rate).items():
             logger.figure(f"figures/{tag}", fig)
     durations = [[float(d) for d in trainer.history["duration"][j, : int(trainer.completed[j])]]
-                 for j in range(0, trainer.P, 2)]
+                 for j in range(0, trainer.P, trainer.env.learners_per_simulation)]
     logger.figure("figures/trial_durations",
                   viz.trial_durations_figure(durations, float(cfg.env.success_time)))
-    if trainer.learner is not None and trainer.env.input_dim == 2:
+    if trainer.learner is not None and trainer.env.P == 2 * cfg.population \
+            and trainer.env.input_dim == 2:
         traj = torch.stack(recorder.last_success) if recorder.last_success else None
         logger.figure("figures/value_function",
                       viz.value_functions_figure(trainer.learner.value, traj,

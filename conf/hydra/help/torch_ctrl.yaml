@@ -35,6 +35,7 @@ template: |
     docking_neurofuzzy    ATV-ISS docking, neuro-fuzzy n-step TD controllers (thesis 7.1)
     docking_ctrl          ATV-ISS docking, continuous-time RL on each lateral axis (thesis 7.2-7.3)
     docking_lqg           ATV-ISS docking, LQG lateral control (the best linear controller)
+    docking_mimo          ATV-ISS docking, one continuous-time learner for both lateral axes (thesis 8.2)
     pendulum_tuned        pendulum swing-up with learning parameters tuned by a population search
     evaluate              greedy test trials, figures and a GIF of a checkpoint (evaluate.checkpoint=)
     som_figures           self-organising maps and projections of thesis figures 4.1-4.5
@@ -42,12 +43,12 @@ template: |
   == Groups (group=option; group=null drops one a task does not use) ==
     experiment     a preset of groups and keys reproducing one experiment (the list above)
     env            the system: pendulum, random_walk, docking
-    approximator   value function: nrbf (grid, appendix B), mlp (appendix C), nrbf_som (SOM-placed)
+    approximator   value function: nrbf (grid, appendix B), nrbf_4d (9^4 grid), mlp (appendix C), nrbf_som (SOM-placed)
     model          dynamics model for the policy gain: known, nrbf, affine, mlp (learned, 3.3.2)
     policy         controller: value_gradient (eq. 3.20), pd, lqg, neurofuzzy (docking)
     learner        ct_td (continuous-time TD, eq. 3.27-3.31) or a tabular learner
     init           initial value weights: zero, random (thesis 7.2), pd (PD-shaped, thesis 7.3)
-    controller     docking's learning controller layout: per_axis (one learner per lateral axis)
+    controller     docking's learning controller layout: per_axis (one learner per lateral axis), mimo (one for both)
     logger         tensorboard (events, figures, checkpoints, progress) or none
     monitor        som: watch a learner through a self-organising map (thesis 4.3-4.4)
     som            map training of som_figures: batch, online

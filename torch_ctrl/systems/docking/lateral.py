@@ -87,6 +87,7 @@ class LateralTrials:
     """
 
     metrics = TRIAL_METRICS
+    learners_per_simulation = 2
 
     def __init__(self, sim: DockingSim, loops: PD, input_dim: int = 2) -> None:
         if input_dim not in (2, 4):
@@ -98,26 +99,47 @@ class LateralTrials:
         self.trial = IntervalStats(self.P, sim.dtype, sim.device)
         self.last: Step | None = None
 
-    @property
-    def x(self) -> torch.Tensor:
-        """Learner states (2P, input_dim): the normalised navigated errors of each axis."""
+    def axis_x(self) -> torch.Tensor:
+        """Per-axis states (2P, input_dim): the normalised navigated errors of each axis."""
         sim, p, lat = self.sim, self.sim.p, geometry.LATERAL
         parts = [sim.e[:, lat] / p.error_bound, sim.e_d[:, lat] / p.rate_bound]
         if self.input_dim == 4:
             parts += [sim.e_p2p / p.error_bound, sim.e_p2p_d / p.rate_bound]
-        return torch.stack(parts, -1).reshape(self.P, self.input_dim)
+        return torch.stack(parts, -1).reshape(2 * sim.population, self.input_dim)
+
+    @property
+    def x(self) -> torch.Tensor:
+        """Learner states (2P, input_dim): the normalised navigated errors of each axis."""
+        return self.axis_x()
 
     @property
     def time(self) -> float:
         return self.sim.time
 
+    def _apply(self, thrust: torch.Tensor) -> Step:
+        """One controller step of the plant with lateral thrust fractions ``thrust`` (P, 2)."""
+        sim = self.sim
+        cmd = self.loops.act(sim.e, sim.e_d)
+        cmd = torch.cat([cmd[:, :1], thrust * sim.p.thrust_max, cmd[:, 3:]], 1)
+        step = self.last = sim.step(cmd)
+        return step
+
+    def _trial_metrics(self, ended: torch.Tensor, failed: torch.Tensor
+                       ) -> dict[str, torch.Tensor]:
+        """The closed trials' metrics (empty when no trial ended); starts their next trial."""
+        if not bool(ended.any()):
+            return {}
+        metrics = dict(self.trial.values())
+        metrics["success"] = (~failed).to(self.dtype)
+        metrics = {k: v.clone() for k, v in metrics.items()}
+        self.trial.clear(ended)
+        return metrics
+
     def step(self, u: torch.Tensor, active: torch.Tensor | None = None) -> Transition:
         """Apply the learners' thrust fractions ``u`` (2P, 1) for one controller step (every
         learner steps: the plant clock is shared, ``active`` is not used)."""
-        sim, n = self.sim, self.sim.population
-        cmd = self.loops.act(sim.e, sim.e_d)
-        cmd = torch.cat([cmd[:, :1], u.reshape(n, 2) * sim.p.thrust_max, cmd[:, 3:]], 1)
-        step = self.last = sim.step(cmd)
+        sim = self.sim
+        step = self._apply(u.reshape(sim.population, 2))
         failed = step.failed.repeat_interleave(2)
         ended = (step.failed | step.succeeded).repeat_interleave(2)
         terminated = step.crossed.reshape(self.P)
@@ -127,13 +149,7 @@ class LateralTrials:
             err = step.errors
             self.trial.add(err["e_real"].reshape(self.P, 1), err["e_real_d"].reshape(self.P, 1),
                            err["force"].reshape(self.P, 1), sim.p.plant_dt)
-        metrics: dict[str, torch.Tensor] = {}
-        if bool(ended.any()):
-            metrics = dict(self.trial.values())
-            metrics["success"] = (~failed).to(self.dtype)
-            metrics = {k: v.clone() for k, v in metrics.items()}
-            self.trial.clear(ended)
-        return Transition(reward, ended, terminated, failed, metrics)
+        return Transition(reward, ended, terminated, failed, self._trial_metrics(ended, failed))
 
     def state_dict(self) -> dict:
         return {"sim": self.sim.state_dict(),
