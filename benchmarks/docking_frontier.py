@@ -8,7 +8,8 @@
 Two curves of linear controllers, each a sweep of its one design knob: PD (``policy.bandwidth``,
 damping 0.7) and LQG with the error weight alone (``policy.state_weight=error``, the frontier's
 weight per docs/lqg.md; a sweep of ``policy.control_weight`` R), and the points of the
-neuro-fuzzy controller and of the CT-RL controllers (PD init; known model and ``model=affine``).
+neuro-fuzzy controller and of the CT-RL controllers (PD init; known model and ``model=affine``;
+per axis and MIMO, ``experiment=docking_mimo``).
 Every run is ``train.py``'s docking task through ``docking_table.run_row`` on the same seeds
 (float64, uniform ``--controller-dt``, ``learner.integrator=exact`` for CT-RL at 1 s: Euler is
 unstable at ``dt >= kappa = 0.1``, so it has no valid point at these rates). Both axes of the
@@ -51,6 +52,16 @@ POINTS = {
     "CT-RL-PD-slow": ("CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1", CT + SLOW),
     "CT-RL-PD-slow-affine": ("CT-RL PD init, model=affine, c 1.35, tau_v 30, eta_v 0.1",
                              CT + SLOW + ("model=affine",)),
+    "CT-RL-PD-slow-9x9": ("CT-RL PD init, NRBF 9x9, c 1.35, tau_v 30, eta_v 0.1",
+                          CT + SLOW + ("approximator.counts=[9,9]",)),
+    "CT-RL-PD-slow-decay": ("CT-RL PD init, c 1.35, tau_v 30, eta_v 0.1, exploration decaying",
+                            CT + SLOW + ("policy.exploration.v0=5", "policy.exploration.v1=10",
+                                         "policy.exploration.schedule=time_decay")),
+    "CT-RL-MIMO": ("CT-RL MIMO, NRBF 9^4, c 1.35, tau_v 30, eta_v 0.1",
+                   ("experiment=docking_mimo",)),
+    "CT-RL-MIMO-affine": ("CT-RL MIMO, NRBF 9^4, model=affine, c 1.35, tau_v 30, eta_v 0.1",
+                          ("experiment=docking_mimo", "model=affine",
+                           "model.network.counts=[5,5,5,5]")),
 }
 
 

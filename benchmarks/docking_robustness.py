@@ -43,12 +43,21 @@ ROWS = {
     "CT-RL-PD-affine": CT + ("model=affine",),
     "CT-RL-PD-slow": CT + SLOW,
     "CT-RL-PD-slow-affine": CT + SLOW + ("model=affine",),
+    "CT-RL-PD-slow-decay": CT + SLOW + ("policy.exploration.v0=5", "policy.exploration.v1=10",
+                                        "policy.exploration.schedule=time_decay"),
+    "CT-RL-MIMO": ("experiment=docking_mimo",),
+    "CT-RL-MIMO-affine": ("experiment=docking_mimo", "model=affine",
+                          "model.network.counts=[5,5,5,5]"),
 }
 NAMES = {"PD": "PD (w 0.2)", "LQG": "LQG (reward Q, R 3e-5)",
          "LQG-error": "LQG (error Q, R 3e-5)", "NF": "neuro-fuzzy",
          "CT-RL-PD": "CT-RL PD init, known model", "CT-RL-PD-affine": "CT-RL PD init, model=affine",
          "CT-RL-PD-slow": "CT-RL PD init, known model, c 1.35, tau_v 30, eta_v 0.1",
-         "CT-RL-PD-slow-affine": "CT-RL PD init, model=affine, c 1.35, tau_v 30, eta_v 0.1"}
+         "CT-RL-PD-slow-affine": "CT-RL PD init, model=affine, c 1.35, tau_v 30, eta_v 0.1",
+         "CT-RL-PD-slow-decay": "CT-RL PD init, known model, c 1.35, tau_v 30, eta_v 0.1, "
+                                "exploration decaying",
+         "CT-RL-MIMO": "CT-RL MIMO, NRBF 9^4, known model, c 1.35, tau_v 30, eta_v 0.1",
+         "CT-RL-MIMO-affine": "CT-RL MIMO, NRBF 9^4, model=affine, c 1.35, tau_v 30, eta_v 0.1"}
 CASES = {
     "nominal": (),
     "mass +30%": ("env.mismatch.mass=0.3",),
@@ -56,7 +65,8 @@ CASES = {
     "port x2 amplitude, /2 period": ("env.mismatch.disturbance=[2.0,0.5]",),
 }
 LINEAR = ("PD", "LQG", "LQG-error")
-LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow", "CT-RL-PD-slow-affine")
+LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow", "CT-RL-PD-slow-affine",
+            "CT-RL-PD-slow-decay", "CT-RL-MIMO", "CT-RL-MIMO-affine")
 
 
 def row_facts(s: dict) -> dict:

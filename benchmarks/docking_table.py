@@ -8,7 +8,8 @@ Every row runs ``train.py``'s docking task through the one trainer, float64, see
 ``seed..seed+P-1`` (the same disturbance phases and sensor noise in every row). Rates: uniform
 ``--controller-dt`` (default 1 s: controller, sensor and plant together; the CT-RL rows then use
 ``learner.integrator=exact`` unless the row names its integrator: Euler is unstable at ``dt >=
-kappa``). Prints a markdown table
+kappa``; and the exact, unit-variance noise filter ``policy.exploration.discretisation=unit``:
+the thesis's Euler filter is unstable at ``dt >= 2 tau_n``). Prints a markdown table
 (mean over seeds, ± the standard deviation where it helps) and, last, the ratio of the PD-shaped
 CT-RL's RMS ``e_p2p`` to PD's: ``ctrl_pd_vs_pd_rms_ratio: value``.
 """
@@ -33,9 +34,9 @@ from train import train  # noqa: E402
 
 CT = ("experiment=docking_ctrl",)
 SLOW = ("policy.c=1.35", "learner.tau_v=30", "learner.eta_v=0.1")   # the bound-holding setting
-FIT_DECAY = ("policy.exploration.schedule=time_decay",)                 # sigma to 0 at the end
-MLP4 = ("init.grid_points=5", "init.iterations=100")             # a 4-D MLP's PD start
 DECAY = ("policy.exploration.schedule=time_decay",)                 # sigma to 0 at the end
+EXPLORE = ("policy.exploration.v0=5", "policy.exploration.v1=10")   # sigma_0 wherever V < 5
+FIT_MLP4 = ("init.grid_points=5", "init.iterations=100")             # a 4-D MLP's PD start
 MLP4 = ("controller.input=4", "approximator=mlp", "approximator.hidden=[32,32]", *FIT_MLP4)
 ROWS = {
     "PD": ("experiment=docking_pd",),
@@ -52,11 +53,12 @@ ROWS = {
     "CT-RL per-axis 4-D input, MLP 32x32 (slow setting)": CT + SLOW + MLP4,
     "CT-RL MIMO, MLP 32x32 (slow setting)": ("experiment=docking_mimo", "approximator=mlp",
                                              "approximator.hidden=[32,32]", *FIT_MLP4),
-    "CT-RL slow setting, kappa 2, exact": CT + SLOW + ("learner.kappa=2",
-                                                       "learner.integrator=exact"),
-    "CT-RL slow setting, kappa 2, Euler": CT + SLOW + ("learner.kappa=2",
-                                                       "learner.integrator=euler"),
-    "CT-RL slow setting, exploration decaying over the run": CT + SLOW + DECAY,
+    "CT-RL slow setting, kappa 1.25, exact": CT + SLOW + ("learner.kappa=1.25",
+                                                          "learner.integrator=exact"),
+    "CT-RL slow setting, kappa 1.25, Euler": CT + SLOW + ("learner.kappa=1.25",
+                                                          "learner.integrator=euler"),
+    "CT-RL slow setting, exploration on": CT + SLOW + EXPLORE,
+    "CT-RL slow setting, exploration on, decaying over the run": CT + SLOW + EXPLORE + DECAY,
     "CT-RL PD init, exploration decaying over the run": CT + DECAY,
 }
 SHORT = {"PD": "PD", "LQG": "LQG", "NF": "neuro-fuzzy", "CT-RL-random":
@@ -68,9 +70,10 @@ SHORT = {"PD": "PD", "LQG": "LQG", "NF": "neuro-fuzzy", "CT-RL-random":
          "CT-RL-MIMO": "CT-RL MIMO, NRBF 9^4 (slow setting)",
          "CT-RL-MLP4": "CT-RL per-axis 4-D input, MLP 32x32 (slow setting)",
          "CT-RL-MIMO-MLP": "CT-RL MIMO, MLP 32x32 (slow setting)",
-         "CT-RL-k2-exact": "CT-RL slow setting, kappa 2, exact",
-         "CT-RL-k2-euler": "CT-RL slow setting, kappa 2, Euler",
-         "CT-RL-slow-decay": "CT-RL slow setting, exploration decaying over the run",
+         "CT-RL-k1.25-exact": "CT-RL slow setting, kappa 1.25, exact",
+         "CT-RL-k1.25-euler": "CT-RL slow setting, kappa 1.25, Euler",
+         "CT-RL-slow-explore": "CT-RL slow setting, exploration on",
+         "CT-RL-slow-decay": "CT-RL slow setting, exploration on, decaying over the run",
          "CT-RL-PD-decay": "CT-RL PD init, exploration decaying over the run"}
 
 
@@ -83,6 +86,8 @@ def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:
     if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1 and not any(
             o.startswith("learner.integrator=") for o in (*overrides, *args.extra)):
         common.append("learner.integrator=exact")
+    if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1:
+        common.append("policy.exploration.discretisation=unit")   # Euler's filter: dt < 2 tau_n
     if "experiment=docking_neurofuzzy" in overrides:
         common.append(f"policy.explore_until={max(args.duration - 400.0, 1.0)}")
     cfg = make_cfg(*overrides, *common)

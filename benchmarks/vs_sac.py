@@ -197,6 +197,7 @@ def ctrl_docking(seed: int, extra: list[str], args) -> dict:
     from torch_ctrl.experiments import docking as docking_task
     cfg = compose_cfg(["experiment=docking_ctrl", "population=1", f"seed={seed}",
                        "env.controller_dt=1.0", "learner.integrator=exact",
+                       "policy.exploration.discretisation=unit",
                        f"env.duration={args.docking_time}", "logger=none", *extra])
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as run_dir:

@@ -111,6 +111,7 @@ def test_exported_docking_controller_equals_the_library_policy(tmp_path):
     run_dir = tmp_path / "run"
     out = subprocess.run([sys.executable, "train.py", "experiment=docking_ctrl", "population=1",
                           "env.controller_dt=1.0", "learner.integrator=exact",
+                          "policy.exploration.discretisation=unit",
                           "env.duration=400", "init.grid_points=9", "logger=none",
                           f"hydra.run.dir={run_dir}"], capture_output=True, text=True, cwd=ROOT,
                          env=env, timeout=300)

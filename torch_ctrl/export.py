@@ -131,18 +131,21 @@ def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModul
 
 
 def export_docking(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
-    """The greedy lateral controller of learner ``learner`` (axis ``learner % 2`` of simulation
-    ``learner // 2``) of a docking CT-RL checkpoint: normalised ``(e_rtrans / 0.3,
-    de_rtrans/dt / 0.03[, e_p2p, de_p2p/dt])`` in, thrust as a fraction of ``thrust_max`` out."""
+    """The greedy lateral controller of learner ``learner`` of a docking CT-RL checkpoint. Per
+    axis (learner ``2 i + a``: axis ``a`` of simulation ``i``): normalised ``(e_rtrans / 0.3,
+    de_rtrans/dt / 0.03[, e_p2p, de_p2p/dt])`` in, thrust as a fraction of ``thrust_max`` out;
+    ``controller=mimo`` (learner ``i``): the y block then the z block in (4-D or 8-D),
+    ``(u_y, u_z)`` out."""
     from torch_ctrl.experiments import _docking_build, docking, evaluate
 
     cfg = evaluate.run_config(Path(checkpoint))
     if cfg.policy.name != "value_gradient" or cfg.model.kind != "known":
         raise ConfigError("the export supports docking CT-RL runs (policy=value_gradient) with "
                           "the known model")
-    if not 0 <= learner < 2 * cfg.population:
-        raise ConfigError(f"learner={learner} is invalid: the checkpoint has "
-                          f"{2 * cfg.population} lateral learners")
+    learners = cfg.population * (1 if cfg.controller.kind == "mimo" else 2)
+    if not 0 <= learner < learners:
+        raise ConfigError(f"learner={learner} is invalid: the checkpoint has {learners} "
+                          f"lateral learners (controller.kind={cfg.controller.kind})")
     trainer = docking.build_run(cfg)[0]
     trainer.learner.value.load_state_dict(
         evaluate.load_checkpoint(Path(checkpoint))["state"]["trainer"]["value"])

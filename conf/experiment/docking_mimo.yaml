@@ -18,3 +18,5 @@ learner:
   eta_v: 0.1
 policy:
   c: 1.35
+  exploration:
+    discretisation: unit   # the thesis's Euler filter is unstable at dt >= 2 tau_n

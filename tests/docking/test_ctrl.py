@@ -19,11 +19,13 @@ from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _docking_build
 from torch_ctrl.experiments.docking import build_run
 from torch_ctrl.io import load_checkpoint
+from torch_ctrl.systems.docking.lateral import LateralErrorModel
 from torch_ctrl.systems.docking.simulator import DockingSim
 from torch_ctrl.systems.transition import Transition
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 
-FAST = ("env.controller_dt=1.0", "learner.integrator=exact", "logger=none")
+FAST = ("env.controller_dt=1.0", "learner.integrator=exact",
+        "policy.exploration.discretisation=unit", "logger=none")
 
 
 def grid_inside_bounds(points: int = 25) -> torch.Tensor:
@@ -144,7 +146,8 @@ def test_docking_resume_equals_the_uninterrupted_run(tmp_path, monkeypatch):
     """A run stopped at an arbitrary step after its second checkpoint (as by a kill) and resumed
     from that checkpoint ends exactly as the uninterrupted run (float64, CPU)."""
     common = ("experiment=docking_ctrl", "population=2", "seed=3", "env.controller_dt=1.0",
-              "learner.integrator=exact", "env.duration=2400", "logger.checkpoint_every=2",
+              "learner.integrator=exact", "policy.exploration.discretisation=unit",
+              "env.duration=2400", "logger.checkpoint_every=2",
               "logger.tensorboard=false", "logger.figures=false", "env.success_time=200",
               "env.disturbance.amplitude=[0.25,0.25]")
     full = train.train(make_cfg(*common), tmp_path / "full")
@@ -183,8 +186,8 @@ def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monk
         return original(self, u)
     monkeypatch.setattr(DockingSim, "step", faulty)
     cfg = make_cfg("experiment=docking_ctrl", "population=2", "env.controller_dt=1.0",
-                   "learner.integrator=exact", "env.duration=800", "logger.tensorboard=false",
-                   "logger.figures=false")
+                   "learner.integrator=exact", "policy.exploration.discretisation=unit",
+                   "env.duration=800", "logger.tensorboard=false", "logger.figures=false")
     summary = train.train(cfg, tmp_path)
     assert summary["status"] == "diverged"
     assert "simulation 1" in summary["error"] and "t=301 s" in summary["error"]
@@ -203,6 +206,7 @@ def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monk
     (("controller.input=3",), "controller.input"),
     (("init=random", "init.scale=-1"), "init.scale"),
     (("env.controller_dt=1.0",), "learner.integrator"),
+    (("env.controller_dt=1.0", "learner.integrator=exact"), "policy.exploration.discretisation"),
     (("policy.exploration.v0=[0,0]", "policy.exploration.v1=[1,-1]"), "policy.exploration.v1"),
     (("policy.squash=tanh",), "policy.squash"),
     (("policy.squash=atan",), "policy.squash"),
@@ -218,3 +222,46 @@ def test_four_dimensional_input_with_a_four_dimensional_grid_builds():
     experiments.validate(cfg)
     trainer = build_run(cfg)[0]
     assert trainer.env.x.shape == (16, 4)
+
+
+@pytest.mark.parametrize("network", ["nrbf", "mlp"])
+def test_learned_affine_model_starts_at_the_design_gain(network):
+    """``init=pd`` with ``model=affine``: the gain network starts as the design ``df/du``
+    (``init.model_gain=design``), so the PD-shaped value commands PD from the first step;
+    ``init.model_gain=zero`` starts the gain (and so the command) at zero."""
+    extra = ("model=mlp", "model.kind=affine") if network == "mlp" else ("model=affine",)
+    cfg = make_cfg("experiment=docking_ctrl", "population=2", *FAST, *extra)
+    trainer = build_run(cfg)[0]
+    x = grid_inside_bounds(7).repeat(trainer.P, 1, 1)                    # (2P, B, 2)
+    gain = trainer.policy.model.networks[1](x)                          # (2P, B, n m)
+    design = _docking_build._design_gain(LateralErrorModel(trainer.env.sim), torch.float64)
+    assert design.abs().max() > 0
+    assert torch.allclose(gain, design.flatten().expand_as(gain), rtol=0, atol=1e-12)
+    zero = build_run(make_cfg("experiment=docking_ctrl", "population=2", *FAST, *extra,
+                              "init.model_gain=zero"))[0]
+    assert zero.policy.model.networks[1](x).abs().max() == 0
+
+
+def test_checkpoints_of_runs_older_than_the_new_init_and_decay_keys_still_match():
+    """A run written before ``init.iterations``, ``init.model_gain`` and
+    ``policy.exploration.decay_time`` existed has none of them in its checkpoint config: the
+    resume config of today's defaults must equal it, and its saved config must validate."""
+    from omegaconf import OmegaConf
+
+    from torch_ctrl.experiments.docking import _checkpoint_config, with_legacy_defaults
+    cfg = make_cfg("experiment=docking_ctrl", *FAST)
+    old = OmegaConf.to_container(cfg, resolve=True)
+    for node, key in (("init", "iterations"), ("init", "model_gain"),
+                      ("policy", "exploration")):
+        if key == "exploration":
+            del old["policy"]["exploration"]["decay_time"]
+        else:
+            del old[node][key]
+    old = OmegaConf.create(old)
+    assert _checkpoint_config(old) == _checkpoint_config(cfg)
+    assert _checkpoint_config(make_cfg("experiment=docking_ctrl", *FAST,
+                                       "policy.exploration.decay_time=300")) \
+        != _checkpoint_config(cfg)                          # a changed value still mismatches
+    restored = with_legacy_defaults(old)
+    experiments.validate(restored)
+    assert restored.init.iterations == 30 and restored.init.model_gain == "zero"

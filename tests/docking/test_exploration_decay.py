@@ -12,7 +12,8 @@ from torch_ctrl.ct.exploration import FilteredNoise
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments.docking import build_run
 
-FAST = ("env.controller_dt=1.0", "learner.integrator=exact", "logger=none", "population=2")
+FAST = ("env.controller_dt=1.0", "learner.integrator=exact",
+        "policy.exploration.discretisation=unit", "logger=none", "population=2")
 
 
 def noise(schedule: str, decay_time: float | None = None) -> FilteredNoise:
@@ -68,3 +69,15 @@ def test_pendulum_time_decay_needs_a_decay_time():
         experiments.validate(make_cfg("policy.exploration.schedule=time_decay"))
     experiments.validate(make_cfg("policy.exploration.schedule=time_decay",
                                   "policy.exploration.decay_time=200"))
+
+
+def test_the_euler_noise_filter_is_refused_where_it_is_unstable():
+    """``n <- (1 - dt/tau_n) n + (dt/tau_n) N`` at ``dt = 2 tau_n`` flips sign every step and its
+    variance grows without bound: refused, pointing to the unit filter."""
+    n = FilteredNoise(1, 1, 1.0, 0.5, 1.0, -1.0, 1.0, 2000, [torch.Generator().manual_seed(0)],
+                      torch.float64)
+    draws = torch.stack([n.advance()[0, 0].clone() for _ in range(2000)])
+    assert draws[1000:].abs().mean() > 3 * draws[:50].abs().mean()   # grows: variance 4 k at step k
+    with pytest.raises(ConfigError, match=r"policy\.exploration\.discretisation"):
+        experiments.validate(make_cfg("env.dt=1.0"))                    # the pendulum too
+    experiments.validate(make_cfg("env.dt=1.0", "policy.exploration.discretisation=unit"))

@@ -14,7 +14,8 @@ SHORT = ("env.duration=120", "env.success_time=40", "logger=none",
 
 @pytest.mark.parametrize("preset", ["docking_pd", "docking_neurofuzzy", "docking_ctrl"])
 def test_learner_i_equals_population_one_with_seed_plus_i(preset):
-    extra = ("env.controller_dt=1.0", "learner.integrator=exact", "init.grid_points=9") \
+    extra = ("env.controller_dt=1.0", "learner.integrator=exact",
+             "policy.exploration.discretisation=unit", "init.grid_points=9") \
         if preset == "docking_ctrl" else ()
     big, big_rec = run(make_cfg(f"experiment={preset}", "population=3", "seed=5", *SHORT, *extra))
     assert sum(r["success"] == 0 for i in range(3) for r in records(big, i)) > 0  # trials fail

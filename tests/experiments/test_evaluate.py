@@ -91,7 +91,8 @@ def test_evaluate_a_docking_checkpoint_runs_greedy_and_writes_the_replay(tmp_pat
     run_dir = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
     args = ["experiment=docking_ctrl", "population=1", "env.controller_dt=1.0",
-            "learner.integrator=exact", "env.duration=800", "init.grid_points=9",
+            "learner.integrator=exact", "policy.exploration.discretisation=unit",
+            "env.duration=800", "init.grid_points=9",
             "logger.tensorboard=false", "logger.figures=false", "logger.progress_every=0"]
     out = subprocess.run([sys.executable, "train.py", *args, f"hydra.run.dir={run_dir}"],
                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)

@@ -90,12 +90,10 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
             flat, r, loss, mu = trial, r_trial, new, max(mu / 10, 1e-12)
             if drop < 1e-10 * max(loss, 1e-30) + 1e-24 and (fresh or linear):
                 break
-            if linear:
+            if not (linear or fresh) and drop < 1e-3 * loss:   # a stale Jacobian that stalls
+                jac, fresh = jacrev(residual)(flat), True      # (an MLP's first one has no
+            else:                                              # hidden-layer columns)
                 fresh = False
-            else:                      # a nonlinear residual (an MLP) takes a new Jacobian at
-                jac, fresh = jacrev(residual)(flat), True   # every accepted step: a stale one
-                                                            # may stall (an MLP's first one has
-                                                            # no hidden-layer columns)
         elif not fresh:                # a stale Jacobian: take a new one
             jac, fresh = jacrev(residual)(flat), True
         else:                          # a fresh one that does not descend: damp more

@@ -107,6 +107,21 @@ def validate_learner(cfg: DictConfig) -> None:
     require_choice(cfg, f"{ex}.discretisation", DISCRETISATIONS)
 
 
+def validate_noise_filter(cfg: DictConfig, dt: float) -> None:
+    """The thesis's Euler noise filter ``n <- (1 - dt/tau_n) n + (dt/tau_n) N`` is stable only for
+    ``dt < 2 tau_n`` (at ``dt = 2 tau_n`` it flips sign every step and its variance grows without
+    bound); refuse it beyond, pointing to the exact ``unit`` filter."""
+    ex = "policy.exploration"
+    if not cfg.policy.exploration.enabled or cfg.policy.exploration.discretisation != "euler":
+        return
+    tau_n = float(cfg.policy.exploration.tau_n)
+    if dt >= 2 * tau_n:
+        raise ConfigError(f"{ex}.discretisation=euler with a step of {dt} s >= 2 {ex}.tau_n="
+                          f"{2 * tau_n} s is unstable (noise filter factor 1 - dt/tau_n = "
+                          f"{1 - dt / tau_n:g}): use {ex}.discretisation=unit or a larger "
+                          f"{ex}.tau_n")
+
+
 def build_approximator(node: DictConfig, population: int, low: Sequence[float],
                        high: Sequence[float], periodic: Sequence[bool], out_dim: int,
                        gens: Sequence[torch.Generator], dtype: torch.dtype,

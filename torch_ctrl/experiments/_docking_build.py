@@ -21,6 +21,7 @@ from torch_ctrl.classic.lqg_policy import LQGLateralPolicy
 from torch_ctrl.classic.pd import PD, NormalisedPD, pd_gains
 from torch_ctrl.config import torch_dtype
 from torch_ctrl.ct.exploration import FilteredNoise
+from torch_ctrl.ct.learned_model import ControlAffineModel
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.shaping import fit_command, sum_of_blocks
 from torch_ctrl.experiments import _ct_build as ct_build
@@ -108,6 +109,22 @@ def output_parameters(value: Approximator) -> list[torch.Tensor]:
     if hasattr(value, "weights"):
         return [value.weights[-1], value.biases[-1]]
     return [value.weight]
+
+
+def constant_output_(net: Approximator, value: torch.Tensor) -> None:
+    """Set ``net``'s output to the constant ``value`` (``(out,)``) for every learner and input:
+    a grid NRBF's weights all ``value`` (its normalised features sum to 1), an MLP's last layer
+    and skip map zero with ``value / output_scale`` as its bias."""
+    params = output_parameters(net)
+    with torch.no_grad():
+        if len(params) == 1:
+            params[0].copy_(value.to(params[0]).expand_as(params[0]))
+            return
+        params[0].zero_()
+        if getattr(net, "skip", None) is not None:
+            net.skip.zero_()
+        bias = value / float(net.output_scale)
+        params[1].copy_(bias.to(params[1]).expand_as(params[1]))
 
 
 def value_grid(input_dim: int, points: int, dtype: torch.dtype) -> torch.Tensor:
@@ -227,6 +244,9 @@ def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials
         s.state_low, s.state_high = [-rng] * s.state_dim, [rng] * s.state_dim
     gens = learner_generators(cfg.seed, cfg.population, mimo)
     model = ct_build.build_model(cfg, system, n, gens, dtype, device)
+    if cfg.init.kind == "pd" and cfg.init.model_gain == "design" \
+            and isinstance(model, ControlAffineModel):
+        constant_output_(model.networks[1], _design_gain(system, dtype).flatten())
     value = ct_build.build_approximator(cfg.approximator, n, system.state_low, system.state_high,
                                         system.periodic, 1, gens, dtype, device)
     fit_error = apply_init(cfg, p, system, value, gens)
@@ -273,7 +293,8 @@ def build(cfg: DictConfig) -> tuple[LateralTrials, object | None, object, Filter
     loops = loop_pd(p, bandwidth, damping, sim.u_max)
     controller = cfg.get("controller")
     input_dim = int(controller.input) if controller is not None else 2
-    trials = MimoTrials if controller is not None and controller.kind == "mimo" else LateralTrials
+    mimo = pol.name == "value_gradient" and controller is not None and controller.kind == "mimo"
+    trials = MimoTrials if mimo else LateralTrials
     env = trials(sim, loops, input_dim)
     n = 2 * cfg.population
     if pol.name == "pd":

@@ -43,6 +43,11 @@ POLICIES = ("pd", "lqg", "neurofuzzy", "value_gradient")
 CONTROLLERS = ("per_axis", "mimo")
 INITS = ("zero", "random", "pd")
 RESUMABLE = ("resume", "logger.", "trainer.")   # may differ between a checkpoint and its resume
+START_ONLY = ("init.iterations", "init.model_gain")   # shape only the start a resume replaces
+LEGACY = {"init.iterations": 30, "init.model_gain": "zero",   # keys newer than some runs, at
+          "policy.exploration.decay_time": None}             # the value those runs ran with
+_LEGACY_FLAT = {k: "null" if v is None else v for k, v in LEGACY.items()}   # as ``flatten``
+MISSING_KEY = object()
 
 
 def uses(cfg: DictConfig) -> tuple[str, ...]:
@@ -137,6 +142,7 @@ def _validate_ct(cfg: DictConfig) -> None:
         raise ConfigError(f"learner.integrator=euler with env.controller_dt={dt} >= "
                           f"learner.kappa={kappa} is unstable (trace decay 1 - dt/kappa <= 0): "
                           "use learner.integrator=exact or a smaller env.controller_dt")
+    _ct_build.validate_noise_filter(cfg, dt)
     kind = require_choice(cfg, "init.kind", INITS)
     if kind == "pd" and cfg.policy.squash != "clip":
         raise ConfigError(f"init=pd with policy.squash={cfg.policy.squash}: the PD-shaped start "
@@ -157,13 +163,29 @@ def _validate_ct(cfg: DictConfig) -> None:
         require(cfg, "init.value_weight", lambda v: is_finite_number(v) and v > 0
                 and math.isfinite(v), "a number > 0")
         require_positive_int(cfg, "init.iterations")
+        require_choice(cfg, "init.model_gain", ("design", "zero"))
         require(cfg, "init.fit_seed", lambda v: isinstance(v, int) and not isinstance(v, bool)
                 and v >= 0, "an integer >= 0")
 
 
 # ---------------------------------------------------------------------------------- run
 def _checkpoint_config(cfg: DictConfig) -> dict:
-    return {k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)}
+    """The keys a resume must match: not ``RESUMABLE`` ones, not ``START_ONLY`` ones (a resume
+    replaces the start with the checkpoint's state), not a ``LEGACY`` key at the value runs had
+    before it existed (so their checkpoints still resume)."""
+    return {k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)
+            and k not in START_ONLY and not (k in LEGACY and v == _LEGACY_FLAT[k])}
+
+
+def with_legacy_defaults(cfg: DictConfig) -> DictConfig:
+    """A run's saved config with the ``LEGACY`` keys it predates set to the value it ran with."""
+    cfg = cfg.copy()
+    for key, value in LEGACY.items():
+        parent = key.rsplit(".", 1)[0]
+        absent = OmegaConf.select(cfg, key, default=MISSING_KEY) is MISSING_KEY
+        if absent and OmegaConf.select(cfg, parent) is not None:
+            OmegaConf.update(cfg, key, value, force_add=True)
+    return cfg
 
 
 class Checkpointer:

@@ -19,7 +19,8 @@ docking simulation population of the run's size from perfect alignment for ``eva
 exploration off (the value, model and neuro-fuzzy qualities are loaded; a PD or LQG run has
 nothing trained); the summary gives windows inside the bounds, failures, RMS ``e_p2p`` and fuel of
 the last 400 s per seed, and ``replay.gif`` animates the port-to-port errors and forces of the
-last 400 s of simulation ``evaluate.learner // 2``.
+last 400 s of the simulation of learner ``evaluate.learner`` (``evaluate.learner // 2`` per axis,
+``evaluate.learner`` itself with ``controller=mimo``).
 
 One function per task of the checkpoint (``EVALUATORS``): the pendulum and the docking.
 """
@@ -89,6 +90,9 @@ def run_config(checkpoint: Path) -> DictConfig:
     """The config of the run that wrote ``checkpoint`` (its ``.hydra/config.yaml``), checked by
     its task's ``validate``."""
     cfg = OmegaConf.load(Path(checkpoint).parent / ".hydra" / "config.yaml")
+    if cfg.get("task") == "docking":
+        from torch_ctrl.experiments.docking import with_legacy_defaults
+        cfg = with_legacy_defaults(cfg)
     if cfg.get("task") not in TASKS:
         raise ConfigError(f"evaluate.checkpoint: the run's task={cfg.get('task')!r} cannot be "
                           f"evaluated: must be one of {list(TASKS)}")
@@ -217,7 +221,8 @@ def evaluate_docking(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dic
                          "last_400s": summary["last_400s"]})
         if gif is None and cfg.evaluate.gif:
             t, traces = recorder.trace_arrays()
-            sim = min(cfg.evaluate.learner // 2, trainer.P // 2 - 1)
+            sim = min(cfg.evaluate.learner // trainer.env.learners_per_simulation,
+                      int(run_cfg.population) - 1)
             gif = docking_gif(t, traces["e_real"][:, sim], traces["force"][:, sim],
                               float(run_cfg.env.bounds.error), float(run_cfg.env.thrust_max),
                               run_dir / "replay.gif", fps=cfg.evaluate.gif_fps)

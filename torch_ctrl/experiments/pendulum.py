@@ -49,6 +49,7 @@ def validate(cfg: DictConfig) -> None:
     build.validate_model(cfg, state_dim=2, action_dim=1)
     require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
+    build.validate_noise_filter(cfg, float(cfg.env.dt))
     for key in ("checkpoint_every", "progress_every"):
         require_int(cfg, f"logger.{key}", ge=0)
     for key in ("tensorboard", "figures"):
