@@ -26,15 +26,15 @@ def test_time_decay_scales_sigma_linearly_to_zero_over_decay_time():
     n, plain = noise("time_decay", decay_time=4.0), noise("value")
     value = torch.tensor([-2.0, 0.0], dtype=torch.float64)             # full and half sigma
     trial = torch.zeros(2, dtype=torch.long)
-    for k in range(12):                                                 # 0.5 s per step
+    for k in range(1, 12):                  # as the trainer: advance, then sigma; 0.5 s a step
+        n.advance(), plain.advance()
         want = plain.sigma(value, trial) * max(0.0, 1 - 0.5 * k / 4.0)
         assert torch.allclose(n.sigma(value, trial), want, rtol=0, atol=1e-15)
-        n.advance(), plain.advance()
     assert n.sigma(value, trial).abs().max() == 0 and plain.sigma(value, trial).min() > 0
     state = n.state_dict()
     fresh = noise("time_decay", decay_time=4.0)
     fresh.load_state_dict(state)                                        # the clock is saved
-    assert int(fresh.steps) == 12
+    assert int(fresh.steps) == 11
 
 
 def test_time_decay_needs_a_decay_time():

@@ -136,3 +136,30 @@ def test_eight_dimensional_mimo_state_builds_with_an_mlp():
     assert trainer.env.x.shape == (2, 8) and trainer.P == 2
     assert trainer.policy.act(trainer.env.x, torch.zeros(2, 8, dtype=torch.float64)).shape == \
         (2, 2)
+
+
+def test_mimo_transition_sums_the_axes_and_books_a_penalty_per_crossed_axis():
+    """Stepped side by side with the per-axis layout from the same state under the same thrusts
+    (a hard push that crosses the bounds): the MIMO reward is the two axes' sum, a crossing
+    terminates it with the penalty once per axis that crossed, trials end together."""
+    common = ("population=2", "logger=none", "env.duration=400", "approximator.counts=[5,5,5,5]")
+    mimo = _docking_build.build(make_cfg("experiment=docking_mimo", *common))[0]
+    axes = _docking_build.build(make_cfg("experiment=docking_mimo", "controller=per_axis",
+                                         *common, "approximator.counts=[5,5]"))[0]
+    thrust = torch.tensor([[1.0, -1.0], [0.6, 1.0]], dtype=torch.float64)     # (P, 2): y, z
+    crossings = 0
+    for k in range(300):
+        u = thrust if (k // 40) % 2 == 0 else -thrust
+        a, b = mimo.step(u), axes.step(u.reshape(4, 1))
+        crossed = b.terminated.reshape(2, 2)
+        crossings += int(crossed.sum())
+        assert torch.equal(a.terminated, crossed.any(1))
+        assert torch.equal(a.ended, b.ended.reshape(2, 2)[:, 0])
+        assert torch.equal(a.restarted, b.restarted.reshape(2, 2)[:, 0])
+        want = torch.where(crossed.any(1), mimo.sim.penalty * crossed.sum(1).double(),
+                           mimo.sim.reward.sum(1))
+        assert torch.equal(a.reward, want)
+        assert torch.equal(b.reward.reshape(2, 2).sum(1)[~crossed.any(1)],
+                           a.reward[~crossed.any(1)])
+        assert torch.equal(mimo.x.reshape(4, 2), axes.x)
+    assert crossings > 3

@@ -382,8 +382,10 @@ def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer,
                  for j in range(0, trainer.P, trainer.env.learners_per_simulation)]
     logger.figure("figures/trial_durations",
                   viz.trial_durations_figure(durations, float(cfg.env.success_time)))
-    if trainer.learner is not None and trainer.env.P == 2 * cfg.population \
-            and trainer.env.input_dim == 2:
+    if trainer.learner is not None and (trainer.env.P != 2 * cfg.population
+                                        or trainer.env.input_dim != 2):
+        print("figures: no value-function figure (it draws 2-D per-axis values only)", flush=True)
+    elif trainer.learner is not None:
         traj = torch.stack(recorder.last_success) if recorder.last_success else None
         logger.figure("figures/value_function",
                       viz.value_functions_figure(trainer.learner.value, traj,
