@@ -113,6 +113,9 @@ class PendulumTrials:
         self.steps = torch.zeros(population, dtype=torch.long, device=self.device)
         self.penalty_left = torch.zeros(population, dtype=torch.long, device=self.device)
         self.t_up, self.ret = z(), z()
+        self._fixed_start = None          # fixed starts: every learner's, for torch.where
+        if spec.start == "fixed":
+            self._fixed_start = self.start_states(torch.arange(population, device=self.device))
         self.reset(torch.ones(population, dtype=torch.bool, device=self.device))
 
     def start_states(self, idx: torch.Tensor) -> torch.Tensor:
@@ -128,15 +131,20 @@ class PendulumTrials:
         return x
 
     def reset(self, mask: torch.Tensor) -> None:
-        """Start a new trial for the learners in ``mask``."""
-        idx = mask.nonzero().flatten()
-        if len(idx) == 0:
+        """Start a new trial for the learners in ``mask``. By ``torch.where`` (no host sync, and
+        a compiled step stays one graph), except for random starts, drawn on the host from the
+        learners' generators (in the order of the learners, the draws of a learner do not
+        depend on the others')."""
+        self.steps = torch.where(mask, 0, self.steps)
+        self.penalty_left = torch.where(mask, 0, self.penalty_left)
+        self.t_up = torch.where(mask, 0, self.t_up)
+        self.ret = torch.where(mask, 0, self.ret)
+        if self._fixed_start is not None:
+            self.x = torch.where(mask[:, None], self._fixed_start, self.x)
             return
-        self.x[idx] = self.start_states(idx)
-        self.steps[idx] = 0
-        self.penalty_left[idx] = 0
-        self.t_up[idx] = 0
-        self.ret[idx] = 0
+        idx = mask.nonzero().flatten()
+        if len(idx):
+            self.x[idx] = self.start_states(idx)
 
     @property
     def dt(self) -> float:
@@ -168,10 +176,10 @@ class PendulumTrials:
                                         self.penalty_left)
         done = act & ((in_penalty & (self.penalty_left == 0))
                       | (~in_penalty & (self.steps >= spec.trial_steps)))
-        record = {"t_up": self.t_up.clone(), "duration": self.steps.to(self.dtype) * spec.dt,
+        record = {"t_up": self.t_up, "duration": self.steps.to(self.dtype) * spec.dt,
                   "success": (self.t_up > spec.success_time).to(self.dtype),
-                  "return": self.ret.clone()}
-        self.reset(done)
+                  "return": self.ret}
+        self.reset(done)                  # rebinds t_up and ret: the record keeps these
         return Transition(reward, done, torch.zeros_like(done), done, record)
 
     def state_dict(self) -> dict[str, torch.Tensor]:

@@ -92,7 +92,10 @@ def _signature(trainer: CTTrainer) -> str:
 
 
 class Plan:
-    """Which functions a ``CTTrainer`` calls for its step, and why (``reason``)."""
+    """Which functions a ``CTTrainer`` calls for its step, and why (``reason``).
+
+    ``whole`` is the whole step as one compiled function (``CTTrainer._whole_step``), or
+    ``None``: the trainer then calls ``learn_and_act`` and ``plant``, each compiled or eager."""
 
     def __init__(self, trainer: CTTrainer, mode: str | bool) -> None:
         mode = mode_of(mode)
@@ -100,8 +103,9 @@ class Plan:
             raise ValueError(f"compile must be one of {MODES}, got {mode!r}")
         self.trainer, self.mode = trainer, mode
         self.active = False                  # the compiled functions are in use
-        self.compile_s: float | None = None  # measured on the first compiled step
+        self.compile_s: float | None = None  # measured on the first compiled calls
         self.reason = "trainer.compile=false: eager"
+        self.whole = None
         self.learn_and_act = trainer._learn_and_act
         self.plant = trainer._plant
         self._probe: list[float] = []
@@ -128,42 +132,56 @@ class Plan:
         print(reason, flush=True)
 
     def _compile(self, reason: str) -> None:
+        """Compile the whole step as one function where the trainer has no fallback policy
+        (which acts on a host decision), else learning and acting and the plant step apart."""
         t = self.trainer
         self._say(reason)
         for key in ("recompile_limit", "accumulated_recompile_limit"):
             if hasattr(torch._dynamo.config, key):
                 setattr(torch._dynamo.config, key,
                         max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
-        self.compile_s, self._uncompiled = 0.0, 2
-        self._watched, self._new_graphs = 0, 0
-        self.learn_and_act = self._first_call(
-            torch.compile(t._learn_and_act, dynamic=False, fullgraph=True), "learn_and_act")
-        self._plant_compiled = torch.compile(t._plant, dynamic=False)
-        self.plant = self._first_call(self._watched_plant, "plant")
+        self.compile_s, self._watched, self._new_graphs = 0.0, 0, 0
         self.active = True
+        if t.fallback is None:
+            self._compiled = torch.compile(t._whole_step, dynamic=False)
+            self.whole = self._first_call(self._watched_call, t._whole_step)
+        else:
+            self._compile_learning()
+            self._compiled = torch.compile(t._plant, dynamic=False)
+            self.plant = self._first_call(self._watched_call, t._plant)
 
-    def _watched_plant(self, *args):
-        """The compiled plant step, for its first ``WATCH_STEPS`` calls: an environment whose
-        step depends on a Python value that changes every step (the docking simulator's clock
-        tick) makes dynamo compile a new graph at each call; after ``MAX_NEW_GRAPHS`` such
-        graphs the plant step runs eager (the learning graph stays compiled)."""
+    def _compile_learning(self) -> None:
+        compiled = torch.compile(self.trainer._learn_and_act, dynamic=False, fullgraph=True)
+        self.learn_and_act = self._first_call(compiled, self.trainer._learn_and_act)
+
+    def _watched_call(self, *args):
+        """The compiled plant step (alone or in the whole step), for its first
+        ``WATCH_STEPS`` calls: an environment whose step depends on a Python value that changes
+        every step (the docking simulator's clock tick) makes dynamo compile a new graph at
+        each call; after ``MAX_NEW_GRAPHS`` such graphs the plant step runs eager (learning
+        and acting stay compiled, as one graph of their own)."""
         from torch._dynamo.utils import counters   # dynamo's compile statistics (imported
         before = counters["stats"]["unique_graphs"]  # here: eager runs never load dynamo)
-        out = self._plant_compiled(*args)
+        out = self._compiled(*args)
         self._watched += 1
         if self._watched > 1:
             self._new_graphs += counters["stats"]["unique_graphs"] - before
         if self._new_graphs > MAX_NEW_GRAPHS:
-            self.plant = self.trainer._plant
+            self.whole, self.plant = None, self.trainer._plant
+            if self.learn_and_act == self.trainer._learn_and_act:
+                self._compile_learning()
             self._say(f"trainer.compile: the plant step recompiles at every step "
                       f"({type(self.trainer.env).__name__}); it runs eager")
         elif self._watched >= WATCH_STEPS:
-            self.plant = self._plant_compiled
+            if self.whole is not None:
+                self.whole = self._compiled
+            else:
+                self.plant = self._compiled
         return out
 
-    def _first_call(self, compiled, name: str):
+    def _first_call(self, compiled, eager):
         """``compiled`` wrapped so that its first call (the compile) is timed; in ``auto`` mode
-        a failure there falls back to eager for the whole step."""
+        a failure there falls back to eager for the whole step (``eager`` does this call)."""
         def first(*args):
             start = time.perf_counter()
             try:
@@ -172,18 +190,19 @@ class Plan:
                 if self.mode == "true" or not self.active:
                     raise
                 self._fall_back(exc)
-                return getattr(self.trainer, f"_{name}")(*args)
+                return eager(*args)
             self.compile_s += time.perf_counter() - start
-            setattr(self, name, compiled)
-            self._uncompiled -= 1
-            if self._uncompiled == 0:
-                self._remember(self.compile_s)
-                print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
+            for name in ("whole", "learn_and_act", "plant"):
+                if getattr(self, name) is first:
+                    setattr(self, name, compiled)
+            self._remember(self.compile_s)
+            print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
             return out
         return first
 
     def _fall_back(self, exc: Exception) -> None:
         self.active = False
+        self.whole = None
         self.learn_and_act, self.plant = self.trainer._learn_and_act, self.trainer._plant
         text = str(exc).strip()
         first = text.splitlines()[0] if text else type(exc).__name__

@@ -250,22 +250,36 @@ class CTTrainer:
 
     # ------------------------------------------------------------------ one step
     def step(self) -> None:
-        """One step of every learner (module docstring). The host looks at the device twice:
-        once for a non-finite value (``_learn``), once for restarts and trial ends."""
+        """One step of every learner (module docstring). Eager, the host looks at the device
+        twice: once for a non-finite value (``_learn``), once for restarts and trial ends;
+        compiled, once (restarts and trial ends)."""
         env = self.env
         x = env.x                                   # rebound by env.step, never written to
         active = self.active
         n = self.noise.advance(active) if self.noise is not None else None
-        u = self.compiled.learn_and_act(x, active, n)
-        if self.fallback is not None and bool(self._frozen_cpu.any()):   # host copy: no sync
-            u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
+        plan = self.compiled
+        if plan.whole is not None:                  # steps 1-4 as one graph
+            u, tr, restart, flags, reset = plan.whole(x, active, n)
+        else:
+            u = plan.learn_and_act(x, active, n)
+            if self.fallback is not None and bool(self._frozen_cpu.any()):  # host copy: no sync
+                u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
+            self.x_prev, self.u_prev = x, u
+            tr, restart, flags, reset = plan.plant(u, active)  # finished learners stay frozen
         if self.record_trajectory:
             self.trajectory.append((x, u))
-        self.x_prev, self.u_prev = x, u
-        tr, restart, flags = self.compiled.plant(u, active)  # finished learners stay frozen
         if hasattr(self.policy, "observe"):
             self.policy.observe(tr, env.x)
-        self._end_step(tr, active, restart, flags)
+        self._end_step(tr, active, restart, flags, reset)
+
+    def _whole_step(self, x: torch.Tensor, active: torch.Tensor, n: torch.Tensor | None
+                    ) -> tuple[torch.Tensor, Transition, torch.Tensor, torch.Tensor, bool]:
+        """Steps 1-4 as one function, for a trainer without a fallback policy: what
+        ``torch.compile`` turns into one graph where the environment allows (the pendulum's
+        fixed starts)."""
+        u = self._learn_and_act(x, active, n)
+        self.x_prev, self.u_prev = x, u
+        return (u, *self._plant(u, active))
 
     def _learn_and_act(self, x: torch.Tensor, active: torch.Tensor,
                        n: torch.Tensor | None) -> torch.Tensor:
@@ -286,30 +300,42 @@ class CTTrainer:
         return self.policy.act(x, grad_x, noise).detach()
 
     def _plant(self, u: torch.Tensor, active: torch.Tensor
-               ) -> tuple[Transition, torch.Tensor, torch.Tensor]:
+               ) -> tuple[Transition, torch.Tensor, torch.Tensor, bool]:
         """Step 4: the plant step and the masks of the next step (compiled with the rest where
         the environment allows); returns the transition, the restart mask (a restart that is
-        not a failure) and ``(any restarted, any ended)``."""
+        not a failure), ``(any restarted, any ended)`` and whether the restarted learners were
+        reset here (compiled: by ``torch.where``, whoever restarted) or are left to the host
+        (eager: only at a step where some learner restarts)."""
         tr = self.env.step(u, active)
         restart = tr.restarted & ~tr.terminated
         self.has_prev = torch.where(active, ~restart, self.has_prev)
         self.terminal = torch.where(active, tr.terminated, self.terminal)
         self._steps_dev += active.sum()
         self._gstep_dev += 1
-        return tr, restart, torch.stack([tr.restarted.any(), tr.ended.any()])
+        in_graph = torch.compiler.is_compiling()
+        if in_graph:
+            self._restart(restart)
+        return tr, restart, torch.stack([tr.restarted.any(), tr.ended.any()]), in_graph
+
+    def _restart(self, restart: torch.Tensor) -> None:
+        """The learners in ``restart`` start their next trial clean (Algorithm 3.1): no
+        traces, and ``x(t - dt)`` their start state (so that the next step learns nothing
+        across the jump). Idempotent."""
+        if self.learner is not None:
+            self.learner.reset_traces(restart)
+        self.x_prev = torch.where(restart[:, None], self.env.x, self.x_prev)
 
     def _end_step(self, tr: Transition, active: torch.Tensor, restart: torch.Tensor,
-                  flags: torch.Tensor) -> None:
+                  flags: torch.Tensor, reset: bool) -> None:
         """Host bookkeeping after the plant step: restarts, trial ends and hooks."""
         self._reward = tr.reward
         self.global_step += 1
         restarted, ended = flags.tolist()
         if restarted:
-            if self.learner is not None:
-                self.learner.reset_traces(restart)  # the next trial starts clean (Alg. 3.1) ...
+            if not reset:                           # else done in the graph (_plant)
+                self._restart(restart)
             if self.noise is not None:
                 self.noise.reset(tr.restarted)
-            self.x_prev = torch.where(restart[:, None], self.env.x, self.x_prev)
         for cb in self.step_callbacks:
             cb(self, tr)
         if ended or self.global_step % self.check_every == 0:
