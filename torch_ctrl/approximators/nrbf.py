@@ -88,13 +88,17 @@ class NRBF(Approximator):
             d = wrap_angle(d * (2 * math.pi / self.periods[j])) * (self.periods[j] / (2 * math.pi))
         return d / self.sigmas[j]
 
+    def factors(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """The per-dimension normalised activations ``g_j`` (``(P, B, count_j)`` each) whose
+        outer product is ``Phi~`` (5.9)."""
+        self.check_input(x)
+        return [torch.softmax(-0.5 * self._offset(x, j) ** 2, dim=-1) for j in range(self.in_dim)]
+
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised activations ``Phi~_i(x)`` (B.9) of shape ``(P, B, prod(counts))``,
         by the product form (5.9)."""
-        self.check_input(x)
         phi = None
-        for j in range(self.in_dim):
-            g = torch.softmax(-0.5 * self._offset(x, j) ** 2, dim=-1)
+        for g in self.factors(x):
             phi = g if phi is None else (phi[..., :, None] * g[..., None, :]).flatten(-2)
         return phi
 
@@ -109,5 +113,21 @@ class NRBF(Approximator):
         return phi / phi.sum(-1, keepdim=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``y = sum_i w_i Phi~_i(x)`` (B.8): ``(P, B, in_dim) -> (P, B, out_dim)``."""
+        """``y = sum_i w_i Phi~_i(x)`` (B.8): ``(P, B, in_dim) -> (P, B, out_dim)``. Inside
+        ``torch.compile`` by ``forward_factored`` (the same values to rounding)."""
+        if torch.compiler.is_compiling():
+            return self.forward_factored(x)
         return torch.bmm(self.features(x), self.weight)
+
+    def forward_factored(self, x: torch.Tensor) -> torch.Tensor:
+        """``forward`` without the ``prod(counts)`` features: the weights, as a
+        ``(count_1, ..., count_n)`` grid, contracted with one factor ``g_j`` at a time, the
+        last dimension first (5.9). Compiled, this is a few vectorised loops, where the sum over
+        the flattened grid is a gather per basis function."""
+        gs = self.factors(x)
+        P, B = x.shape[:2]
+        t = self.weight.view(P, 1, *self.counts, self.out_dim)
+        for j in reversed(range(self.in_dim)):
+            g = gs[j].view(P, B, *([1] * j), self.counts[j], 1)
+            t = (t * g).sum(-2)
+        return t

@@ -96,6 +96,8 @@ class ValueLearner:
         and ``dV/dx`` at ``x(t)`` (value gradient for the policy, eq. 3.20), all by autograd
         (``torch.func.vjp`` inside ``torch.compile``)."""
         if torch.compiler.is_compiling():
+            if self.value.linear_in_features:
+                return self._evaluate_features_func(x_prev, x)
             return self._evaluate_func(x_prev, x)
         if self.value.linear_in_features:
             return self._evaluate_features(x_prev, x)
@@ -124,20 +126,38 @@ class ValueLearner:
         return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), [phi_prev[:, 0, :, None]],
                              grad_x)
 
+    def _evaluate_features_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
+        """``_evaluate_features`` inside ``torch.compile``: ``dV/dw`` at ``x(t - dt)`` is
+        ``Phi~(x(t - dt))``, ``dV/dx`` by ``torch.func.vjp`` (a pullback of ``dV/dw`` through
+        ``bmm`` would cost several times the rest of the evaluation)."""
+        net = self.value
+        weight = net.weight.detach()
+        phi_prev = net.features(x_prev.detach()[:, None])
+
+        def v_of(x_now: torch.Tensor) -> torch.Tensor:
+            return torch.func.functional_call(net, {"weight": weight}, (x_now[:, None],))[:, 0, 0]
+
+        value, pull = torch.func.vjp(v_of, x.detach())
+        (grad_x,) = pull(torch.ones_like(value))
+        value_prev = v_of(x_prev.detach())
+        return ValueEstimate(value_prev, value, [phi_prev[:, 0, :, None]], grad_x)
+
     def _evaluate_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
-        """``evaluate`` by ``torch.func``: one forward pass over both states, two pullbacks."""
+        """``evaluate`` by ``torch.func``: each state its own forward pass and one pullback,
+        ``dV/dw`` at ``x(t - dt)`` and ``dV/dx`` at ``x(t)`` (no gradient computed that is not
+        used)."""
         names = [n for n, _ in self.value.named_parameters()]
+        params = tuple(p.detach() for p in self.params)
 
-        def v_of(params: tuple[torch.Tensor, ...], x_now: torch.Tensor) -> torch.Tensor:
-            xs = torch.stack([x_prev.detach(), x_now], dim=1)
-            return torch.func.functional_call(self.value, dict(zip(names, params)),
-                                              (xs,))[..., 0]
+        def v_of(ps: tuple[torch.Tensor, ...], xs: torch.Tensor) -> torch.Tensor:
+            return torch.func.functional_call(self.value, dict(zip(names, ps)),
+                                              (xs[:, None],))[:, 0, 0]
 
-        v, pull = torch.func.vjp(v_of, tuple(p.detach() for p in self.params), x.detach())
-        one, zero = torch.ones_like(v[:, 0]), torch.zeros_like(v[:, 0])
-        grad_w, _ = pull(torch.stack([one, zero], 1))
-        _, grad_x = pull(torch.stack([zero, one], 1))
-        return ValueEstimate(v[:, 0], v[:, 1], list(grad_w), grad_x)
+        value_prev, pull_w = torch.func.vjp(lambda ps: v_of(ps, x_prev.detach()), params)
+        value, pull_x = torch.func.vjp(lambda xs: v_of(params, xs), x.detach())
+        (grad_w,) = pull_w(torch.ones_like(value_prev))
+        (grad_x,) = pull_x(torch.ones_like(value))
+        return ValueEstimate(value_prev, value, list(grad_w), grad_x)
 
     def td_error(self, reward: torch.Tensor, est: ValueEstimate) -> torch.Tensor:
         """Continuous TD error (eq. 3.27, or its exact-discount form): ``(P,)``."""
