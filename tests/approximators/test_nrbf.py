@@ -39,6 +39,20 @@ def test_three_dimensional_model_grid_matches_direct():
     assert net(x).shape == (1, 30, 2)
 
 
+def test_factored_forward_equals_the_features_times_the_weights():
+    """``forward_factored`` (the compiled forward) contracts the weight grid one dimension at a
+    time; it gives ``Phi~ w`` (B.8), out_dim > 1 and three dimensions included."""
+    for net, x in ((pendulum_nrbf(), torch.randn(2, 20, 2, dtype=torch.float64) * 3),
+                   (NRBF(2, [-1, -2, -5], [1, 2, 5], [4, 3, 2], out_dim=2,
+                         periodic=[True, False, False], init_scale=1.0),
+                    torch.rand(2, 7, 3, dtype=torch.float64) * 4 - 2)):
+        net.reset_parameters([torch.Generator().manual_seed(5 + i) for i in range(2)])
+        y = net.forward_factored(x)
+        assert y.shape == (2, x.shape[1], net.out_dim)
+        torch.testing.assert_close(y, torch.bmm(net.features(x), net.weight), rtol=1e-12,
+                                   atol=1e-13)
+
+
 def test_output_bounded_by_weights():
     net = pendulum_nrbf()
     y = net(torch.randn(2, 100, 2, dtype=torch.float64) * 3)
