@@ -54,6 +54,9 @@ EXPECTED_SPEEDUP = 3.0    # compiled over eager step time assumed by "auto"
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
 MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
+# inductor's checks of its inputs' sizes and strides repeat dynamo's guards (a tenth of a P=1
+# step; docs/performance.md)
+OPTIONS = {"size_asserts": False}
 
 
 def mode_of(value: str | bool) -> str:
@@ -143,15 +146,16 @@ class Plan:
         self.compile_s, self._watched, self._new_graphs = 0.0, 0, 0
         self.active = True
         if t.fallback is None:
-            self._compiled = torch.compile(t._whole_step, dynamic=False)
+            self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
             self.whole = self._first_call(self._watched_call, t._whole_step)
         else:
             self._compile_learning()
-            self._compiled = torch.compile(t._plant, dynamic=False)
+            self._compiled = torch.compile(t._plant, dynamic=False, options=OPTIONS)
             self.plant = self._first_call(self._watched_call, t._plant)
 
     def _compile_learning(self) -> None:
-        compiled = torch.compile(self.trainer._learn_and_act, dynamic=False, fullgraph=True)
+        compiled = torch.compile(self.trainer._learn_and_act, dynamic=False, fullgraph=True,
+                                 options=OPTIONS)
         self.learn_and_act = self._first_call(compiled, self.trainer._learn_and_act)
 
     def _watched_call(self, *args):

@@ -94,6 +94,15 @@ class History:
         return self.data[name]
 
 
+def _all_finite(p: torch.Tensor) -> torch.Tensor:
+    """Per learner (dim 0), whether every entry of ``p`` is finite: ``(P,)`` bool. Compiled,
+    by the largest magnitude (finite exactly where all are; NaN propagates), a vectorised
+    reduction where ``isfinite(...).all`` is a boolean one."""
+    if torch.compiler.is_compiling():
+        return torch.isfinite(p.flatten(1).abs().amax(1))
+    return torch.isfinite(p).flatten(1).all(1)
+
+
 def _json_number(v: torch.Tensor) -> float | str:
     """A float for JSON, or its name (``"inf"``, ``"nan"``) where it is not finite."""
     f = float(v)
@@ -351,8 +360,13 @@ class CTTrainer:
         whose TD error, value, model error or weights become non-finite is frozen at the
         weights it started the step with (one host sync for all three checks, at the end)."""
         learner = self.learner
-        for g, p in zip(self._good, self._params):
-            g.copy_(p.detach())                     # the last finite weights (checked below)
+        compiling = torch.compiler.is_compiling()
+        good = self._good                           # the last finite weights (checked below)
+        if compiling:                               # in the graph: no copy written
+            good = [p.detach().clone() for p in self._params] if good else []
+        else:
+            for g, p in zip(good, self._params):
+                g.copy_(p.detach())
         update = self.has_prev & active & ~self.frozen
         delta = learner.td_error(self._reward, est)
         delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
@@ -373,25 +387,25 @@ class CTTrainer:
             update = update & ~bad_model
             self._acc["model_sq"] += torch.where(update, err, 0)
         bad_w = torch.zeros_like(update)
-        if self._good:
-            finite = torch.stack([torch.isfinite(p.detach()).flatten(1).all(1)
-                                  for p in self._params]).all(0)
+        if good:
+            finite = torch.stack([_all_finite(p.detach()) for p in self._params]).all(0)
             bad_w = update & ~finite
-        if torch.compiler.is_compiling():
-            self._freeze_on_device(bad_td, bad_model, bad_w, delta, err, est.value)
+        if compiling:
+            self._freeze_on_device(good, bad_td, bad_model, bad_w, delta, err, est.value)
         elif bool((bad_td | bad_model | bad_w).any()):
             self._diverge(bad_td, "TD error", delta, est.value)
             self._diverge(bad_model, "model error", err, est.value)
             self._diverge(bad_w, "weights", delta, est.value)
 
-    def _freeze_on_device(self, bad_td: torch.Tensor, bad_model: torch.Tensor,
+    def _freeze_on_device(self, good: list[torch.Tensor], bad_td: torch.Tensor,
+                          bad_model: torch.Tensor,
                           bad_w: torch.Tensor, delta: torch.Tensor, err: torch.Tensor | None,
                           value: torch.Tensor) -> None:
         """``_diverge`` without a host sync: restore and freeze by ``torch.where``, and keep
         the first record of each learner on the device until ``_flush_divergence``."""
         newly = bad_td | bad_model | bad_w
         with torch.no_grad():
-            for g, p in zip(self._good, self._params):
+            for g, p in zip(good, self._params):
                 p.copy_(torch.where(newly.view((-1,) + (1,) * (p.dim() - 1)), g, p))
         dtype = value.dtype
         code = torch.where(bad_td, 0, torch.where(bad_model, 1, 2)).to(dtype)
