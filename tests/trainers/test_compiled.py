@@ -55,6 +55,19 @@ def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population
     assert not torch.allclose(comp._params[0][0], comp._params[0][2])   # learners differ
 
 
+def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager():
+    """Fixed starts (the thesis's): learning, acting, plant step, trial ends and restarts in one
+    graph (no break, no recompile over trial ends and the terminal second)."""
+    from torch._dynamo.utils import counters
+    extra = ("population=2", "seed=1", "env.start=fixed", "trials=3")
+    before = counters["stats"]["unique_graphs"]
+    comp = run("true", *extra)
+    assert comp.compiled.whole is not None
+    assert counters["stats"]["unique_graphs"] - before == 1
+    assert comp.history["duration"].min() < 0.6      # an over-rotation ended a trial early
+    assert_close(comp, run("false", *extra))
+
+
 def test_compiled_mlp_with_learned_affine_model_equals_eager():
     extra = ("population=2", "approximator=mlp", "approximator.hidden=[8]", "learner.eta_v=1.0",
              "model=affine")

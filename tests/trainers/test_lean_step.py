@@ -13,6 +13,7 @@ import torch
 
 from tests.conftest import make_cfg
 from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.systems.pendulum import PendulumTrials
 from torch_ctrl.trainers.ct_trainer import CTTrainer, _json_number
 
 SHORT = ["population=3", "seed=2", "trials=3", "dtype=float64", "env.trial_time=1.5",
@@ -103,9 +104,30 @@ class ReferenceTrainer(CTTrainer):
         return update & ~bad
 
 
+class IndexResetTrials(PendulumTrials):
+    """``PendulumTrials.reset`` as it was before the resets by ``torch.where``: index
+    assignment after a host look (on copies, as the step's record then kept ``t_up`` and
+    ``ret`` by clones)."""
+
+    def reset(self, mask: torch.Tensor) -> None:
+        idx = mask.nonzero().flatten()
+        if len(idx) == 0:
+            return
+        self.x, self.steps, self.penalty_left = self.x.clone(), self.steps.clone(), \
+            self.penalty_left.clone()
+        self.t_up, self.ret = self.t_up.clone(), self.ret.clone()
+        self.x[idx] = self.start_states(idx)
+        self.steps[idx] = 0
+        self.penalty_left[idx] = 0
+        self.t_up[idx] = 0
+        self.ret[idx] = 0
+
+
 def run(trainer_class, *extra):
     trainer, _ = build_run(make_cfg(*SHORT, *extra))
     trainer.__class__ = trainer_class
+    if trainer_class is ReferenceTrainer:
+        trainer.env.__class__ = IndexResetTrials
     trainer.run()
     return trainer
 
@@ -119,7 +141,8 @@ def same(a: torch.Tensor, b: torch.Tensor) -> bool:
     (("model=nrbf",), []),
     (("approximator=mlp", "approximator.hidden=[8]", "learner.eta_v=1.0", "model=affine"), []),
     (("learner.eta_v=[50.0,1e30,50.0]",), [1]),
-], ids=["nrbf-known", "nrbf-full-model", "mlp-affine", "diverging"])
+    (("env.start=fixed",), []),
+], ids=["nrbf-known", "nrbf-full-model", "mlp-affine", "diverging", "fixed-start"])
 def test_lean_step_is_bit_identical_to_the_reference(extra, diverging):
     lean, ref = run(CTTrainer, *extra), run(ReferenceTrainer, *extra)
     assert lean.global_step == ref.global_step and lean.learner_steps == ref.learner_steps
