@@ -8,10 +8,12 @@ with like on a shared machine (docs/performance.md).
 
 - ``rates``: eager (``trainer.compile=false``) and compiled (``trainer.compile=true``) steps per
   second for P = 1, 64, 1024, 4096, 16384 (NRBF 15x15 value, known model), and for the MLP value
-  and the control-affine learned model at P = 1 and 1024, float32, with each compile time.
+  and the control-affine learned model at P = 1 and 1024, float32, with each compile time; the
+  best of 5 timing blocks each, eager and compiled interleaved.
 - ``--baseline PATH``: eager steps/s of another checkout and of this tree, interleaved (the
   best of two fresh processes each), for P = 1, 64, 1024, 4096.
-- ``split``: microseconds per call of the parts of a P=1 step, eager and compiled.
+- ``split``: microseconds per call of the parts of a P=1 step, eager and compiled (compiled,
+  learning, acting and the plant step are one graph).
 - ``swing``: wall seconds (build and compile included) until learner 0 of ``population=1
   seed=0`` has its first successful trial, per mode, each in a fresh process: compiled with an
   empty inductor cache (cold) and again with the cache that run left (warm).
@@ -45,6 +47,7 @@ NRBF_SIZES = (1, 64, 1024, 4096, 16384)
 OTHERS = {"MLP value (64-64)": ["approximator=mlp"],
           "affine learned model": ["model=affine"]}
 OTHER_SIZES = (1, 1024)
+REPEATS = 5            # interleaved timing blocks per trainer; the best counts
 
 
 def config(*overrides: str):
@@ -52,17 +55,27 @@ def config(*overrides: str):
         return compose("config", overrides=list(overrides))
 
 
-def rate(population: int, mode: str, steps: int, extra: list[str]) -> tuple[float, float | None]:
-    """Learner-steps/s of ``steps`` steps after a warm-up (which holds the compile), and the
-    compile time."""
+def trainer_for(population: int, mode: str, extra: list[str]):
+    """A warmed-up trainer (5 steps: the compile included) and its compile time."""
     trainer, _ = build_run(config(f"population={population}", "trials=100",
                                   f"trainer.compile={mode}", *extra))
     for _ in range(5):
         trainer.step()
-    start = time.perf_counter()
-    for _ in range(steps):
-        trainer.step()
-    return population * steps / (time.perf_counter() - start), trainer.compiled.compile_s
+    return trainer, trainer.compiled.compile_s
+
+
+def best_rates(trainers: dict, population: int, steps: int, repeats: int = REPEATS
+               ) -> dict[str, float]:
+    """Learner-steps/s of each trainer: the best of ``repeats`` blocks of ``steps`` steps, the
+    trainers' blocks interleaved (a shared machine's load then falls on all of them)."""
+    best = dict.fromkeys(trainers, 0.0)
+    for _ in range(repeats):
+        for name, trainer in trainers.items():
+            start = time.perf_counter()
+            for _ in range(steps):
+                trainer.step()
+            best[name] = max(best[name], population * steps / (time.perf_counter() - start))
+    return best
 
 
 def rates(steps: int) -> float:
@@ -73,12 +86,15 @@ def rates(steps: int) -> float:
     ratio_p1 = float("nan")
     for name, extra, p in cases:
         n = max(10, min(steps, steps * 64 // p))          # fewer steps for large populations
-        eager, _ = rate(p, "false", n, extra)
-        comp, compile_s = rate(p, "true", n, extra)
+        eager, _ = trainer_for(p, "false", extra)
+        comp, compile_s = trainer_for(p, "true", extra)
+        best = best_rates({"eager": eager, "compiled": comp}, p, n)
+        ratio = best["compiled"] / best["eager"]
         if p == 1 and not extra:
-            ratio_p1 = comp / eager
-        print(f"| {name} | {p} | {eager:,.0f} | {comp:,.0f} | {comp / eager:.1f} | "
+            ratio_p1 = ratio
+        print(f"| {name} | {p} | {best['eager']:,.0f} | {best['compiled']:,.0f} | {ratio:.1f} | "
               f"{compile_s:.1f} |", flush=True)
+        del eager, comp
     return ratio_p1
 
 
@@ -125,29 +141,36 @@ def against(baseline: Path, steps: int, threads: int) -> None:
 
 
 def split(population: int = 1, calls: int = 200) -> None:
-    """Microseconds per call of the parts of a step, eager and compiled (``--parts split``)."""
+    """Microseconds per call of the parts of a step, eager and compiled (``--parts split``): the
+    best of ``REPEATS`` blocks of ``calls`` calls, eager and compiled interleaved."""
     print(f"\n| part of a step (P={population}) | eager us | compiled us |")
     print("| --- | ---: | ---: |")
-    timings = {}
+    u = torch.zeros(population, 1)
+    parts: dict[str, dict] = {}
     for mode in ("false", "true"):
-        trainer, _ = build_run(config(f"population={population}", "trials=100",
-                                      f"trainer.compile={mode}"))
-        for _ in range(5):
-            trainer.step()
-        x, active = trainer.env.x, trainer.active
+        trainer, _ = trainer_for(population, mode, [])
+        plan, active = trainer.compiled, trainer.active
         n = trainer.noise.advance(active)
-        u = torch.zeros(population, 1)
-        parts = {"whole step": trainer.step,
-                 "learning and acting": lambda: trainer.compiled.learn_and_act(x, active, n),
-                 "plant step and masks": lambda: trainer.compiled.plant(u, active),
-                 "exploration noise": lambda: trainer.noise.advance(active)}
-        for name, fn in parts.items():
-            start = time.perf_counter()
-            for _ in range(calls):
-                fn()
-            timings.setdefault(name, []).append(1e6 * (time.perf_counter() - start) / calls)
-    for name, (eager, comp) in timings.items():
-        print(f"| {name} | {eager:,.0f} | {comp:,.0f} |", flush=True)
+        if plan.whole is not None:
+            graph = lambda plan=plan, t=trainer, n=n: plan.whole(t.env.x, active, n)  # noqa: E731
+        else:
+            graph = lambda plan=plan, t=trainer, n=n: (                                # noqa: E731
+                plan.learn_and_act(t.env.x, active, n), plan.plant(u, active))
+        for name, fn in (("whole step", trainer.step),
+                         ("learning, acting and plant step (compiled: one graph)", graph),
+                         ("exploration noise", lambda t=trainer: t.noise.advance(active))):
+            parts.setdefault(name, {})[mode] = fn
+    timings: dict[str, dict[str, float]] = {name: {} for name in parts}
+    for _ in range(REPEATS):
+        for name, fns in parts.items():
+            for mode, fn in fns.items():
+                start = time.perf_counter()
+                for _ in range(calls):
+                    fn()
+                us = 1e6 * (time.perf_counter() - start) / calls
+                timings[name][mode] = min(timings[name].get(mode, us), us)
+    for name, t in timings.items():
+        print(f"| {name} | {t['false']:,.0f} | {t['true']:,.0f} |", flush=True)
 
 
 def swing_up(mode: str) -> tuple[float, int | None]:
@@ -224,7 +247,8 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     if args.rss:                     # the child process of peak_rss_mb
-        rate(int(args.rss[0]), args.rss[1], 5, [])
+        best_rates({"run": trainer_for(int(args.rss[0]), args.rss[1], [])[0]},
+                   int(args.rss[0]), 5, 1)
         print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
         return
     if args.swing:                   # the child process of swing_up_in_child

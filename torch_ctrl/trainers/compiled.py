@@ -2,13 +2,18 @@
 
 A step has two parts (``CTTrainer``): learning and acting (value evaluation with its gradients,
 TD error, trace and weight update, model update, divergence masks, exploration amplitude and the
-greedy action, eq. 3.20-3.38) and the plant step with the next step's masks. Compiled, the first
-is one graph (``fullgraph=True``) whose gradients still come from autograd, through
-``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch to
-it while compiling); the second is compiled where the environment allows, with graph breaks where
-it resets learners (a data-dependent set). Divergence is then found on the device and recorded
-there (``CTTrainer._freeze_on_device``); the host reads the records every
-``CTTrainer.check_every`` steps and at trial ends.
+greedy action, eq. 3.20-3.38) and the plant step with the next step's masks and restarts.
+Compiled, a trainer without a fallback policy runs both as one function
+(``CTTrainer._whole_step``): one graph where the environment resets by ``torch.where`` (the
+pendulum's fixed starts), with graph breaks where it draws its learners' start states on the
+host (the pendulum's random starts). A trainer with a fallback policy (which acts where the host
+has seen a learner diverge: the docking) compiles learning and acting as one graph
+(``fullgraph=True``) and the plant step apart. The gradients still come from autograd, through
+``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch
+to it while compiling). Divergence is then found on the device and recorded there
+(``CTTrainer._freeze_on_device``); the host reads the records every ``CTTrainer.check_every``
+steps and at trial ends. A compiled plant step that recompiles at every step (a Python clock in
+the environment) goes back to eager, learning and acting staying compiled.
 
 Modes:
 
@@ -145,6 +150,7 @@ class Plan:
                         max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
         self.compile_s, self._watched, self._new_graphs = 0.0, 0, 0
         self.active = True
+        self.learn_and_act = t._learn_and_act     # (auto: no longer probing)
         if t.fallback is None:
             self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
             self.whole = self._first_call(self._watched_call, t._whole_step)
@@ -171,9 +177,9 @@ class Plan:
         if self._watched > 1:
             self._new_graphs += counters["stats"]["unique_graphs"] - before
         if self._new_graphs > MAX_NEW_GRAPHS:
-            self.whole, self.plant = None, self.trainer._plant
-            if self.learn_and_act == self.trainer._learn_and_act:
+            if self.whole is not None:           # learning and acting as a graph of their own
                 self._compile_learning()
+            self.whole, self.plant = None, self.trainer._plant
             self._say(f"trainer.compile: the plant step recompiles at every step "
                       f"({type(self.trainer.env).__name__}); it runs eager")
         elif self._watched >= WATCH_STEPS:

@@ -27,9 +27,9 @@ finished a trial (what changes a learner goes here, keeping DESIGN 2.1's contrac
 run early.
 
 The environment's ``x`` must be rebound by ``step``, never written to in place (the trainer
-keeps it as ``x(t - dt)`` without a copy). ``compile`` (``trainer.compile``) runs steps 1-3 as
-one ``torch.compile`` graph and step 4 compiled where the environment allows
-(``torch_ctrl.trainers.compiled``; docs/performance.md).
+keeps it as ``x(t - dt)`` without a copy). ``compile`` (``trainer.compile``) runs steps 1-4 as
+one ``torch.compile`` graph where the environment allows, else steps 1-3 as one and step 4
+compiled or eager (``torch_ctrl.trainers.compiled``; docs/performance.md).
 
 Divergence (``on_divergence``): a non-finite TD error, value or model error of a learner is
 caught before its weights are used again (eager: one host sync per step for all three checks;
@@ -131,8 +131,8 @@ class CTTrainer:
         on_divergence: ``"freeze"`` or ``"stop"`` (module docstring).
         fallback: a policy (``act(x)``) that commands the frozen learners of a time-based run
             (the docking's lateral PD law), or ``None``: they act with their frozen weights.
-        compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step's learning and acting
-            as one ``torch.compile`` graph (``torch_ctrl.trainers.compiled``).
+        compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step as ``torch.compile``
+            graphs (``torch_ctrl.trainers.compiled``).
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
