@@ -57,15 +57,26 @@ def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population
 
 def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager():
     """Fixed starts (the thesis's): learning, acting, plant step, trial ends and restarts in one
-    graph (no break, no recompile over trial ends and the terminal second)."""
+    graph (no break, no recompile over trial ends and the terminal second). Centres moved at
+    trial ends (as SOM placement does) make the compiled step recompute the features of
+    ``x(t - dt)`` it would otherwise reuse."""
     from torch._dynamo.utils import counters
-    extra = ("population=2", "seed=1", "env.start=fixed", "trials=3")
+
+    def moved_centres(mode):
+        trainer, _ = build_run(make_cfg(*SHORT, "dtype=float64", f"trainer.compile={mode}",
+                                        "population=3", "seed=1", "env.start=fixed", "trials=3",
+                                        "env.over_rotation=3.5", "env.trial_time=1.0"))
+        trainer.learner_callbacks.append(lambda t, ended: t.learner.value.centres_1.mul_(1.1))
+        trainer.run()
+        return trainer
+
     before = counters["stats"]["unique_graphs"]
-    comp = run("true", *extra)
+    comp = moved_centres("true")
     assert comp.compiled.whole is not None
     assert counters["stats"]["unique_graphs"] - before == 1
-    assert comp.history["duration"].min() < 0.6      # an over-rotation ended a trial early
-    assert_close(comp, run("false", *extra))
+    assert comp.history["duration"].min() < 1.0      # over-rotations end trials early, at
+    assert comp.history["duration"][:, 1].unique().numel() > 1   # other steps in each learner
+    assert_close(comp, moved_centres("false"))
 
 
 def test_compiled_mlp_with_learned_affine_model_equals_eager():

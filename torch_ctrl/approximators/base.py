@@ -28,7 +28,9 @@ class Approximator(nn.Module):
     out_dim: int
     periodic: tuple[bool, ...]
     # True where ``forward(x) == bmm(features(x), weight)``: the output is linear in the weights
-    # over features that the weights do not change (NRBF), so dV/dw is the features themselves
+    # over features that the weights do not change (NRBF), so dV/dw is the features themselves;
+    # such an approximator also gives them by ``factors(x)``, ``outer(factors)`` (the features)
+    # and ``contract(factors, weight)`` (the output), as the NRBF's product form (5.9)
     linear_in_features: bool = False
 
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:

@@ -97,8 +97,14 @@ class NRBF(Approximator):
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised activations ``Phi~_i(x)`` (B.9) of shape ``(P, B, prod(counts))``,
         by the product form (5.9)."""
+        return self.outer(self.factors(x))
+
+    @staticmethod
+    def outer(factors: list[torch.Tensor]) -> torch.Tensor:
+        """``Phi~`` from its ``factors`` (5.9): their outer product, flattened,
+        ``(P, B, prod(counts))``."""
         phi = None
-        for g in self.factors(x):
+        for g in factors:
             phi = g if phi is None else (phi[..., :, None] * g[..., None, :]).flatten(-2)
         return phi
 
@@ -120,14 +126,18 @@ class NRBF(Approximator):
         return torch.bmm(self.features(x), self.weight)
 
     def forward_factored(self, x: torch.Tensor) -> torch.Tensor:
-        """``forward`` without the ``prod(counts)`` features: the weights, as a
-        ``(count_1, ..., count_n)`` grid, contracted with one factor ``g_j`` at a time, the
-        last dimension first (5.9). Compiled, this is a few vectorised loops, where the sum over
-        the flattened grid is a gather per basis function."""
-        gs = self.factors(x)
-        P, B = x.shape[:2]
-        t = self.weight.view(P, 1, *self.counts, self.out_dim)
+        """``forward`` without the ``prod(counts)`` features (``contract``)."""
+        return self.contract(self.factors(x))
+
+    def contract(self, factors: list[torch.Tensor],
+                 weight: torch.Tensor | None = None) -> torch.Tensor:
+        """``y = Phi~ w`` from the ``factors`` of ``Phi~`` (5.9): the weights (``weight``, default
+        the network's), as a ``(count_1, ..., count_n)`` grid, contracted with one factor at a
+        time, the last dimension first. Compiled, this is a few vectorised loops, where the sum
+        over the flattened grid is a gather per basis function."""
+        w = self.weight if weight is None else weight
+        P, B = factors[0].shape[:2]
+        t = w.view(P, 1, *self.counts, self.out_dim)
         for j in reversed(range(self.in_dim)):
-            g = gs[j].view(P, B, *([1] * j), self.counts[j], 1)
-            t = (t * g).sum(-2)
+            t = (t * factors[j].view(P, B, *([1] * j), self.counts[j], 1)).sum(-2)
         return t

@@ -45,6 +45,8 @@ class ValueEstimate:
     value: torch.Tensor            # V(x(t)), (P,)
     grad_w_prev: list[torch.Tensor]  # dV(x(t - dt))/dw, one tensor per parameter, (P, ...)
     grad_x: torch.Tensor           # dV(x(t))/dx, (P, n)
+    # compiled NRBF: the factors of Phi~(x(t)) (5.9), those of x(t - dt) at the next step
+    reuse: list[torch.Tensor] | None = None
 
 
 class ValueLearner:
@@ -91,13 +93,16 @@ class ValueLearner:
             # integral over the step of e(s) = a(s) e0 + kappa (1 - a(s)) g, a(s) = exp(-s/kappa)
             self.trace_integral = (kappa * (1 - a), kappa * dt - kappa ** 2 * (1 - a))
 
-    def evaluate(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
+    def evaluate(self, x_prev: torch.Tensor, x: torch.Tensor,
+                 reuse: list[torch.Tensor] | None = None) -> ValueEstimate:
         """``V`` at ``x(t - dt)`` and ``x(t)``, ``dV/dw`` at ``x(t - dt)`` (trace input, eq. 3.29)
         and ``dV/dx`` at ``x(t)`` (value gradient for the policy, eq. 3.20), all by autograd
-        (``torch.func.vjp`` inside ``torch.compile``)."""
+        (``torch.func.vjp`` inside ``torch.compile``). Compiled, ``reuse`` is the ``reuse`` of
+        the estimate whose ``x(t)`` is this ``x_prev`` (or ``reusable(x_prev)``), where the
+        caller has it."""
         if torch.compiler.is_compiling():
             if self.value.linear_in_features:
-                return self._evaluate_features_func(x_prev, x)
+                return self._evaluate_features_func(x_prev, x, reuse)
             return self._evaluate_func(x_prev, x)
         if self.value.linear_in_features:
             return self._evaluate_features(x_prev, x)
@@ -112,7 +117,7 @@ class ValueLearner:
         ``Phi~(x(t - dt))``, the features computed for ``x(t)`` at the last step when ``x_prev``
         is that very tensor (and the centres have not moved since); ``dV/dx`` by autograd."""
         net = self.value
-        key = tuple((id(b), b._version) for b in net.buffers())
+        key = self.features_key()
         cached = self._features
         if cached is not None and cached[0] is x_prev and cached[2] == key:
             phi_prev = cached[1]
@@ -126,21 +131,40 @@ class ValueLearner:
         return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), [phi_prev[:, 0, :, None]],
                              grad_x)
 
-    def _evaluate_features_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
-        """``_evaluate_features`` inside ``torch.compile``: ``dV/dw`` at ``x(t - dt)`` is
-        ``Phi~(x(t - dt))``, ``dV/dx`` by ``torch.func.vjp`` (a pullback of ``dV/dw`` through
-        ``bmm`` would cost several times the rest of the evaluation)."""
+    def _evaluate_features_func(self, x_prev: torch.Tensor, x: torch.Tensor,
+                                reuse: list[torch.Tensor] | None) -> ValueEstimate:
+        """``_evaluate_features`` inside ``torch.compile``, by the factors of the features
+        (5.9): ``dV/dw`` at ``x(t - dt)`` is ``Phi~(x(t - dt))``, from the factors of the last
+        step's ``x(t)`` (``reuse``) where given; ``V`` contracts the weights with the factors
+        (no gather per basis function); ``dV/dx`` by ``torch.func.vjp`` (a pullback of ``dV/dw``
+        through ``bmm`` would cost several times the rest of the evaluation)."""
         net = self.value
         weight = net.weight.detach()
-        phi_prev = net.features(x_prev.detach()[:, None])
+        prev = reuse if reuse is not None else net.factors(x_prev.detach()[:, None])
 
-        def v_of(x_now: torch.Tensor) -> torch.Tensor:
-            return torch.func.functional_call(net, {"weight": weight}, (x_now[:, None],))[:, 0, 0]
+        def v_of(x_now: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+            factors = net.factors(x_now[:, None])
+            return net.contract(factors, weight)[:, 0, 0], [g.detach() for g in factors]
 
-        value, pull = torch.func.vjp(v_of, x.detach())
+        value, pull, factors = torch.func.vjp(v_of, x.detach(), has_aux=True)
         (grad_x,) = pull(torch.ones_like(value))
-        value_prev = v_of(x_prev.detach())
-        return ValueEstimate(value_prev, value, [phi_prev[:, 0, :, None]], grad_x)
+        value_prev = net.contract(prev, weight)[:, 0, 0]
+        return ValueEstimate(value_prev, value, [net.outer(prev)[:, 0, :, None]], grad_x,
+                             factors)
+
+    def features_key(self) -> tuple:
+        """What the features depend on besides the state: the approximator's buffers (the
+        centres, which SOM placement moves), by identity and version."""
+        return tuple((id(b), b._version) for b in self.value.buffers())
+
+    def reusable(self, x_prev: torch.Tensor) -> list[torch.Tensor] | None:
+        """``reuse`` for ``evaluate`` computed for ``x_prev`` itself (NRBF: the factors of its
+        features; ``None`` for an approximator that reuses nothing), for a compiled step that
+        has no estimate of the last step to take it from."""
+        if not self.value.linear_in_features:
+            return None
+        with torch.no_grad():
+            return self.value.factors(x_prev.detach()[:, None])
 
     def _evaluate_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
         """``evaluate`` by ``torch.func``: each state its own forward pass and one pullback,

@@ -194,6 +194,9 @@ class CTTrainer:
         self._pending = torch.zeros(self.P, dtype=torch.bool, device=device)
         self._gstep_dev = torch.zeros((), dtype=torch.long, device=device)
         self.check_every = 1 if on_divergence == "stop" else CHECK_EVERY
+        # compiled: what the value learner reuses for x(t - dt), from the last step's x(t)
+        self._reuse: list[torch.Tensor] | None = None
+        self._reuse_key: tuple | None = None
         self.compiled = compiled.Plan(self, compile)
 
     # ------------------------------------------------------------------ run control
@@ -267,6 +270,8 @@ class CTTrainer:
         active = self.active
         n = self.noise.advance(active) if self.noise is not None else None
         plan = self.compiled
+        if plan.active and self.learner is not None:
+            self._check_reuse()
         if plan.whole is not None:                  # steps 1-4 as one graph
             u, tr, restart, flags, reset = plan.whole(x, active, n)
         else:
@@ -297,7 +302,11 @@ class CTTrainer:
         learner = self.learner
         grad_x, value = None, None
         if learner is not None:
-            est = learner.evaluate(self.x_prev, x)
+            if torch.compiler.is_compiling():
+                est = learner.evaluate(self.x_prev, x, self._reuse)
+                self._reuse = est.reuse
+            else:
+                est = learner.evaluate(self.x_prev, x)
             grad_x, value = est.grad_x, est.value
             if self.learn:
                 self._learn(est, x, active)
@@ -307,6 +316,16 @@ class CTTrainer:
         if n is not None:
             noise = self.noise.sigma(value, self._trial_dev)[:, None] * n
         return self.policy.act(x, grad_x, noise).detach()
+
+    def _check_reuse(self) -> None:
+        """Before a compiled step: the value learner reuses for ``x(t - dt)`` what the last
+        compiled step computed for its ``x(t)``, which is ``x(t - dt)`` now wherever it is
+        learned from (a restarted learner's ``x(t - dt)`` is its start state, but it learns
+        nothing at the next step); unless there was no such step (the first, a loaded state) or
+        the features have changed since (SOM placement): then it is computed here."""
+        key = self.learner.features_key()
+        if self._reuse is None or key != self._reuse_key:
+            self._reuse, self._reuse_key = self.learner.reusable(self.x_prev), key
 
     def _plant(self, u: torch.Tensor, active: torch.Tensor
                ) -> tuple[Transition, torch.Tensor, torch.Tensor, bool]:
@@ -575,6 +594,7 @@ class CTTrainer:
             if key in state:
                 setattr(self, key, to(state[key]).clone())
         self._frozen_cpu = self.frozen.cpu()
+        self._reuse = None
         self._gstep_dev.fill_(self.global_step)
         self._refresh_running()
         self._acc = {k: to(v).clone() for k, v in state["acc"].items()}
