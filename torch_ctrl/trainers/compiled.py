@@ -55,7 +55,7 @@ if TYPE_CHECKING:
 MODES = ("auto", "true", "false")
 PROBE_STEPS = 20          # eager steps timed by "auto" before it decides
 COLD_COMPILE_S = 40.0     # compile time assumed where none was measured (2 shared CPU cores)
-EXPECTED_SPEEDUP = 3.0    # compiled over eager step time assumed by "auto"
+EXPECTED_SPEEDUP = 4.0    # compiled over eager step time assumed by "auto" (measured: 3.3-10)
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
 MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
