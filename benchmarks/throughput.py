@@ -1,6 +1,6 @@
 """Learner-steps per second of the thesis pendulum learner, eager and compiled, side by side.
 
-    python benchmarks/throughput.py [--threads 1] [--steps 100]
+    python benchmarks/throughput.py [--threads 1] [--steps 100] [--sizes P ...]
         [--parts rates split swing train memory] [--baseline PATH]
 
 All numbers of one invocation come from one process on one machine, so the ratios compare like
@@ -78,11 +78,14 @@ def best_rates(trainers: dict, population: int, steps: int, repeats: int = REPEA
     return best
 
 
-def rates(steps: int) -> float:
+def rates(steps: int, sizes: list[int] | None = None) -> float:
+    """The ``rates`` table, for the populations ``sizes`` only where given."""
     print("| value / model | P | eager steps/s | compiled steps/s | compiled / eager | compile s |")
     print("| --- | ---: | ---: | ---: | ---: | ---: |")
     cases = [("NRBF, known model", [], p) for p in NRBF_SIZES]
     cases += [(name, extra, p) for name, extra in OTHERS.items() for p in OTHER_SIZES]
+    if sizes:
+        cases = [c for c in cases if c[2] in sizes]
     ratio_p1 = float("nan")
     for name, extra, p in cases:
         n = max(10, min(steps, steps * 64 // p))          # fewer steps for large populations
@@ -238,6 +241,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100, help="timed steps at P <= 64")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--sizes", type=int, nargs="+", help="populations of the rates table "
+                    "(default: all)")
     ap.add_argument("--parts", nargs="+", default=["rates", "split", "swing", "train", "memory"],
                     choices=["rates", "split", "swing", "train", "memory"])
     ap.add_argument("--baseline", type=Path, help="another checkout (such as main before "
@@ -257,7 +262,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, {args.threads} thread(s), CPU", flush=True)
     ratio = float("nan")
     if "rates" in args.parts:
-        ratio = rates(args.steps)
+        ratio = rates(args.steps, args.sizes)
     if "split" in args.parts:
         split()
     if args.baseline is not None:

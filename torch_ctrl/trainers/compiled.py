@@ -35,6 +35,7 @@ the same graphs compile in a fraction of the first run's time. A trainer without
 
 from __future__ import annotations
 
+import getpass
 import json
 import os
 import shutil
@@ -85,8 +86,14 @@ def unavailable(trainer: CTTrainer) -> str | None:
 
 
 def _cache_file() -> Path:
+    """Beside inductor's cache (its default directory is named after the user as ``getpass``
+    finds them, which needs no ``USER`` variable)."""
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):                  # no user name anywhere
+        user = "user"
     root = os.environ.get("TORCHINDUCTOR_CACHE_DIR") or Path(
-        tempfile.gettempdir()) / f"torchinductor_{os.environ.get('USER', 'user')}"
+        tempfile.gettempdir()) / f"torchinductor_{user}"
     return Path(root) / "torch_ctrl_compile_times.json"
 
 
