@@ -155,7 +155,7 @@ class Plan:
             if hasattr(torch._dynamo.config, key):
                 setattr(torch._dynamo.config, key,
                         max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
-        self.compile_s, self._watched, self._new_graphs = 0.0, 0, 0
+        self.compile_s, self._uncompiled, self._watched, self._new_graphs = 0.0, 0, 0, 0
         self.active = True
         self.learn_and_act = t._learn_and_act     # (auto: no longer probing)
         if t.fallback is None:
@@ -197,8 +197,12 @@ class Plan:
         return out
 
     def _first_call(self, compiled, eager):
-        """``compiled`` wrapped so that its first call (the compile) is timed; in ``auto`` mode
-        a failure there falls back to eager for the whole step (``eager`` does this call)."""
+        """``compiled`` wrapped so that its first call (the compile) is timed, the step's
+        compile time told and remembered once every compiled function has had it; in ``auto``
+        mode a failure there falls back to eager for the whole step (``eager`` does this
+        call)."""
+        self._uncompiled += 1
+
         def first(*args):
             start = time.perf_counter()
             try:
@@ -212,8 +216,10 @@ class Plan:
             for name in ("whole", "learn_and_act", "plant"):
                 if getattr(self, name) is first:
                     setattr(self, name, compiled)
-            self._remember(self.compile_s)
-            print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
+            self._uncompiled -= 1
+            if self._uncompiled == 0:
+                self._remember(self.compile_s)
+                print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
             return out
         return first
 
