@@ -88,13 +88,23 @@ class NRBF(Approximator):
             d = wrap_angle(d * (2 * math.pi / self.periods[j])) * (self.periods[j] / (2 * math.pi))
         return d / self.sigmas[j]
 
+    def factors(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """The per-dimension normalised activations ``g_j`` (``(P, B, count_j)`` each) whose
+        outer product is ``Phi~`` (5.9)."""
+        self.check_input(x)
+        return [torch.softmax(-0.5 * self._offset(x, j) ** 2, dim=-1) for j in range(self.in_dim)]
+
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised activations ``Phi~_i(x)`` (B.9) of shape ``(P, B, prod(counts))``,
         by the product form (5.9)."""
-        self.check_input(x)
+        return self.outer(self.factors(x))
+
+    @staticmethod
+    def outer(factors: list[torch.Tensor]) -> torch.Tensor:
+        """``Phi~`` from its ``factors`` (5.9): their outer product, flattened,
+        ``(P, B, prod(counts))``."""
         phi = None
-        for j in range(self.in_dim):
-            g = torch.softmax(-0.5 * self._offset(x, j) ** 2, dim=-1)
+        for g in factors:
             phi = g if phi is None else (phi[..., :, None] * g[..., None, :]).flatten(-2)
         return phi
 
@@ -109,5 +119,25 @@ class NRBF(Approximator):
         return phi / phi.sum(-1, keepdim=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``y = sum_i w_i Phi~_i(x)`` (B.8): ``(P, B, in_dim) -> (P, B, out_dim)``."""
+        """``y = sum_i w_i Phi~_i(x)`` (B.8): ``(P, B, in_dim) -> (P, B, out_dim)``. Inside
+        ``torch.compile`` by ``forward_factored`` (the same values to rounding)."""
+        if torch.compiler.is_compiling():
+            return self.forward_factored(x)
         return torch.bmm(self.features(x), self.weight)
+
+    def forward_factored(self, x: torch.Tensor) -> torch.Tensor:
+        """``forward`` without the ``prod(counts)`` features (``contract``)."""
+        return self.contract(self.factors(x))
+
+    def contract(self, factors: list[torch.Tensor],
+                 weight: torch.Tensor | None = None) -> torch.Tensor:
+        """``y = Phi~ w`` from the ``factors`` of ``Phi~`` (5.9): the weights (``weight``, default
+        the network's), as a ``(count_1, ..., count_n)`` grid, contracted with one factor at a
+        time, the last dimension first. Compiled, this is a few vectorised loops, where the sum
+        over the flattened grid is a gather per basis function."""
+        w = self.weight if weight is None else weight
+        P, B = factors[0].shape[:2]
+        t = w.view(P, 1, *self.counts, self.out_dim)
+        for j in reversed(range(self.in_dim)):
+            t = (t * factors[j].view(P, B, *([1] * j), self.counts[j], 1)).sum(-2)
+        return t

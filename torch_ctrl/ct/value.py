@@ -45,6 +45,8 @@ class ValueEstimate:
     value: torch.Tensor            # V(x(t)), (P,)
     grad_w_prev: list[torch.Tensor]  # dV(x(t - dt))/dw, one tensor per parameter, (P, ...)
     grad_x: torch.Tensor           # dV(x(t))/dx, (P, n)
+    # compiled NRBF: the factors of Phi~(x(t)) (5.9), those of x(t - dt) at the next step
+    reuse: list[torch.Tensor] | None = None
 
 
 class ValueLearner:
@@ -91,11 +93,16 @@ class ValueLearner:
             # integral over the step of e(s) = a(s) e0 + kappa (1 - a(s)) g, a(s) = exp(-s/kappa)
             self.trace_integral = (kappa * (1 - a), kappa * dt - kappa ** 2 * (1 - a))
 
-    def evaluate(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
+    def evaluate(self, x_prev: torch.Tensor, x: torch.Tensor,
+                 reuse: list[torch.Tensor] | None = None) -> ValueEstimate:
         """``V`` at ``x(t - dt)`` and ``x(t)``, ``dV/dw`` at ``x(t - dt)`` (trace input, eq. 3.29)
         and ``dV/dx`` at ``x(t)`` (value gradient for the policy, eq. 3.20), all by autograd
-        (``torch.func.vjp`` inside ``torch.compile``)."""
+        (``torch.func.vjp`` inside ``torch.compile``). Compiled, ``reuse`` is the ``reuse`` of
+        the estimate whose ``x(t)`` is this ``x_prev`` (or ``reusable(x_prev)``), where the
+        caller has it."""
         if torch.compiler.is_compiling():
+            if self.value.linear_in_features:
+                return self._evaluate_features_func(x_prev, x, reuse)
             return self._evaluate_func(x_prev, x)
         if self.value.linear_in_features:
             return self._evaluate_features(x_prev, x)
@@ -110,7 +117,7 @@ class ValueLearner:
         ``Phi~(x(t - dt))``, the features computed for ``x(t)`` at the last step when ``x_prev``
         is that very tensor (and the centres have not moved since); ``dV/dx`` by autograd."""
         net = self.value
-        key = tuple((id(b), b._version) for b in net.buffers())
+        key = self.features_key()
         cached = self._features
         if cached is not None and cached[0] is x_prev and cached[2] == key:
             phi_prev = cached[1]
@@ -124,20 +131,57 @@ class ValueLearner:
         return ValueEstimate(v[:, 0].detach(), v[:, 1].detach(), [phi_prev[:, 0, :, None]],
                              grad_x)
 
+    def _evaluate_features_func(self, x_prev: torch.Tensor, x: torch.Tensor,
+                                reuse: list[torch.Tensor] | None) -> ValueEstimate:
+        """``_evaluate_features`` inside ``torch.compile``, by the factors of the features
+        (5.9): ``dV/dw`` at ``x(t - dt)`` is ``Phi~(x(t - dt))``, from the factors of the last
+        step's ``x(t)`` (``reuse``) where given; ``V`` contracts the weights with the factors
+        (no gather per basis function); ``dV/dx`` by ``torch.func.vjp`` (a pullback of ``dV/dw``
+        through ``bmm`` would cost several times the rest of the evaluation)."""
+        net = self.value
+        weight = net.weight.detach()
+        prev = reuse if reuse is not None else net.factors(x_prev.detach()[:, None])
+
+        def v_of(x_now: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+            factors = net.factors(x_now[:, None])
+            return net.contract(factors, weight)[:, 0, 0], [g.detach() for g in factors]
+
+        value, pull, factors = torch.func.vjp(v_of, x.detach(), has_aux=True)
+        (grad_x,) = pull(torch.ones_like(value))
+        value_prev = net.contract(prev, weight)[:, 0, 0]
+        return ValueEstimate(value_prev, value, [net.outer(prev)[:, 0, :, None]], grad_x,
+                             factors)
+
+    def features_key(self) -> tuple:
+        """What the features depend on besides the state: the approximator's buffers (the
+        centres, which SOM placement moves), by identity and version."""
+        return tuple((id(b), b._version) for b in self.value.buffers())
+
+    def reusable(self, x_prev: torch.Tensor) -> list[torch.Tensor] | None:
+        """``reuse`` for ``evaluate`` computed for ``x_prev`` itself (NRBF: the factors of its
+        features; ``None`` for an approximator that reuses nothing), for a compiled step that
+        has no estimate of the last step to take it from."""
+        if not self.value.linear_in_features:
+            return None
+        with torch.no_grad():
+            return self.value.factors(x_prev.detach()[:, None])
+
     def _evaluate_func(self, x_prev: torch.Tensor, x: torch.Tensor) -> ValueEstimate:
-        """``evaluate`` by ``torch.func``: one forward pass over both states, two pullbacks."""
+        """``evaluate`` by ``torch.func``: each state its own forward pass and one pullback,
+        ``dV/dw`` at ``x(t - dt)`` and ``dV/dx`` at ``x(t)`` (no gradient computed that is not
+        used)."""
         names = [n for n, _ in self.value.named_parameters()]
+        params = tuple(p.detach() for p in self.params)
 
-        def v_of(params: tuple[torch.Tensor, ...], x_now: torch.Tensor) -> torch.Tensor:
-            xs = torch.stack([x_prev.detach(), x_now], dim=1)
-            return torch.func.functional_call(self.value, dict(zip(names, params)),
-                                              (xs,))[..., 0]
+        def v_of(ps: tuple[torch.Tensor, ...], xs: torch.Tensor) -> torch.Tensor:
+            return torch.func.functional_call(self.value, dict(zip(names, ps)),
+                                              (xs[:, None],))[:, 0, 0]
 
-        v, pull = torch.func.vjp(v_of, tuple(p.detach() for p in self.params), x.detach())
-        one, zero = torch.ones_like(v[:, 0]), torch.zeros_like(v[:, 0])
-        grad_w, _ = pull(torch.stack([one, zero], 1))
-        _, grad_x = pull(torch.stack([zero, one], 1))
-        return ValueEstimate(v[:, 0], v[:, 1], list(grad_w), grad_x)
+        value_prev, pull_w = torch.func.vjp(lambda ps: v_of(ps, x_prev.detach()), params)
+        value, pull_x = torch.func.vjp(lambda xs: v_of(params, xs), x.detach())
+        (grad_w,) = pull_w(torch.ones_like(value_prev))
+        (grad_x,) = pull_x(torch.ones_like(value))
+        return ValueEstimate(value_prev, value, list(grad_w), grad_x)
 
     def td_error(self, reward: torch.Tensor, est: ValueEstimate) -> torch.Tensor:
         """Continuous TD error (eq. 3.27, or its exact-discount form): ``(P,)``."""

@@ -2,13 +2,18 @@
 
 A step has two parts (``CTTrainer``): learning and acting (value evaluation with its gradients,
 TD error, trace and weight update, model update, divergence masks, exploration amplitude and the
-greedy action, eq. 3.20-3.38) and the plant step with the next step's masks. Compiled, the first
-is one graph (``fullgraph=True``) whose gradients still come from autograd, through
-``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch to
-it while compiling); the second is compiled where the environment allows, with graph breaks where
-it resets learners (a data-dependent set). Divergence is then found on the device and recorded
-there (``CTTrainer._freeze_on_device``); the host reads the records every
-``CTTrainer.check_every`` steps and at trial ends.
+greedy action, eq. 3.20-3.38) and the plant step with the next step's masks and restarts.
+Compiled, a trainer without a fallback policy runs both as one function
+(``CTTrainer._whole_step``): one graph where the environment resets by ``torch.where`` (the
+pendulum's fixed starts), with graph breaks where it draws its learners' start states on the
+host (the pendulum's random starts). A trainer with a fallback policy (which acts where the host
+has seen a learner diverge: the docking) compiles learning and acting as one graph
+(``fullgraph=True``) and the plant step apart. The gradients still come from autograd, through
+``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch
+to it while compiling). Divergence is then found on the device and recorded there
+(``CTTrainer._freeze_on_device``); the host reads the records every ``CTTrainer.check_every``
+steps and at trial ends. A compiled plant step that recompiles at every step (a Python clock in
+the environment) goes back to eager, learning and acting staying compiled.
 
 Modes:
 
@@ -30,6 +35,7 @@ the same graphs compile in a fraction of the first run's time. A trainer without
 
 from __future__ import annotations
 
+import getpass
 import json
 import os
 import shutil
@@ -50,10 +56,13 @@ if TYPE_CHECKING:
 MODES = ("auto", "true", "false")
 PROBE_STEPS = 20          # eager steps timed by "auto" before it decides
 COLD_COMPILE_S = 40.0     # compile time assumed where none was measured (2 shared CPU cores)
-EXPECTED_SPEEDUP = 3.0    # compiled over eager step time assumed by "auto"
+EXPECTED_SPEEDUP = 4.0    # compiled over eager step time assumed by "auto" (measured: 3.3-10)
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
 MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
+# inductor's checks of its inputs' sizes and strides repeat dynamo's guards (a tenth of a P=1
+# step; docs/performance.md)
+OPTIONS = {"size_asserts": False}
 
 
 def mode_of(value: str | bool) -> str:
@@ -77,8 +86,14 @@ def unavailable(trainer: CTTrainer) -> str | None:
 
 
 def _cache_file() -> Path:
+    """Beside inductor's cache (its default directory is named after the user as ``getpass``
+    finds them, which needs no ``USER`` variable)."""
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):                  # no user name anywhere
+        user = "user"
     root = os.environ.get("TORCHINDUCTOR_CACHE_DIR") or Path(
-        tempfile.gettempdir()) / f"torchinductor_{os.environ.get('USER', 'user')}"
+        tempfile.gettempdir()) / f"torchinductor_{user}"
     return Path(root) / "torch_ctrl_compile_times.json"
 
 
@@ -92,7 +107,10 @@ def _signature(trainer: CTTrainer) -> str:
 
 
 class Plan:
-    """Which functions a ``CTTrainer`` calls for its step, and why (``reason``)."""
+    """Which functions a ``CTTrainer`` calls for its step, and why (``reason``).
+
+    ``whole`` is the whole step as one compiled function (``CTTrainer._whole_step``), or
+    ``None``: the trainer then calls ``learn_and_act`` and ``plant``, each compiled or eager."""
 
     def __init__(self, trainer: CTTrainer, mode: str | bool) -> None:
         mode = mode_of(mode)
@@ -100,8 +118,9 @@ class Plan:
             raise ValueError(f"compile must be one of {MODES}, got {mode!r}")
         self.trainer, self.mode = trainer, mode
         self.active = False                  # the compiled functions are in use
-        self.compile_s: float | None = None  # measured on the first compiled step
+        self.compile_s: float | None = None  # measured on the first compiled calls
         self.reason = "trainer.compile=false: eager"
+        self.whole = None
         self.learn_and_act = trainer._learn_and_act
         self.plant = trainer._plant
         self._probe: list[float] = []
@@ -128,42 +147,62 @@ class Plan:
         print(reason, flush=True)
 
     def _compile(self, reason: str) -> None:
+        """Compile the whole step as one function where the trainer has no fallback policy
+        (which acts on a host decision), else learning and acting and the plant step apart."""
         t = self.trainer
         self._say(reason)
         for key in ("recompile_limit", "accumulated_recompile_limit"):
             if hasattr(torch._dynamo.config, key):
                 setattr(torch._dynamo.config, key,
                         max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
-        self.compile_s, self._uncompiled = 0.0, 2
-        self._watched, self._new_graphs = 0, 0
-        self.learn_and_act = self._first_call(
-            torch.compile(t._learn_and_act, dynamic=False, fullgraph=True), "learn_and_act")
-        self._plant_compiled = torch.compile(t._plant, dynamic=False)
-        self.plant = self._first_call(self._watched_plant, "plant")
+        self.compile_s, self._uncompiled, self._watched, self._new_graphs = 0.0, 0, 0, 0
         self.active = True
+        self.learn_and_act = t._learn_and_act     # (auto: no longer probing)
+        if t.fallback is None:
+            self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
+            self.whole = self._first_call(self._watched_call, t._whole_step)
+        else:
+            self._compile_learning()
+            self._compiled = torch.compile(t._plant, dynamic=False, options=OPTIONS)
+            self.plant = self._first_call(self._watched_call, t._plant)
 
-    def _watched_plant(self, *args):
-        """The compiled plant step, for its first ``WATCH_STEPS`` calls: an environment whose
-        step depends on a Python value that changes every step (the docking simulator's clock
-        tick) makes dynamo compile a new graph at each call; after ``MAX_NEW_GRAPHS`` such
-        graphs the plant step runs eager (the learning graph stays compiled)."""
+    def _compile_learning(self) -> None:
+        compiled = torch.compile(self.trainer._learn_and_act, dynamic=False, fullgraph=True,
+                                 options=OPTIONS)
+        self.learn_and_act = self._first_call(compiled, self.trainer._learn_and_act)
+
+    def _watched_call(self, *args):
+        """The compiled plant step (alone or in the whole step), for its first
+        ``WATCH_STEPS`` calls: an environment whose step depends on a Python value that changes
+        every step (the docking simulator's clock tick) makes dynamo compile a new graph at
+        each call; after ``MAX_NEW_GRAPHS`` such graphs the plant step runs eager (learning
+        and acting stay compiled, as one graph of their own)."""
         from torch._dynamo.utils import counters   # dynamo's compile statistics (imported
         before = counters["stats"]["unique_graphs"]  # here: eager runs never load dynamo)
-        out = self._plant_compiled(*args)
+        out = self._compiled(*args)
         self._watched += 1
         if self._watched > 1:
             self._new_graphs += counters["stats"]["unique_graphs"] - before
         if self._new_graphs > MAX_NEW_GRAPHS:
-            self.plant = self.trainer._plant
+            if self.whole is not None:           # learning and acting as a graph of their own
+                self._compile_learning()
+            self.whole, self.plant = None, self.trainer._plant
             self._say(f"trainer.compile: the plant step recompiles at every step "
                       f"({type(self.trainer.env).__name__}); it runs eager")
         elif self._watched >= WATCH_STEPS:
-            self.plant = self._plant_compiled
+            if self.whole is not None:
+                self.whole = self._compiled
+            else:
+                self.plant = self._compiled
         return out
 
-    def _first_call(self, compiled, name: str):
-        """``compiled`` wrapped so that its first call (the compile) is timed; in ``auto`` mode
-        a failure there falls back to eager for the whole step."""
+    def _first_call(self, compiled, eager):
+        """``compiled`` wrapped so that its first call (the compile) is timed, the step's
+        compile time told and remembered once every compiled function has had it; in ``auto``
+        mode a failure there falls back to eager for the whole step (``eager`` does this
+        call)."""
+        self._uncompiled += 1
+
         def first(*args):
             start = time.perf_counter()
             try:
@@ -172,9 +211,11 @@ class Plan:
                 if self.mode == "true" or not self.active:
                     raise
                 self._fall_back(exc)
-                return getattr(self.trainer, f"_{name}")(*args)
+                return eager(*args)
             self.compile_s += time.perf_counter() - start
-            setattr(self, name, compiled)
+            for name in ("whole", "learn_and_act", "plant"):
+                if getattr(self, name) is first:
+                    setattr(self, name, compiled)
             self._uncompiled -= 1
             if self._uncompiled == 0:
                 self._remember(self.compile_s)
@@ -184,6 +225,7 @@ class Plan:
 
     def _fall_back(self, exc: Exception) -> None:
         self.active = False
+        self.whole = None
         self.learn_and_act, self.plant = self.trainer._learn_and_act, self.trainer._plant
         text = str(exc).strip()
         first = text.splitlines()[0] if text else type(exc).__name__

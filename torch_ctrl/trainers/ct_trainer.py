@@ -27,9 +27,9 @@ finished a trial (what changes a learner goes here, keeping DESIGN 2.1's contrac
 run early.
 
 The environment's ``x`` must be rebound by ``step``, never written to in place (the trainer
-keeps it as ``x(t - dt)`` without a copy). ``compile`` (``trainer.compile``) runs steps 1-3 as
-one ``torch.compile`` graph and step 4 compiled where the environment allows
-(``torch_ctrl.trainers.compiled``; docs/performance.md).
+keeps it as ``x(t - dt)`` without a copy). ``compile`` (``trainer.compile``) runs steps 1-4 as
+one ``torch.compile`` graph where the environment allows, else steps 1-3 as one and step 4
+compiled or eager (``torch_ctrl.trainers.compiled``; docs/performance.md).
 
 Divergence (``on_divergence``): a non-finite TD error, value or model error of a learner is
 caught before its weights are used again (eager: one host sync per step for all three checks;
@@ -94,6 +94,15 @@ class History:
         return self.data[name]
 
 
+def _all_finite(p: torch.Tensor) -> torch.Tensor:
+    """Per learner (dim 0), whether every entry of ``p`` is finite: ``(P,)`` bool. Compiled,
+    by the largest magnitude (finite exactly where all are; NaN propagates), a vectorised
+    reduction where ``isfinite(...).all`` is a boolean one."""
+    if torch.compiler.is_compiling():
+        return torch.isfinite(p.flatten(1).abs().amax(1))
+    return torch.isfinite(p).flatten(1).all(1)
+
+
 def _json_number(v: torch.Tensor) -> float | str:
     """A float for JSON, or its name (``"inf"``, ``"nan"``) where it is not finite."""
     f = float(v)
@@ -122,8 +131,8 @@ class CTTrainer:
         on_divergence: ``"freeze"`` or ``"stop"`` (module docstring).
         fallback: a policy (``act(x)``) that commands the frozen learners of a time-based run
             (the docking's lateral PD law), or ``None``: they act with their frozen weights.
-        compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step's learning and acting
-            as one ``torch.compile`` graph (``torch_ctrl.trainers.compiled``).
+        compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step as ``torch.compile``
+            graphs (``torch_ctrl.trainers.compiled``).
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
@@ -185,6 +194,9 @@ class CTTrainer:
         self._pending = torch.zeros(self.P, dtype=torch.bool, device=device)
         self._gstep_dev = torch.zeros((), dtype=torch.long, device=device)
         self.check_every = 1 if on_divergence == "stop" else CHECK_EVERY
+        # compiled: what the value learner reuses for x(t - dt), from the last step's x(t)
+        self._reuse: list[torch.Tensor] | None = None
+        self._reuse_key: tuple | None = None
         self.compiled = compiled.Plan(self, compile)
 
     # ------------------------------------------------------------------ run control
@@ -250,22 +262,38 @@ class CTTrainer:
 
     # ------------------------------------------------------------------ one step
     def step(self) -> None:
-        """One step of every learner (module docstring). The host looks at the device twice:
-        once for a non-finite value (``_learn``), once for restarts and trial ends."""
+        """One step of every learner (module docstring). Eager, the host looks at the device
+        twice: once for a non-finite value (``_learn``), once for restarts and trial ends;
+        compiled, once (restarts and trial ends)."""
         env = self.env
         x = env.x                                   # rebound by env.step, never written to
         active = self.active
         n = self.noise.advance(active) if self.noise is not None else None
-        u = self.compiled.learn_and_act(x, active, n)
-        if self.fallback is not None and bool(self._frozen_cpu.any()):   # host copy: no sync
-            u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
+        plan = self.compiled
+        if plan.active and self.learner is not None:
+            self._check_reuse()
+        if plan.whole is not None:                  # steps 1-4 as one graph
+            u, tr, restart, flags, reset = plan.whole(x, active, n)
+        else:
+            u = plan.learn_and_act(x, active, n)
+            if self.fallback is not None and bool(self._frozen_cpu.any()):  # host copy: no sync
+                u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
+            self.x_prev, self.u_prev = x, u
+            tr, restart, flags, reset = plan.plant(u, active)  # finished learners stay frozen
         if self.record_trajectory:
             self.trajectory.append((x, u))
-        self.x_prev, self.u_prev = x, u
-        tr, restart, flags = self.compiled.plant(u, active)  # finished learners stay frozen
         if hasattr(self.policy, "observe"):
             self.policy.observe(tr, env.x)
-        self._end_step(tr, active, restart, flags)
+        self._end_step(tr, active, restart, flags, reset)
+
+    def _whole_step(self, x: torch.Tensor, active: torch.Tensor, n: torch.Tensor | None
+                    ) -> tuple[torch.Tensor, Transition, torch.Tensor, torch.Tensor, bool]:
+        """Steps 1-4 as one function, for a trainer without a fallback policy: what
+        ``torch.compile`` turns into one graph where the environment allows (the pendulum's
+        fixed starts)."""
+        u = self._learn_and_act(x, active, n)
+        self.x_prev, self.u_prev = x, u
+        return (u, *self._plant(u, active))
 
     def _learn_and_act(self, x: torch.Tensor, active: torch.Tensor,
                        n: torch.Tensor | None) -> torch.Tensor:
@@ -274,7 +302,11 @@ class CTTrainer:
         learner = self.learner
         grad_x, value = None, None
         if learner is not None:
-            est = learner.evaluate(self.x_prev, x)
+            if torch.compiler.is_compiling():
+                est = learner.evaluate(self.x_prev, x, self._reuse)
+                self._reuse = est.reuse
+            else:
+                est = learner.evaluate(self.x_prev, x)
             grad_x, value = est.grad_x, est.value
             if self.learn:
                 self._learn(est, x, active)
@@ -285,31 +317,53 @@ class CTTrainer:
             noise = self.noise.sigma(value, self._trial_dev)[:, None] * n
         return self.policy.act(x, grad_x, noise).detach()
 
+    def _check_reuse(self) -> None:
+        """Before a compiled step: the value learner reuses for ``x(t - dt)`` what the last
+        compiled step computed for its ``x(t)``, which is ``x(t - dt)`` now wherever it is
+        learned from (a restarted learner's ``x(t - dt)`` is its start state, but it learns
+        nothing at the next step); unless there was no such step (the first, a loaded state) or
+        the features have changed since (SOM placement): then it is computed here."""
+        key = self.learner.features_key()
+        if self._reuse is None or key != self._reuse_key:
+            self._reuse, self._reuse_key = self.learner.reusable(self.x_prev), key
+
     def _plant(self, u: torch.Tensor, active: torch.Tensor
-               ) -> tuple[Transition, torch.Tensor, torch.Tensor]:
+               ) -> tuple[Transition, torch.Tensor, torch.Tensor, bool]:
         """Step 4: the plant step and the masks of the next step (compiled with the rest where
         the environment allows); returns the transition, the restart mask (a restart that is
-        not a failure) and ``(any restarted, any ended)``."""
+        not a failure), ``(any restarted, any ended)`` and whether the restarted learners were
+        reset here (compiled: by ``torch.where``, whoever restarted) or are left to the host
+        (eager: only at a step where some learner restarts)."""
         tr = self.env.step(u, active)
         restart = tr.restarted & ~tr.terminated
         self.has_prev = torch.where(active, ~restart, self.has_prev)
         self.terminal = torch.where(active, tr.terminated, self.terminal)
         self._steps_dev += active.sum()
         self._gstep_dev += 1
-        return tr, restart, torch.stack([tr.restarted.any(), tr.ended.any()])
+        in_graph = torch.compiler.is_compiling()
+        if in_graph:
+            self._restart(restart)
+        return tr, restart, torch.stack([tr.restarted.any(), tr.ended.any()]), in_graph
+
+    def _restart(self, restart: torch.Tensor) -> None:
+        """The learners in ``restart`` start their next trial clean (Algorithm 3.1): no
+        traces, and ``x(t - dt)`` their start state (so that the next step learns nothing
+        across the jump). Idempotent."""
+        if self.learner is not None:
+            self.learner.reset_traces(restart)
+        self.x_prev = torch.where(restart[:, None], self.env.x, self.x_prev)
 
     def _end_step(self, tr: Transition, active: torch.Tensor, restart: torch.Tensor,
-                  flags: torch.Tensor) -> None:
+                  flags: torch.Tensor, reset: bool) -> None:
         """Host bookkeeping after the plant step: restarts, trial ends and hooks."""
         self._reward = tr.reward
         self.global_step += 1
         restarted, ended = flags.tolist()
         if restarted:
-            if self.learner is not None:
-                self.learner.reset_traces(restart)  # the next trial starts clean (Alg. 3.1) ...
+            if not reset:                           # else done in the graph (_plant)
+                self._restart(restart)
             if self.noise is not None:
                 self.noise.reset(tr.restarted)
-            self.x_prev = torch.where(restart[:, None], self.env.x, self.x_prev)
         for cb in self.step_callbacks:
             cb(self, tr)
         if ended or self.global_step % self.check_every == 0:
@@ -325,8 +379,13 @@ class CTTrainer:
         whose TD error, value, model error or weights become non-finite is frozen at the
         weights it started the step with (one host sync for all three checks, at the end)."""
         learner = self.learner
-        for g, p in zip(self._good, self._params):
-            g.copy_(p.detach())                     # the last finite weights (checked below)
+        compiling = torch.compiler.is_compiling()
+        good = self._good                           # the last finite weights (checked below)
+        if compiling:                               # in the graph: no copy written
+            good = [p.detach().clone() for p in self._params] if good else []
+        else:
+            for g, p in zip(good, self._params):
+                g.copy_(p.detach())
         update = self.has_prev & active & ~self.frozen
         delta = learner.td_error(self._reward, est)
         delta = torch.where(self.terminal, (self._reward - est.value_prev) / learner.dt, delta)
@@ -347,25 +406,25 @@ class CTTrainer:
             update = update & ~bad_model
             self._acc["model_sq"] += torch.where(update, err, 0)
         bad_w = torch.zeros_like(update)
-        if self._good:
-            finite = torch.stack([torch.isfinite(p.detach()).flatten(1).all(1)
-                                  for p in self._params]).all(0)
+        if good:
+            finite = torch.stack([_all_finite(p.detach()) for p in self._params]).all(0)
             bad_w = update & ~finite
-        if torch.compiler.is_compiling():
-            self._freeze_on_device(bad_td, bad_model, bad_w, delta, err, est.value)
+        if compiling:
+            self._freeze_on_device(good, bad_td, bad_model, bad_w, delta, err, est.value)
         elif bool((bad_td | bad_model | bad_w).any()):
             self._diverge(bad_td, "TD error", delta, est.value)
             self._diverge(bad_model, "model error", err, est.value)
             self._diverge(bad_w, "weights", delta, est.value)
 
-    def _freeze_on_device(self, bad_td: torch.Tensor, bad_model: torch.Tensor,
+    def _freeze_on_device(self, good: list[torch.Tensor], bad_td: torch.Tensor,
+                          bad_model: torch.Tensor,
                           bad_w: torch.Tensor, delta: torch.Tensor, err: torch.Tensor | None,
                           value: torch.Tensor) -> None:
         """``_diverge`` without a host sync: restore and freeze by ``torch.where``, and keep
         the first record of each learner on the device until ``_flush_divergence``."""
         newly = bad_td | bad_model | bad_w
         with torch.no_grad():
-            for g, p in zip(self._good, self._params):
+            for g, p in zip(good, self._params):
                 p.copy_(torch.where(newly.view((-1,) + (1,) * (p.dim() - 1)), g, p))
         dtype = value.dtype
         code = torch.where(bad_td, 0, torch.where(bad_model, 1, 2)).to(dtype)
@@ -535,6 +594,7 @@ class CTTrainer:
             if key in state:
                 setattr(self, key, to(state[key]).clone())
         self._frozen_cpu = self.frozen.cpu()
+        self._reuse = None
         self._gstep_dev.fill_(self.global_step)
         self._refresh_running()
         self._acc = {k: to(v).clone() for k, v in state["acc"].items()}
