@@ -88,29 +88,40 @@ def ratio(point: dict, curve: list[dict]) -> float:
     return point["rms"] / at_fuel(curve, point["fuel"])
 
 
+MARKERS = ("^", "D", "*", "P", "X", "v", "<", ">", "h", "p", "d", "8")
+ZOOM = ((2000.0, 20000.0), (3.5, 25.0))   # fuel, RMS of the right panel: the linear curves
+
+
 def plot(curves: dict[str, list[dict]], points: dict[str, dict], path: Path, title: str) -> None:
-    fig, ax = plt.subplots(figsize=(7.0, 4.8))
-    for (name, curve), style in zip(curves.items(), ("o-", "s-")):
-        fuel = [c["fuel"] for c in curve]
-        ax.errorbar(fuel, [c["rms"] for c in curve], yerr=[c["rms_std"] for c in curve],
-                    fmt=style, capsize=2, label=name)
-        for c in curve:
-            ax.annotate(c["label"], (c["fuel"], c["rms"]), fontsize=7,
-                        textcoords="offset points", xytext=(4, 4))
-    for (name, p), marker in zip(points.items(), ("^", "D", "*", "P", "X")):
-        ax.errorbar([p["fuel"]], [p["rms"]], xerr=[p["fuel_std"]], yerr=[p["rms_std"]],
-                    fmt=marker, markersize=9, capsize=2, label=name)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
-        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.set_xlabel("lateral fuel per 400 s (N s), last 400 s")
-    ax.set_ylabel("RMS e_p2p (mm), last 400 s")
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    """Left: every point; right: the region of the linear curves (points outside it are off
+    the panel)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 5.6))
+    for ax in axes:
+        for (name, curve), style in zip(curves.items(), ("o-", "s-")):
+            fuel = [c["fuel"] for c in curve]
+            ax.errorbar(fuel, [c["rms"] for c in curve], yerr=[c["rms_std"] for c in curve],
+                        fmt=style, capsize=2, label=name)
+            for c in curve:
+                ax.annotate(c["label"], (c["fuel"], c["rms"]), fontsize=7,
+                            textcoords="offset points", xytext=(4, 4))
+        for k, (name, p) in enumerate(points.items()):
+            ax.errorbar([p["fuel"]], [p["rms"]], xerr=[p["fuel_std"]], yerr=[p["rms_std"]],
+                        fmt=MARKERS[k % len(MARKERS)], markersize=8, capsize=2, label=name)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("lateral fuel per 400 s (N s), last 400 s")
+        ax.set_ylabel("RMS e_p2p (mm), last 400 s")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[1].set_xlim(*ZOOM[0])
+    axes[1].set_ylim(*ZOOM[1])
+    axes[0].set_title(title, fontsize=9)
+    axes[1].set_title("the linear curves' region", fontsize=9)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7)
+    fig.tight_layout(rect=(0, 0.2, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -132,3 +132,34 @@ def test_exported_docking_controller_equals_the_library_policy(tmp_path):
         expected = torch.stack(expected)
         assert expected.abs().max() > 0.5                 # the PD-shaped command, saturating
         torch.testing.assert_close(program(states), expected, rtol=1e-12, atol=1e-12)
+
+
+def test_exported_mimo_controller_commands_both_axes_and_refuses_a_missing_learner(tmp_path):
+    """A MIMO checkpoint (one learner per simulation): the exported learner takes the 4-D joint
+    state and commands ``(u_y, u_z)`` as the library does; learner 1 of a population of 1 does
+    not exist and is refused by name."""
+    from torch_ctrl.experiments import docking
+    from torch_ctrl.export import export_docking
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run_dir = tmp_path / "run"
+    out = subprocess.run([sys.executable, "train.py", "experiment=docking_mimo", "population=1",
+                          "env.duration=400", "approximator.counts=[5,5,5,5]", "logger=none",
+                          f"hydra.run.dir={run_dir}"], capture_output=True, text=True, cwd=ROOT,
+                         env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    checkpoint = run_dir / "checkpoint.pt"
+    states = torch.rand(30, 4, generator=torch.Generator().manual_seed(0),
+                        dtype=torch.float64) * 2.4 - 1.2
+    trainer = docking.build_run(evaluate.run_config(checkpoint))[0]
+    trainer.learner.value.load_state_dict(
+        evaluate.load_checkpoint(checkpoint)["state"]["trainer"]["value"])
+    expected = []
+    for s in states:                                                    # one learner (P = 1)
+        x = s[None].clone()
+        expected.append(trainer.policy.act(x, trainer.learner.evaluate(x, x).grad_x)[0])
+    expected = torch.stack(expected)                                    # (30, 2)
+    assert expected.shape == (30, 2) and expected.abs().max() > 0.5
+    torch.testing.assert_close(export_docking(checkpoint, 0)(states), expected, rtol=1e-12,
+                               atol=1e-12)
+    with pytest.raises(ConfigError, match="learner=1"):
+        export_docking(checkpoint, 1)
