@@ -1,6 +1,9 @@
 """trainer.compile (issue 11): the compiled step equals the eager one to float64 rounding, keeps
 the population contract and the divergence records, and ``auto`` says what it chose."""
 
+import getpass
+import os
+
 import pytest
 import torch
 
@@ -41,15 +44,24 @@ def assert_close(a, b):
 
 
 def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population_contract():
-    extra = ("population=3", "seed=4", "learner.eta_v=[50.0,1e30,50.0]")
-    comp, eager = run("true", *extra), run("false", *extra)
+    """Random starts, restarting learners of every count: no graph after the first step (the
+    draws are made outside the graph, ``PendulumTrials._random_starts``)."""
+    extra = ("population=3", "seed=4", "learner.eta_v=[50.0,1e30,50.0]", "env.over_rotation=1.0")
+    graphs = []
+    trainer, _ = build_run(make_cfg(*SHORT, "dtype=float64", "trainer.compile=true", *extra))
+    trainer.step_callbacks.append(lambda t, tr: graphs.append(compiled._unique_graphs()))
+    trainer.run()
+    comp, eager = trainer, run("false", *extra)
+    assert graphs[-1] == graphs[0] and comp.compiled.whole is not None
+    restarts = comp.history["duration"][:, 0]
+    assert restarts.unique().numel() == 3                   # each learner restarts on its own
     assert comp.compiled.active and comp.compiled.compile_s > 0
     assert not eager.compiled.active
     assert_close(comp, eager)
     assert [d["learner"] for d in comp.diverged] == [1]
     assert all(torch.isfinite(p).all() for p in comp._params)
     # the population contract: learner 2 of the batch is the single run of seed 4 + 2
-    single = run("true", "population=3", "seed=6", "learner.eta_v=50.0")
+    single = run("true", "population=3", "seed=6", "learner.eta_v=50.0", "env.over_rotation=1.0")
     for p, q in zip(comp._params, single._params):
         assert torch.allclose(p[2], q[0], rtol=1e-9, atol=1e-11)
     assert not torch.allclose(comp._params[0][0], comp._params[0][2])   # learners differ
@@ -70,6 +82,7 @@ def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager():
         trainer.run()
         return trainer
 
+    torch._dynamo.reset()                   # the graphs of an earlier test are compiled again
     before = counters["stats"]["unique_graphs"]
     comp = moved_centres("true")
     assert comp.compiled.whole is not None
@@ -123,6 +136,66 @@ def test_auto_falls_back_where_compile_is_unavailable_or_fails(monkeypatch, caps
         assert torch.equal(p, q)
 
 
+def test_auto_raises_where_compiling_fails_after_part_of_the_step_ran(monkeypatch):
+    """Random starts break the graph: a failure compiling the graph after the break comes
+    after learning and acting ran; running the step again eager would learn twice."""
+    calls = []
+    real = torch.compile
+
+    def second_fails(gm, inputs):
+        calls.append(gm)
+        if len(calls) > 1:
+            raise RuntimeError("second graph exploded")
+        return gm.forward
+    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
+    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
+    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
+    monkeypatch.setattr(compiled.torch, "compile",
+                        lambda fn, **kw: real(fn, backend=second_fails, dynamic=False))
+    torch._dynamo.reset()
+    with pytest.raises(RuntimeError, match="after part of the step had run"):
+        run("auto", "population=2", "dtype=float32")
+    torch._dynamo.reset()
+
+
+def test_compile_times_are_remembered_where_the_step_compiled(tmp_path, monkeypatch):
+    """A first call that found its graphs compiled (a second trainer of the same shapes) says
+    nothing about compile time; a process's first compile replaces the remembered time, a
+    later one only raises it; a file that is no JSON object is replaced, the write atomic."""
+    from torch._dynamo.utils import counters
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiled, "_compiled_in_process", False)
+    plan = run("false", "population=1", "trials=1").compiled
+    plan.compile_s, plan._uncompiled, plan._graphs_compiled, plan.active = 0.0, 0, 0, True
+    path = tmp_path / "torch_ctrl_compile_times.json"
+    key = compiled._signature(plan.trainer)
+    path.write_text(f'{{"{key}": 12.0}}')
+
+    def call(graphs):
+        def fn():
+            counters["stats"]["unique_graphs"] += graphs
+        plan._first_call(fn, None)()
+    call(0)                                            # a cache hit: nothing remembered
+    assert plan._recall() == 12.0
+    for seconds, kept in ((5.0, 5.0), (3.0, 5.0), (8.0, 8.0)):
+        plan._remember(seconds)
+        assert plan._recall() == kept
+    for bad in ("[]", '"x"', "{broken"):
+        path.write_text(bad)
+        assert plan._recall() is None
+        plan._remember(4.0)
+        assert plan._recall() == 4.0
+    assert list(tmp_path.iterdir()) == [path]
+
+
+def test_the_compile_times_file_is_in_inductors_default_cache_dir(monkeypatch):
+    def nobody():
+        raise KeyError("no user name")
+    monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR", raising=False)
+    monkeypatch.setattr(getpass, "getuser", nobody)
+    assert compiled._cache_file().parent.name == f"torchinductor_uid_{os.getuid()}"
+
+
 def test_trainer_compile_is_validated():
     for ok in ("auto", "true", "false"):
         validate(make_cfg(f"trainer.compile={ok}"))
@@ -166,7 +239,9 @@ def test_a_plant_step_that_recompiles_every_step_runs_eager(capsys):
     comp.run()
     eager.run()
     assert comp.compiled.active and comp.compiled.plant == comp._plant    # learning compiled
-    assert "the plant step recompiles at every step (ClockEnv)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "the plant step recompiles at every step (ClockEnv; recompiled: _whole_step " \
+           "(ct_trainer.py:" in out
     torch.testing.assert_close(comp.learner.value.weight, eager.learner.value.weight,
                                rtol=1e-9, atol=1e-12)
     assert comp.learner.value.weight.abs().max() > 0

@@ -141,7 +141,7 @@ def same(a: torch.Tensor, b: torch.Tensor) -> bool:
     (("model=nrbf",), []),
     (("approximator=mlp", "approximator.hidden=[8]", "learner.eta_v=1.0", "model=affine"), []),
     (("learner.eta_v=[50.0,1e30,50.0]",), [1]),
-    (("env.start=fixed",), []),
+    (("env.start=fixed", "env.over_rotation=3.5"), []),   # over-rotating at different steps
 ], ids=["nrbf-known", "nrbf-full-model", "mlp-affine", "diverging", "fixed-start"])
 def test_lean_step_is_bit_identical_to_the_reference(extra, diverging):
     lean, ref = run(CTTrainer, *extra), run(ReferenceTrainer, *extra)
@@ -154,3 +154,4 @@ def test_lean_step_is_bit_identical_to_the_reference(extra, diverging):
     assert torch.equal(lean.frozen, ref.frozen)
     assert [d["learner"] for d in lean.diverged] == diverging
     assert math.isfinite(float(lean.history["return"].nansum()))
+    assert lean.history["duration"][:, 0].unique().numel() > 1   # restarts at mixed masks

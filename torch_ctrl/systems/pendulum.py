@@ -131,20 +131,28 @@ class PendulumTrials:
         return x
 
     def reset(self, mask: torch.Tensor) -> None:
-        """Start a new trial for the learners in ``mask``. By ``torch.where`` (no host sync, and
-        a compiled step stays one graph), except for random starts, drawn on the host from the
-        learners' generators (in the order of the learners, the draws of a learner do not
-        depend on the others')."""
+        """Start a new trial for the learners in ``mask``, by ``torch.where`` (a compiled step
+        stays one graph with fixed starts; random starts are drawn outside it, by
+        ``_random_starts``)."""
         self.steps = torch.where(mask, 0, self.steps)
         self.penalty_left = torch.where(mask, 0, self.penalty_left)
         self.t_up = torch.where(mask, 0, self.t_up)
         self.ret = torch.where(mask, 0, self.ret)
-        if self._fixed_start is not None:
-            self.x = torch.where(mask[:, None], self._fixed_start, self.x)
-            return
+        start = self._fixed_start if self._fixed_start is not None else self._random_starts(mask)
+        self.x = torch.where(mask[:, None], start, self.x)
+
+    @torch.compiler.disable
+    def _random_starts(self, mask: torch.Tensor) -> torch.Tensor:
+        """``(P, 2)``: a random start state for each learner in ``mask`` (zeros elsewhere), each
+        drawn on the host from the learner's own generator (the draws of a learner do not depend
+        on the others'). Never compiled: a compiled step calls it eager (a graph break of
+        fixed shapes, where tracing it would compile new graphs for every number of
+        restarting learners)."""
+        start = torch.zeros(self.P, 2, dtype=self.dtype, device=self.device)
         idx = mask.nonzero().flatten()
         if len(idx):
-            self.x[idx] = self.start_states(idx)
+            start[idx] = self.start_states(idx)
+        return start
 
     @property
     def dt(self) -> float:

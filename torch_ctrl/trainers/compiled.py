@@ -35,7 +35,6 @@ the same graphs compile in a fraction of the first run's time. A trainer without
 
 from __future__ import annotations
 
-import getpass
 import json
 import os
 import shutil
@@ -86,24 +85,70 @@ def unavailable(trainer: CTTrainer) -> str | None:
 
 
 def _cache_file() -> Path:
-    """Beside inductor's cache (its default directory is named after the user as ``getpass``
-    finds them, which needs no ``USER`` variable)."""
-    try:
-        user = getpass.getuser()
-    except (KeyError, OSError):                  # no user name anywhere
-        user = "user"
-    root = os.environ.get("TORCHINDUCTOR_CACHE_DIR") or Path(
-        tempfile.gettempdir()) / f"torchinductor_{user}"
-    return Path(root) / "torch_ctrl_compile_times.json"
+    """Beside inductor's cache: ``TORCHINDUCTOR_CACHE_DIR``, else inductor's own default
+    directory (``default_cache_dir``: named after the user, or the uid where there is no user
+    name)."""
+    from torch._inductor.runtime.cache_dir_utils import default_cache_dir  # no torch imports
+    root = os.environ.get("TORCHINDUCTOR_CACHE_DIR") or default_cache_dir()
+    return Path(root).absolute() / "torch_ctrl_compile_times.json"
 
 
 def _signature(trainer: CTTrainer) -> str:
-    """What the compiled graphs depend on: the parts' types, population, dtype and device."""
-    parts = [type(trainer.env).__name__, type(trainer.learner.value).__name__,
+    """What the compiled graphs depend on: the parts' types, the approximator's weight shapes,
+    population, dtype, device, the start rule, whether there is a fallback policy and the torch
+    version."""
+    value = trainer.learner.value
+    sizes = "x".join(str(n) for p in value.parameters() for n in p.shape)
+    parts = [type(trainer.env).__name__, type(value).__name__, sizes,
              type(trainer.model).__name__ if trainer.model is not None else "none",
              type(trainer.noise).__name__, str(trainer.P), str(trainer.env.x.dtype),
-             trainer.env.x.device.type, str(trainer.learn)]
+             trainer.env.x.device.type, str(trainer.learn),
+             str(getattr(getattr(trainer.env, "spec", None), "start", "-")),
+             "fallback" if trainer.fallback is not None else "no-fallback", torch.__version__]
     return "/".join(parts)
+
+
+def _read_times(path: Path) -> dict:
+    """The remembered compile times (``{}`` where the file is missing, unreadable or not a JSON
+    object: it is a cache)."""
+    try:
+        known = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return known if isinstance(known, dict) else {}
+
+
+def _unique_graphs() -> int:
+    """Graphs dynamo has compiled in this process (imported here: eager runs never load
+    dynamo)."""
+    from torch._dynamo.utils import counters
+    return counters["stats"]["unique_graphs"]
+
+
+def _last_compilation():
+    """Dynamo's newest compilation record (``None``: none yet)."""
+    from torch._dynamo.utils import get_compilation_metrics
+    metrics = get_compilation_metrics()
+    return metrics[-1] if metrics else None
+
+
+def _frames_after(last) -> list[tuple[str, str]]:
+    """The frames (function, file:line) dynamo compiled after its record ``last`` (of the 64
+    newest it keeps), each with the guard that failed (``""``: a first compile)."""
+    from torch._dynamo.utils import get_compilation_metrics
+    metrics = get_compilation_metrics()
+    ids = [id(m) for m in metrics]
+    new = metrics[ids.index(id(last)) + 1:] if id(last) in ids else metrics
+    out = []
+    for m in new:
+        reason = (getattr(m, "recompile_reason", None) or "").strip().splitlines()
+        guard = reason[0].split(": ", 1)[-1].split("#")[0].strip() if reason else ""
+        out.append((f"{m.co_name} ({Path(m.co_filename or '?').name}:{m.co_firstlineno})",
+                    guard))
+    return out
+
+
+_compiled_in_process = False   # a step compiled here already (later compiles are warmer)
 
 
 class Plan:
@@ -156,6 +201,8 @@ class Plan:
                 setattr(torch._dynamo.config, key,
                         max(getattr(torch._dynamo.config, key), RECOMPILE_LIMIT))
         self.compile_s, self._uncompiled, self._watched, self._new_graphs = 0.0, 0, 0, 0
+        self._graphs_compiled = 0              # by the first calls (0: all cache hits)
+        self._recompiled: list[tuple[str, str]] = []   # (frame, guard) compiled while watched
         self.active = True
         self.learn_and_act = t._learn_and_act     # (auto: no longer probing)
         if t.fallback is None:
@@ -176,19 +223,24 @@ class Plan:
         ``WATCH_STEPS`` calls: an environment whose step depends on a Python value that changes
         every step (the docking simulator's clock tick) makes dynamo compile a new graph at
         each call; after ``MAX_NEW_GRAPHS`` such graphs the plant step runs eager (learning
-        and acting stay compiled, as one graph of their own)."""
-        from torch._dynamo.utils import counters   # dynamo's compile statistics (imported
-        before = counters["stats"]["unique_graphs"]  # here: eager runs never load dynamo)
+        and acting stay compiled, as one graph of their own), and the message names the frames
+        that recompiled."""
+        before, last = _unique_graphs(), _last_compilation()
         out = self._compiled(*args)
         self._watched += 1
-        if self._watched > 1:
-            self._new_graphs += counters["stats"]["unique_graphs"] - before
+        if self._watched > 1 and _unique_graphs() > before:
+            self._new_graphs += _unique_graphs() - before
+            self._recompiled += _frames_after(last)
         if self._new_graphs > MAX_NEW_GRAPHS:
             if self.whole is not None:           # learning and acting as a graph of their own
                 self._compile_learning()
             self.whole, self.plant = None, self.trainer._plant
+            frames = ", ".join(dict.fromkeys(frame for frame, _ in self._recompiled))
+            guard = next((g for _, g in reversed(self._recompiled) if g), "")
+            guard = f", the last on the guard {guard}" if guard else ""
             self._say(f"trainer.compile: the plant step recompiles at every step "
-                      f"({type(self.trainer.env).__name__}); it runs eager")
+                      f"({type(self.trainer.env).__name__}; recompiled: {frames}{guard}); "
+                      f"it runs eager")
         elif self._watched >= WATCH_STEPS:
             if self.whole is not None:
                 self.whole = self._compiled
@@ -198,27 +250,38 @@ class Plan:
 
     def _first_call(self, compiled, eager):
         """``compiled`` wrapped so that its first call (the compile) is timed, the step's
-        compile time told and remembered once every compiled function has had it; in ``auto``
-        mode a failure there falls back to eager for the whole step (``eager`` does this
-        call)."""
+        compile time told, and remembered once every compiled function has had it where that
+        call really compiled (dynamo's graph count rose: a second trainer with the same graphs
+        finds them compiled). In ``auto`` mode a failure there falls back to eager for the whole
+        step (``eager`` does this call) where nothing of the step has run yet; a failure after
+        part of it ran (the graph before a graph break) is raised: running the step eager
+        would apply that part twice."""
         self._uncompiled += 1
 
         def first(*args):
-            start = time.perf_counter()
+            start, graphs = time.perf_counter(), _unique_graphs()
+            before = _StepState(self.trainer) if self.mode == "auto" else None
             try:
                 out = compiled(*args)
             except Exception as exc:            # noqa: BLE001 (any backend failure)
                 if self.mode == "true" or not self.active:
                     raise
+                if not before.unchanged(self.trainer):
+                    raise RuntimeError(
+                        "trainer.compile=auto: compiling failed after part of the step had run "
+                        "(a graph break); it cannot be run again eager (trainer.compile=false "
+                        f"runs eager): {exc}") from exc
                 self._fall_back(exc)
                 return eager(*args)
             self.compile_s += time.perf_counter() - start
+            self._graphs_compiled += _unique_graphs() - graphs
             for name in ("whole", "learn_and_act", "plant"):
                 if getattr(self, name) is first:
                     setattr(self, name, compiled)
             self._uncompiled -= 1
             if self._uncompiled == 0:
-                self._remember(self.compile_s)
+                if self._graphs_compiled > 0:
+                    self._remember(self.compile_s)
                 print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
             return out
         return first
@@ -266,16 +329,55 @@ class Plan:
 
     def _recall(self) -> float | None:
         try:
-            return float(json.loads(_cache_file().read_text())[_signature(self.trainer)])
-        except (OSError, ValueError, KeyError, TypeError):
+            return float(_read_times(_cache_file())[_signature(self.trainer)])
+        except (KeyError, TypeError, ValueError):
             return None
 
     def _remember(self, seconds: float) -> None:
+        """Keep ``seconds`` as the compile time of this trainer's graphs: the first compile of
+        a process (what a fresh ``auto`` run pays) replaces the remembered one, a later one (its
+        imports and warm-up already done) only raises it. The file is written whole (a temporary
+        file renamed over it); one that cannot be read is replaced."""
+        global _compiled_in_process
+        fresh, _compiled_in_process = not _compiled_in_process, True
         path = _cache_file()
+        known = _read_times(path)
+        key = _signature(self.trainer)
+        old = known.get(key)
+        if not fresh and isinstance(old, (int, float)) and old >= seconds:
+            return
+        known[key] = round(seconds, 2)
         try:
-            known = json.loads(path.read_text()) if path.exists() else {}
-            known[_signature(self.trainer)] = round(seconds, 2)
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(known, indent=1))
-        except (OSError, ValueError):
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                json.dump(known, f, indent=1)
+            os.replace(tmp, path)
+        except OSError:
             pass                              # a missing record only makes "auto" guess
+
+
+class _StepState:
+    """What a step changes in a trainer (its learned weights, the learner's traces, the
+    accumulators and step counters by value; the rebound states by identity), to tell whether
+    any of a step ran."""
+
+    def __init__(self, trainer: CTTrainer) -> None:
+        self.values = [t.clone() for t in self._values(trainer)]
+        self.bound = self._bound(trainer)
+
+    @staticmethod
+    def _values(t: CTTrainer) -> list[torch.Tensor]:
+        learner = [v for value in t.learner.state_dict().values()
+                   for v in (value if isinstance(value, list) else [value])
+                   if isinstance(v, torch.Tensor)]
+        return [p.detach() for p in t._params] + learner + list(t._acc.values()) + [
+            t._steps_dev, t._gstep_dev, t.frozen]
+
+    @staticmethod
+    def _bound(t: CTTrainer) -> list:
+        return [t.env.x, t.x_prev, t.u_prev, t.has_prev, t.terminal]
+
+    def unchanged(self, trainer: CTTrainer) -> bool:
+        return (all(a is b for a, b in zip(self.bound, self._bound(trainer)))
+                and all(torch.equal(a, b) for a, b in zip(self.values, self._values(trainer))))
