@@ -1,7 +1,7 @@
 """Learner-steps per second of the thesis pendulum learner, eager and compiled, side by side.
 
     python benchmarks/throughput.py [--threads 1] [--steps 100] [--sizes P ...]
-        [--parts rates split swing train memory] [--baseline PATH]
+        [--parts rates split swing train memory thesis] [--baseline PATH]
 
 All numbers of one invocation come from one process on one machine, so the ratios compare like
 with like on a shared machine (docs/performance.md).
@@ -18,6 +18,10 @@ with like on a shared machine (docs/performance.md).
   seed=0`` has its first successful trial, per mode, each in a fresh process: compiled with an
   empty inductor cache (cold) and again with the cache that run left (warm).
 - ``train``: wall seconds of ``python train.py logger=none`` per mode (a subprocess each).
+- ``thesis``: the 32-learner thesis run in float64 (``python train.py population=32
+  dtype=float64 logger=none``), eager and compiled (a subprocess each): wall seconds, the
+  largest difference of the final value weights, and whether the summaries (``t_up``,
+  ``test_t_up``, first-success trials) are equal.
 - ``memory``: peak resident memory of a P=16384 process (subprocess), and the resident memory of
   a P=16 run at trials 100, 500 and 1,000 (short trials).
 
@@ -27,6 +31,7 @@ Last line: ``compiled_over_eager_P1: value``.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import subprocess
@@ -211,6 +216,39 @@ def train_wall(mode: str) -> float:
     return time.perf_counter() - start
 
 
+THESIS = ["population=32", "dtype=float64", "logger=none"]
+
+
+def thesis_run(mode: str, run_dir: Path) -> tuple[float, dict, dict]:
+    """``python train.py population=32 dtype=float64 logger=none`` with ``trainer.compile=mode``
+    into ``run_dir``: wall seconds, the summary and the final value weights."""
+    from torch_ctrl.io import load_checkpoint
+    start = time.perf_counter()
+    subprocess.run([sys.executable, str(ROOT / "train.py"), *THESIS, f"trainer.compile={mode}",
+                    f"hydra.run.dir={run_dir}"], check=True, capture_output=True, cwd=ROOT)
+    wall = time.perf_counter() - start
+    summary = json.loads((run_dir / "summary.json").read_text())
+    state = load_checkpoint(run_dir / "checkpoint.pt")["state"]["trainer"]
+    return wall, summary, state["value"]
+
+
+def thesis() -> None:
+    """The ``thesis`` part: compiled against eager on the 32-learner float64 thesis run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        (we, eager, w_eager), (wc, comp, w_comp) = (thesis_run(m, Path(tmp) / m)
+                                                      for m in ("false", "true"))
+    diff = max(float((w_comp[k] - w_eager[k]).abs().max()) for k in w_eager)
+    largest = max(float(w_eager[k].abs().max()) for k in w_eager)
+    test = max(abs(a - b) for a, b in zip(eager["test_t_up"], comp["test_t_up"]))
+    print(f"\nthesis run ({' '.join(THESIS)}): wall s eager {we:.1f}, compiled {wc:.1f} "
+          f"(compile included)")
+    print(f"final value weights: largest |compiled - eager| {diff:.3g} (largest |weight| "
+          f"{largest:.3g})")
+    for key in ("t_up", "test_t_up", "first_success_trial"):
+        print(f"{key} equal: {eager[key] == comp[key]}", flush=True)
+    print(f"test_t_up: largest |compiled - eager| {test:.3g} s")
+
+
 def peak_rss_mb(population: int, mode: str) -> float:
     """Peak resident memory (MB) of a fresh process that builds a ``population`` run and steps
     it (this script with ``--rss``)."""
@@ -244,7 +282,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", help="populations of the rates table "
                     "(default: all)")
     ap.add_argument("--parts", nargs="+", default=["rates", "split", "swing", "train", "memory"],
-                    choices=["rates", "split", "swing", "train", "memory"])
+                    choices=["rates", "split", "swing", "train", "memory", "thesis"])
     ap.add_argument("--baseline", type=Path, help="another checkout (such as main before "
                     "issue 11) whose eager rates are measured interleaved with this tree's")
     ap.add_argument("--rss", nargs=2, metavar=("P", "MODE"), help=argparse.SUPPRESS)
@@ -290,6 +328,8 @@ def main() -> None:
         for k in (100, 500, 1000):
             print(f"| RSS at trial {k}, P=16, MB | {eager.get(k, float('nan')):,.0f} | "
                   f"{comp.get(k, float('nan')):,.0f} |", flush=True)
+    if "thesis" in args.parts:
+        thesis()
     print(f"compiled_over_eager_P1: {ratio:.1f}")
 
 

@@ -6,14 +6,16 @@ greedy action, eq. 3.20-3.38) and the plant step with the next step's masks and 
 Compiled, a trainer without a fallback policy runs both as one function
 (``CTTrainer._whole_step``): one graph where the environment resets by ``torch.where`` (the
 pendulum's fixed starts), with graph breaks where it draws its learners' start states on the
-host (the pendulum's random starts). A trainer with a fallback policy (which acts where the host
+host (the pendulum's random starts: a function dynamo does not trace, of fixed shapes, so that
+nothing recompiles as the number of restarting learners changes). A trainer with a fallback policy (which acts where the host
 has seen a learner diverge: the docking) compiles learning and acting as one graph
 (``fullgraph=True``) and the plant step apart. The gradients still come from autograd, through
 ``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch
 to it while compiling). Divergence is then found on the device and recorded there
 (``CTTrainer._freeze_on_device``); the host reads the records every ``CTTrainer.check_every``
 steps and at trial ends. A compiled plant step that recompiles at every step (a Python clock in
-the environment) goes back to eager, learning and acting staying compiled.
+the environment) goes back to eager, learning and acting staying compiled; the message names the
+frames that recompiled.
 
 Modes:
 
@@ -25,7 +27,8 @@ Modes:
   remaining eager time from them and compile only where that exceeds the compile time plus the
   compiled run (a compile time measured before with the same graphs, kept in
   ``torch_ctrl_compile_times.json`` in the inductor cache directory, or ``COLD_COMPILE_S``);
-  falls back to eager, saying why, where compiling is not possible or fails.
+  falls back to eager, saying why, where compiling is not possible or fails before any of the
+  step has run (a failure after a graph break, once part of the step ran, is raised).
   The decision is printed.
 
 Inductor's FX-graph cache (on by default, ``TORCHINDUCTOR_CACHE_DIR``) makes a second run with
