@@ -237,8 +237,9 @@ def thesis() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         (we, eager, w_eager), (wc, comp, w_comp) = (thesis_run(m, Path(tmp) / m)
                                                       for m in ("false", "true"))
-    diff = max(float((w_comp[k] - w_eager[k]).abs().max()) for k in w_eager)
-    largest = max(float(w_eager[k].abs().max()) for k in w_eager)
+    weights = [k for k in w_eager if k.endswith("weight")]     # not the centres, widths
+    diff = max(float((w_comp[k] - w_eager[k]).abs().max()) for k in weights)
+    largest = max(float(w_eager[k].abs().max()) for k in weights)
     test = max(abs(a - b) for a, b in zip(eager["test_t_up"], comp["test_t_up"]))
     print(f"\nthesis run ({' '.join(THESIS)}): wall s eager {we:.1f}, compiled {wc:.1f} "
           f"(compile included)")

@@ -158,7 +158,7 @@ def test_auto_raises_where_compiling_fails_after_part_of_the_step_ran(monkeypatc
     torch._dynamo.reset()
 
 
-def test_compile_times_are_remembered_where_the_step_compiled(tmp_path, monkeypatch):
+def test_compile_times_are_remembered_where_the_step_compiled(tmp_path, monkeypatch, capsys):
     """A first call that found its graphs compiled (a second trainer of the same shapes) says
     nothing about compile time; a process's first compile replaces the remembered time, a
     later one only raises it; a file that is no JSON object is replaced, the write atomic."""
@@ -177,6 +177,7 @@ def test_compile_times_are_remembered_where_the_step_compiled(tmp_path, monkeypa
         plan._first_call(fn, None)()
     call(0)                                            # a cache hit: nothing remembered
     assert plan._recall() == 12.0
+    assert "compiled already in this process" in capsys.readouterr().out
     for seconds, kept in ((5.0, 5.0), (3.0, 5.0), (8.0, 8.0)):
         plan._remember(seconds)
         assert plan._recall() == kept

@@ -7,9 +7,9 @@ Compiled, a trainer without a fallback policy runs both as one function
 (``CTTrainer._whole_step``): one graph where the environment resets by ``torch.where`` (the
 pendulum's fixed starts), with graph breaks where it draws its learners' start states on the
 host (the pendulum's random starts: a function dynamo does not trace, of fixed shapes, so that
-nothing recompiles as the number of restarting learners changes). A trainer with a fallback policy (which acts where the host
-has seen a learner diverge: the docking) compiles learning and acting as one graph
-(``fullgraph=True``) and the plant step apart. The gradients still come from autograd, through
+nothing recompiles as the number of restarting learners changes). A trainer with a fallback
+policy (which acts where the host has seen a learner diverge: the docking) compiles learning and
+acting as one graph (``fullgraph=True``) and the plant step apart. The gradients still come from autograd, through
 ``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update`` and ``gain_vjp`` switch
 to it while compiling). Divergence is then found on the device and recorded there
 (``CTTrainer._freeze_on_device``); the host reads the records every ``CTTrainer.check_every``
@@ -285,7 +285,10 @@ class Plan:
             if self._uncompiled == 0:
                 if self._graphs_compiled > 0:
                     self._remember(self.compile_s)
-                print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
+                    print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
+                else:
+                    print(f"the step's graphs were compiled already in this process (by a "
+                          f"trainer of the same shapes): {self.compile_s:.1f} s", flush=True)
             return out
         return first
 
