@@ -101,7 +101,7 @@ def _signature(trainer: CTTrainer) -> str:
     population, dtype, device, the start rule, whether there is a fallback policy and the torch
     version."""
     value = trainer.learner.value
-    sizes = "x".join(str(n) for p in value.parameters() for n in p.shape)
+    sizes = ",".join("x".join(map(str, p.shape)) for p in trainer.learner.params)
     parts = [type(trainer.env).__name__, type(value).__name__, sizes,
              type(trainer.model).__name__ if trainer.model is not None else "none",
              type(trainer.noise).__name__, str(trainer.P), str(trainer.env.x.dtype),
