@@ -11,9 +11,9 @@ nothing recompiles as the number of restarting learners changes). A trainer with
 policy (which acts where the host has seen a learner diverge: the docking) compiles learning and
 acting as one graph (``fullgraph=True``) and the plant step apart. The gradients still come
 from autograd, through ``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update``
-and ``gain_vjp`` switch to it while compiling). Divergence is then found on the device and recorded there
-(``CTTrainer._freeze_on_device``); the host reads the records every ``CTTrainer.check_every``
-steps and at trial ends. A compiled plant step that recompiles at every step (a Python clock in
+and ``gain_vjp`` switch to it while compiling). Divergence is then found on the device and
+recorded there (``CTTrainer._freeze_on_device``); the host reads the records every
+``CTTrainer.check_every`` steps and at trial ends. A compiled plant step that recompiles at every step (a Python clock in
 the environment) goes back to eager, learning and acting staying compiled; the message names the
 frames that recompiled.
 
