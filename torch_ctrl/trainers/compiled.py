@@ -13,9 +13,9 @@ acting as one graph (``fullgraph=True``) and the plant step apart. The gradients
 from autograd, through ``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update``
 and ``gain_vjp`` switch to it while compiling). Divergence is then found on the device and
 recorded there (``CTTrainer._freeze_on_device``); the host reads the records every
-``CTTrainer.check_every`` steps and at trial ends. A compiled plant step that recompiles at every step (a Python clock in
-the environment) goes back to eager, learning and acting staying compiled; the message names the
-frames that recompiled.
+``CTTrainer.check_every`` steps and at trial ends. A compiled plant step that recompiles at
+every step (a Python clock in the environment) goes back to eager, learning and acting staying
+compiled; the message names the frames that recompiled.
 
 Modes:
 
