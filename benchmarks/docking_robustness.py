@@ -10,7 +10,8 @@ simulated plant (``env.mismatch``): every controller keeps its nominal design (P
 nominal mass, LQG from the nominal model, the neuro-fuzzy and CT-RL PD start, CT-RL's known
 model). Cases: nominal; chaser mass +30 % (fuel burnt the other way: a heavier plant);
 lateral thrusters delivering 70 % of the command; port motion of twice the amplitude and half the
-period. Every row runs ``train.py``'s docking task (``docking_table.run_row``: float64, seeds
+period; three times the amplitude and half the period, where PD first leaves a bound.
+Every row runs ``train.py``'s docking task (``docking_table.run_row``: float64, seeds
 ``seed..seed+P-1``, uniform ``--controller-dt`` with ``learner.integrator=exact`` for CT-RL at
 1 s). Prints a markdown table (mean over seeds, ± the standard deviation) and, last, the number
 of cases in which a CT-RL row keeps every window of the last 2,000 s inside the bounds while PD or
@@ -42,6 +43,7 @@ ROWS = {
     "CT-RL-PD": CT,
     "CT-RL-PD-affine": CT + ("model=affine",),
     "CT-RL-PD-slow": CT + SLOW,
+    "CT-RL-PD-slow-9x9": CT + SLOW + ("approximator.counts=[9,9]",),
     "CT-RL-PD-slow-affine": CT + SLOW + ("model=affine",),
     "CT-RL-PD-slow-decay": CT + SLOW + ("policy.exploration.v0=5", "policy.exploration.v1=10",
                                         "policy.exploration.schedule=time_decay"),
@@ -53,6 +55,8 @@ NAMES = {"PD": "PD (w 0.2)", "LQG": "LQG (reward Q, R 3e-5)",
          "LQG-error": "LQG (error Q, R 3e-5)", "NF": "neuro-fuzzy",
          "CT-RL-PD": "CT-RL PD init, known model", "CT-RL-PD-affine": "CT-RL PD init, model=affine",
          "CT-RL-PD-slow": "CT-RL PD init, known model, c 1.35, tau_v 30, eta_v 0.1",
+         "CT-RL-PD-slow-9x9": "CT-RL PD init, known model, NRBF 9x9, c 1.35, tau_v 30, "
+                              "eta_v 0.1",
          "CT-RL-PD-slow-affine": "CT-RL PD init, model=affine, c 1.35, tau_v 30, eta_v 0.1",
          "CT-RL-PD-slow-decay": "CT-RL PD init, known model, c 1.35, tau_v 30, eta_v 0.1, "
                                 "exploration decaying",
@@ -63,9 +67,11 @@ CASES = {
     "mass +30%": ("env.mismatch.mass=0.3",),
     "thrust 70%": ("env.mismatch.thrust=0.7",),
     "port x2 amplitude, /2 period": ("env.mismatch.disturbance=[2.0,0.5]",),
+    "port x3 amplitude, /2 period": ("env.mismatch.disturbance=[3.0,0.5]",),   # PD's limit
 }
 LINEAR = ("PD", "LQG", "LQG-error")
-LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow", "CT-RL-PD-slow-affine",
+LEARNING = ("CT-RL-PD", "CT-RL-PD-affine", "CT-RL-PD-slow", "CT-RL-PD-slow-9x9",
+            "CT-RL-PD-slow-affine",
             "CT-RL-PD-slow-decay", "CT-RL-MIMO", "CT-RL-MIMO-affine")
 
 
