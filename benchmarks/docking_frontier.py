@@ -106,7 +106,8 @@ def plot(curves: dict[str, list[dict]], points: dict[str, dict], path: Path, tit
                             textcoords="offset points", xytext=(4, 4))
         for k, (name, p) in enumerate(points.items()):
             ax.errorbar([p["fuel"]], [p["rms"]], xerr=[p["fuel_std"]], yerr=[p["rms_std"]],
-                        fmt=MARKERS[k % len(MARKERS)], markersize=8, capsize=2, label=name)
+                        fmt=MARKERS[k % len(MARKERS)], color=f"C{2 + k % 8}",  # C0, C1: curves
+                        markersize=8, capsize=2, label=name)
         ax.set_xscale("log")
         ax.set_yscale("log")
         for axis in (ax.xaxis, ax.yaxis):

@@ -8,8 +8,9 @@ Every row runs ``train.py``'s docking task through the one trainer, float64, see
 ``seed..seed+P-1`` (the same disturbance phases and sensor noise in every row). Rates: uniform
 ``--controller-dt`` (default 1 s: controller, sensor and plant together; the CT-RL rows then use
 ``learner.integrator=exact`` unless the row names its integrator: Euler is unstable at ``dt >=
-kappa``; and the exact, unit-variance noise filter ``policy.exploration.discretisation=unit``:
-the thesis's Euler filter is unstable at ``dt >= 2 tau_n``). Prints a markdown table
+kappa``; and, at ``dt >= 2 tau_n`` where the thesis's Euler filter is unstable, the exact
+unit-variance noise filter ``policy.exploration.discretisation=unit``, unless the row names its
+filter). Prints a markdown table
 (mean over seeds, ± the standard deviation where it helps) and, last, the ratio of the PD-shaped
 CT-RL's RMS ``e_p2p`` to PD's: ``ctrl_pd_vs_pd_rms_ratio: value``.
 """
@@ -33,6 +34,7 @@ from tests.conftest import make_cfg  # noqa: E402
 from train import train  # noqa: E402
 
 CT = ("experiment=docking_ctrl",)
+TAU_N = 0.5   # the exploration filter's time constant of every row (conf/policy/value_gradient.yaml)
 SLOW = ("policy.c=1.35", "learner.tau_v=30", "learner.eta_v=0.1")   # the bound-holding setting
 DECAY = ("policy.exploration.schedule=time_decay",)                 # sigma to 0 at the end
 EXPLORE = ("policy.exploration.v0=5", "policy.exploration.v1=10")   # sigma_0 wherever V < 5
@@ -86,7 +88,8 @@ def run_row(overrides: tuple[str, ...], args: argparse.Namespace) -> dict:
     if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1 and not any(
             o.startswith("learner.integrator=") for o in (*overrides, *args.extra)):
         common.append("learner.integrator=exact")
-    if "experiment=docking_ctrl" in overrides and args.controller_dt >= 0.1:
+    if "experiment=docking_ctrl" in overrides and args.controller_dt >= 2 * TAU_N and not any(
+            o.startswith("policy.exploration.discretisation=") for o in (*overrides, *args.extra)):
         common.append("policy.exploration.discretisation=unit")   # Euler's filter: dt < 2 tau_n
     if "experiment=docking_neurofuzzy" in overrides:
         common.append(f"policy.explore_until={max(args.duration - 400.0, 1.0)}")

@@ -17,6 +17,7 @@ import os
 import shlex
 import tempfile
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -120,8 +121,11 @@ def resume_command(path: Path, differences: list[tuple[str, Any, Any]]) -> str:
             + shlex.join([*overrides, f"resume={path}"]))
 
 
-def load_checkpoint(path: Path, config: dict | None = None) -> dict[str, Any]:
-    """Load and verify a checkpoint; with ``config``, refuse one written for another config.
+def load_checkpoint(path: Path, config: dict | None = None,
+                    normalise: Callable[[dict], dict] | None = None) -> dict[str, Any]:
+    """Load and verify a checkpoint; with ``config``, refuse one written for another config
+    (with ``normalise``, the checkpoint's saved config passes through it before the comparison:
+    a task's way of reading configs written by older versions).
 
     Raises ``CheckpointError`` naming the problem (missing, damaged, digest mismatch), and
     ``CheckpointMismatchError`` for a config mismatch: it names each differing key with both
@@ -140,8 +144,10 @@ def load_checkpoint(path: Path, config: dict | None = None) -> dict[str, Any]:
     if hashlib.sha256(payload).hexdigest() != digest:
         raise CheckpointError(f"checkpoint {path} is damaged: its SHA-256 digest does not match")
     inner = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
-    if config is not None and config_digest(config) != outer["config_digest"]:
-        diff = config_differences(inner["config"], config)
+    saved = inner["config"] if normalise is None else normalise(inner["config"])
+    if config is not None and (config_digest(config) != outer["config_digest"]
+                               if normalise is None else saved != config):
+        diff = config_differences(saved, config)
         lines = [f"  {k}: checkpoint {_show(saved)}, this run {_show(now)}"
                  for k, saved, now in diff]
         raise CheckpointMismatchError(

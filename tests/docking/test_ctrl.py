@@ -242,26 +242,49 @@ def test_learned_affine_model_starts_at_the_design_gain(network):
     assert zero.policy.model.networks[1](x).abs().max() == 0
 
 
-def test_checkpoints_of_runs_older_than_the_new_init_and_decay_keys_still_match():
-    """A run written before ``init.iterations``, ``init.model_gain`` and
-    ``policy.exploration.decay_time`` existed has none of them in its checkpoint config: the
-    resume config of today's defaults must equal it, and its saved config must validate."""
+def test_checkpoints_of_runs_older_than_the_new_init_and_decay_keys_still_match(tmp_path):
+    """Checkpoints written before ``init.iterations``, ``init.model_gain`` and
+    ``policy.exploration.decay_time`` existed (none of them in the saved config), and while they
+    were compared (the first two at their values then), resume under today's defaults; a real
+    difference is still refused; the saved config of an old run validates again."""
     from omegaconf import OmegaConf
 
-    from torch_ctrl.experiments.docking import _checkpoint_config, with_legacy_defaults
+    from torch_ctrl.config import flatten
+    from torch_ctrl.errors import CheckpointMismatchError
+    from torch_ctrl.experiments._legacy import comparable, with_legacy_defaults
+    from torch_ctrl.experiments.docking import RESUMABLE, _checkpoint_config
+    from torch_ctrl.io import load_checkpoint, save_checkpoint
     cfg = make_cfg("experiment=docking_ctrl", *FAST)
+    full = {k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)}
+    before = {k: v for k, v in full.items()
+              if k not in ("init.iterations", "init.model_gain", "policy.exploration.decay_time")}
+    between = {**before, "init.iterations": 30, "policy.exploration.decay_time": "null"}
+    for name, saved in (("before", before), ("between", between), ("now", full)):
+        save_checkpoint(tmp_path / f"{name}.pt", {"x": torch.zeros(1)}, saved)
+        load_checkpoint(tmp_path / f"{name}.pt", _checkpoint_config(cfg), normalise=comparable)
+    changed = {**before, "learner.tau_v": 7.0}
+    save_checkpoint(tmp_path / "changed.pt", {"x": torch.zeros(1)}, changed)
+    with pytest.raises(CheckpointMismatchError, match=r"learner\.tau_v"):
+        load_checkpoint(tmp_path / "changed.pt", _checkpoint_config(cfg), normalise=comparable)
     old = OmegaConf.to_container(cfg, resolve=True)
-    for node, key in (("init", "iterations"), ("init", "model_gain"),
-                      ("policy", "exploration")):
-        if key == "exploration":
-            del old["policy"]["exploration"]["decay_time"]
-        else:
-            del old[node][key]
-    old = OmegaConf.create(old)
-    assert _checkpoint_config(old) == _checkpoint_config(cfg)
-    assert _checkpoint_config(make_cfg("experiment=docking_ctrl", *FAST,
-                                       "policy.exploration.decay_time=300")) \
-        != _checkpoint_config(cfg)                          # a changed value still mismatches
-    restored = with_legacy_defaults(old)
+    del old["init"]["iterations"], old["init"]["model_gain"]
+    del old["policy"]["exploration"]["decay_time"]
+    restored = with_legacy_defaults(OmegaConf.create(old))
     experiments.validate(restored)
     assert restored.init.iterations == 30 and restored.init.model_gain == "zero"
+
+
+def test_a_pre_refusal_one_second_run_is_still_evaluated(tmp_path):
+    """A 1 s run saved with the Euler noise filter (refused there since) is evaluated: the
+    evaluation is greedy, so ``run_config`` reads it with the unit filter."""
+    from omegaconf import OmegaConf
+
+    from torch_ctrl.experiments import evaluate
+    cfg = make_cfg("experiment=docking_ctrl", "env.controller_dt=1.0", "learner.integrator=exact",
+                   "logger=none")
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
+    with pytest.raises(ConfigError, match=r"policy\.exploration\.discretisation"):
+        experiments.validate(cfg)
+    assert evaluate.run_config(tmp_path / "checkpoint.pt").policy.exploration.discretisation \
+        == "unit"

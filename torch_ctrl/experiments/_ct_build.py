@@ -116,10 +116,10 @@ def validate_noise_filter(cfg: DictConfig, dt: float) -> None:
         return
     tau_n = float(cfg.policy.exploration.tau_n)
     if dt >= 2 * tau_n:
-        raise ConfigError(f"{ex}.discretisation=euler with a step of {dt} s >= 2 {ex}.tau_n="
-                          f"{2 * tau_n} s is unstable (noise filter factor 1 - dt/tau_n = "
-                          f"{1 - dt / tau_n:g}): use {ex}.discretisation=unit or a larger "
-                          f"{ex}.tau_n")
+        raise ConfigError(f"{ex}.discretisation=euler with a step of {dt} s >= 2 x {ex}.tau_n "
+                          f"= {2 * tau_n} s (tau_n={tau_n}) is unstable (noise filter factor "
+                          f"1 - dt/tau_n = {1 - dt / tau_n:g}): use {ex}.discretisation=unit or "
+                          f"a larger {ex}.tau_n")
 
 
 def build_approximator(node: DictConfig, population: int, low: Sequence[float],

@@ -34,6 +34,7 @@ from torch_ctrl.errors import ConfigError, DivergenceError
 from torch_ctrl.experiments import _ct_build, _docking_build
 from torch_ctrl.experiments import _docking_config as docking_config
 from torch_ctrl.experiments._docking_record import DockingRecorder
+from torch_ctrl.experiments._legacy import comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.docking.lateral import TRIAL_METRICS
@@ -43,11 +44,6 @@ POLICIES = ("pd", "lqg", "neurofuzzy", "value_gradient")
 CONTROLLERS = ("per_axis", "mimo")
 INITS = ("zero", "random", "pd")
 RESUMABLE = ("resume", "logger.", "trainer.")   # may differ between a checkpoint and its resume
-START_ONLY = ("init.iterations", "init.model_gain")   # shape only the start a resume replaces
-LEGACY = {"init.iterations": 30, "init.model_gain": "zero",   # keys newer than some runs, at
-          "policy.exploration.decay_time": None}             # the value those runs ran with
-_LEGACY_FLAT = {k: "null" if v is None else v for k, v in LEGACY.items()}   # as ``flatten``
-MISSING_KEY = object()
 
 
 def uses(cfg: DictConfig) -> tuple[str, ...]:
@@ -170,22 +166,8 @@ def _validate_ct(cfg: DictConfig) -> None:
 
 # ---------------------------------------------------------------------------------- run
 def _checkpoint_config(cfg: DictConfig) -> dict:
-    """The keys a resume must match: not ``RESUMABLE`` ones, not ``START_ONLY`` ones (a resume
-    replaces the start with the checkpoint's state), not a ``LEGACY`` key at the value runs had
-    before it existed (so their checkpoints still resume)."""
-    return {k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)
-            and k not in START_ONLY and not (k in LEGACY and v == _LEGACY_FLAT[k])}
-
-
-def with_legacy_defaults(cfg: DictConfig) -> DictConfig:
-    """A run's saved config with the ``LEGACY`` keys it predates set to the value it ran with."""
-    cfg = cfg.copy()
-    for key, value in LEGACY.items():
-        parent = key.rsplit(".", 1)[0]
-        absent = OmegaConf.select(cfg, key, default=MISSING_KEY) is MISSING_KEY
-        if absent and OmegaConf.select(cfg, parent) is not None:
-            OmegaConf.update(cfg, key, value, force_add=True)
-    return cfg
+    """The keys a resume must match (``comparable``), not the ``RESUMABLE`` ones."""
+    return comparable({k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)})
 
 
 class Checkpointer:
@@ -247,7 +229,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     try:
         trainer, recorder, checkpointer, info = build_run(cfg, logger, run_dir)
         if cfg.get("resume"):
-            state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg))["state"]
+            state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg),
+                                    normalise=comparable)["state"]
             trainer.load_state_dict(state["trainer"])
             for g, s in zip(checkpointer.gens, state["generators"]):
                 g.set_state(s)

@@ -42,6 +42,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from torch_ctrl import experiments  # noqa: E402
 from torch_ctrl.config import require, require_bool, require_positive_int, select  # noqa: E402
 from torch_ctrl.errors import CheckpointError, ConfigError  # noqa: E402
+from torch_ctrl.experiments._legacy import with_legacy_defaults  # noqa: E402
 from torch_ctrl.experiments.pendulum import build_run, system_from  # noqa: E402
 from torch_ctrl.io import load_checkpoint, write_json  # noqa: E402
 from torch_ctrl.logging import RunLogger  # noqa: E402
@@ -90,9 +91,13 @@ def run_config(checkpoint: Path) -> DictConfig:
     """The config of the run that wrote ``checkpoint`` (its ``.hydra/config.yaml``), checked by
     its task's ``validate``."""
     cfg = OmegaConf.load(Path(checkpoint).parent / ".hydra" / "config.yaml")
-    if cfg.get("task") == "docking":
-        from torch_ctrl.experiments.docking import with_legacy_defaults
-        cfg = with_legacy_defaults(cfg)
+    cfg = with_legacy_defaults(cfg)
+    ex, dt = OmegaConf.select(cfg, "policy.exploration"), OmegaConf.select(cfg, "env.controller_dt")
+    if ex is not None and dt is not None and ex.get("discretisation") == "euler" \
+            and float(dt) >= 2 * float(ex.tau_n):
+        # a docking run from before the Euler filter was refused at its step: the evaluation is
+        # greedy, so the filter it ran with is not used here
+        cfg.policy.exploration.discretisation = "unit"
     if cfg.get("task") not in TASKS:
         raise ConfigError(f"evaluate.checkpoint: the run's task={cfg.get('task')!r} cannot be "
                           f"evaluated: must be one of {list(TASKS)}")

@@ -20,6 +20,7 @@ from torch_ctrl.config import (flatten, require_bool, require_choice, require_in
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _som_build as som_build
+from torch_ctrl.experiments._legacy import comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
@@ -138,7 +139,8 @@ def median_first_success(first: list[int | None]) -> float | None:
 
 
 def _checkpoint_config(cfg: DictConfig) -> dict:
-    return {k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)}
+    """The keys a resume must match (``_legacy.comparable``), not the ``RESUMABLE`` ones."""
+    return comparable({k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)})
 
 
 def _save(path: Path, trainer: CTTrainer, gens: list[torch.Generator], cfg: DictConfig) -> None:
@@ -190,7 +192,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     if monitored:
         trainer.learner_callbacks.append(build_monitor(cfg, logger, trainer))
     if cfg.get("resume"):
-        state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg))["state"]
+        state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg),
+                                normalise=comparable)["state"]
         trainer.load_state_dict(state["trainer"])
         for g, s in zip(gens, state["generators"]):
             g.set_state(s)
