@@ -145,7 +145,8 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     parser.add_argument("--reuse", type=Path, default=None,
                         help="an earlier --json of the same seeds, duration and rates: its runs "
-                             "are taken, not rerun (to add points to a figure)")
+                             "of the same label and overrides are taken, not rerun (to add "
+                             "points to a figure)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     settings = {k: getattr(args, k) for k in ("population", "seed", "duration", "controller_dt",
@@ -159,11 +160,11 @@ def main() -> None:
         done.update({r["label"]: r for r in old["points"].values()})
 
     def run(overrides: tuple[str, ...], label: str) -> dict:
-        if label in done:
-            return done[label]
+        if done.get(label, {}).get("overrides") == list(overrides):
+            return done[label]                      # the same run: taken, not rerun
         r = facts(run_row(overrides, args))
         print(f"# {label}: {r['rms']:.2f} mm, {r['fuel']:.0f} N s", file=sys.stderr, flush=True)
-        return {**r, "label": label}
+        return {**r, "label": label, "overrides": list(overrides)}
 
     curves = {
         "PD (bandwidth sweep)": [run(("experiment=docking_pd", f"policy.bandwidth={w}"),
