@@ -208,7 +208,7 @@ def _design_gain(system: ErrorModel, dtype: torch.dtype) -> torch.Tensor:
     """``df/du`` (n, m) of the design model at the origin (learner 0's; every learner's gain is
     the same: the lateral error dynamics are linear and the axes alike)."""
     axis = system.axis if isinstance(system, MimoErrorModel) else system
-    rows = 2 * axis.sim.population // (system.state_dim // axis.state_dim)
+    rows = 2 * axis.sim.population // system.action_dim      # the learners of the population
     x = torch.zeros(rows, system.state_dim, dtype=axis.sim.dtype, device=axis.sim.device)
     u = torch.zeros(rows, system.action_dim, dtype=x.dtype, device=x.device, requires_grad=True)
     gain = [torch.autograd.grad(system.f(x, u)[0, k], u)[0][0] for k in range(system.state_dim)]

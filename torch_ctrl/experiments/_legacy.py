@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
+from torch_ctrl.config import flatten
+
 START_ONLY = ("init.iterations", "init.model_gain")
 LEGACY = {"init.iterations": 30, "init.model_gain": "zero",
           "policy.exploration.decay_time": None}
@@ -18,6 +20,12 @@ ONLY_WHEN = {"init.iterations": ("init.kind", "pd"),   # keys of a config that h
              "init.model_gain": ("init.kind", "pd")}   # where another key has this value
 _LEGACY_FLAT = {k: "null" if v is None else v for k, v in LEGACY.items()}   # as ``flatten``
 _MISSING = object()
+
+
+def checkpoint_config(cfg: DictConfig, resumable: tuple[str, ...]) -> dict:
+    """The flat config a checkpoint records and a resume must match: ``comparable``, without the
+    keys starting with one of ``resumable`` (those a resume may change)."""
+    return comparable({k: v for k, v in flatten(cfg).items() if not k.startswith(resumable)})
 
 
 def comparable(config: dict) -> dict:

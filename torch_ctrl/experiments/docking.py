@@ -34,7 +34,7 @@ from torch_ctrl.errors import ConfigError, DivergenceError
 from torch_ctrl.experiments import _ct_build, _docking_build
 from torch_ctrl.experiments import _docking_config as docking_config
 from torch_ctrl.experiments._docking_record import DockingRecorder
-from torch_ctrl.experiments._legacy import comparable
+from torch_ctrl.experiments._legacy import checkpoint_config, comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.docking.lateral import TRIAL_METRICS
@@ -166,8 +166,7 @@ def _validate_ct(cfg: DictConfig) -> None:
 
 # ---------------------------------------------------------------------------------- run
 def _checkpoint_config(cfg: DictConfig) -> dict:
-    """The keys a resume must match (``comparable``), not the ``RESUMABLE`` ones."""
-    return comparable({k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)})
+    return checkpoint_config(cfg, RESUMABLE)
 
 
 class Checkpointer:
@@ -365,7 +364,7 @@ def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer,
                  for j in range(0, trainer.P, trainer.env.learners_per_simulation)]
     logger.figure("figures/trial_durations",
                   viz.trial_durations_figure(durations, float(cfg.env.success_time)))
-    if trainer.learner is not None and (trainer.env.P != 2 * cfg.population
+    if trainer.learner is not None and (trainer.env.learners_per_simulation != 2
                                         or trainer.env.input_dim != 2):
         print("figures: no value-function figure (it draws 2-D per-axis values only)", flush=True)
     elif trainer.learner is not None:

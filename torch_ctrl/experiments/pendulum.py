@@ -20,7 +20,7 @@ from torch_ctrl.config import (flatten, require_bool, require_choice, require_in
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _som_build as som_build
-from torch_ctrl.experiments._legacy import comparable
+from torch_ctrl.experiments._legacy import checkpoint_config, comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
@@ -139,8 +139,7 @@ def median_first_success(first: list[int | None]) -> float | None:
 
 
 def _checkpoint_config(cfg: DictConfig) -> dict:
-    """The keys a resume must match (``_legacy.comparable``), not the ``RESUMABLE`` ones."""
-    return comparable({k: v for k, v in flatten(cfg).items() if not k.startswith(RESUMABLE)})
+    return checkpoint_config(cfg, RESUMABLE)
 
 
 def _save(path: Path, trainer: CTTrainer, gens: list[torch.Generator], cfg: DictConfig) -> None:

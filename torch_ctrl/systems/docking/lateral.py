@@ -121,8 +121,8 @@ class LateralTrials:
         sim = self.sim
         cmd = self.loops.act(sim.e, sim.e_d)
         cmd = torch.cat([cmd[:, :1], thrust * sim.p.thrust_max, cmd[:, 3:]], 1)
-        step = self.last = sim.step(cmd)
-        return step
+        self.last = sim.step(cmd)
+        return self.last
 
     def _trial_metrics(self, ended: torch.Tensor, failed: torch.Tensor
                        ) -> dict[str, torch.Tensor]:

@@ -28,6 +28,7 @@ import torch
 from torch_ctrl.classic.pd import PD, NormalisedPD
 from torch_ctrl.systems.docking.lateral import LateralErrorModel, LateralTrials
 from torch_ctrl.systems.docking.simulator import DockingSim
+from torch_ctrl.systems.docking.trials import IntervalStats
 from torch_ctrl.systems.transition import Transition
 
 
@@ -83,7 +84,7 @@ class MimoTrials(LateralTrials):
         super().__init__(sim, loops, input_dim)
         self.block, self.state_dim = input_dim, 2 * input_dim
         self.P = sim.population
-        self.trial = type(self.trial)(self.P, sim.dtype, sim.device)
+        self.trial = IntervalStats(self.P, sim.dtype, sim.device)   # over both axes
 
     @property
     def x(self) -> torch.Tensor:
