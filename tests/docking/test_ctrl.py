@@ -178,13 +178,13 @@ def test_docking_resume_equals_the_uninterrupted_run(tmp_path, monkeypatch):
 
 
 def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monkeypatch):
-    original = DockingSim.step
+    original = DockingSim.advance
 
-    def faulty(self, u):
+    def faulty(self):
         if self.tick == 300:
             self.x[1, 2] = float("nan")
-        return original(self, u)
-    monkeypatch.setattr(DockingSim, "step", faulty)
+        return original(self)
+    monkeypatch.setattr(DockingSim, "advance", faulty)
     cfg = make_cfg("experiment=docking_ctrl", "population=2", "env.controller_dt=1.0",
                    "learner.integrator=exact", "policy.exploration.discretisation=unit",
                    "env.duration=800", "logger.tensorboard=false", "logger.figures=false")

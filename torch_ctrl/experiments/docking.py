@@ -199,7 +199,8 @@ def build_run(cfg: DictConfig, logger: RunLogger | None = None, run_dir: Path | 
     trainer = CTTrainer(env, learner, policy, noise, trials=None,
                         max_steps=round(p.duration / p.controller_dt),
                         step_callbacks=[recorder], interval_callbacks=intervals,
-                        on_divergence=on_div, fallback=info.get("fallback"))
+                        on_divergence=on_div, fallback=info.get("fallback"),
+                        compile=cfg.trainer.compile)
     if logger is not None:
         trainer.learner_callbacks.append(TrialLogger(logger))
     return trainer, recorder, checkpointer, info
@@ -239,9 +240,6 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         print(f"docking: {cfg.population} simulations x {layout}, policy "
               f"{cfg.policy.name}, {cfg.env.duration:g} s at controller dt "
               f"{cfg.env.controller_dt:g} s", flush=True)
-        if OmegaConf.select(cfg, "trainer.compile") is True:
-            print("trainer.compile=true: the docking runs eager (its simulator is not compiled)",
-                  flush=True)
         if info.get("pd_fit_error") is not None:
             print(f"PD-shaped start: largest command error on the fit grid "
                   f"{info['pd_fit_error']:.2e} u_max", flush=True)

@@ -208,11 +208,15 @@ class Plan:
         self._recompiled: list[tuple[str, str]] = []   # (frame, guard) compiled while watched
         self.active = True
         self.learn_and_act = t._learn_and_act     # (auto: no longer probing)
-        if t.fallback is None:
+        host_clock = getattr(t.env, "host_clock", False)
+        if t.fallback is None and not host_clock:
             self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
             self.whole = self._first_call(self._watched_call, t._whole_step)
+            return
+        self._compile_learning()
+        if host_clock:                 # its step decides on Python counters: not traced
+            t.env.compile(OPTIONS)
         else:
-            self._compile_learning()
             self._compiled = torch.compile(t._plant, dynamic=False, options=OPTIONS)
             self.plant = self._first_call(self._watched_call, t._plant)
 

@@ -88,6 +88,7 @@ class LateralTrials:
 
     metrics = TRIAL_METRICS
     learners_per_simulation = 2
+    host_clock = True   # the step decides on Python ticks: torch.compile does not trace it
 
     def __init__(self, sim: DockingSim, loops: PD, input_dim: int = 2) -> None:
         if input_dim not in (2, 4):
@@ -98,6 +99,8 @@ class LateralTrials:
         self.dtype, self.device = sim.dtype, sim.device
         self.trial = IntervalStats(self.P, sim.dtype, sim.device)
         self.last: Step | None = None
+        self._no = torch.zeros(self.P, dtype=torch.bool, device=sim.device)
+        self._x: torch.Tensor | None = None
 
     def axis_x(self) -> torch.Tensor:
         """Per-axis states (2P, input_dim): the normalised navigated errors of each axis."""
@@ -107,22 +110,49 @@ class LateralTrials:
             parts += [sim.e_p2p / p.error_bound, sim.e_p2p_d / p.rate_bound]
         return torch.stack(parts, -1).reshape(2 * sim.population, self.input_dim)
 
-    @property
-    def x(self) -> torch.Tensor:
+    def compile(self, options: dict) -> None:
+        """Run the simulator's plant step as ``torch.compile`` graphs (``trainer.compile``;
+        the host keeps the clock). A controller step within a plant step stays eager: its
+        few operations take less time than a compiled call (docs/performance.md)."""
+        self.sim.compile(options)
+
+    def _state(self) -> torch.Tensor:
         """Learner states (2P, input_dim): the normalised navigated errors of each axis."""
         return self.axis_x()
+
+    @property
+    def x(self) -> torch.Tensor:
+        """The learner states (``_state``), recomputed after a plant step (between plant steps
+        the navigation output is held, and so are the states)."""
+        if self._x is None:
+            self._x = self._state()
+        return self._x
 
     @property
     def time(self) -> float:
         return self.sim.time
 
-    def _apply(self, thrust: torch.Tensor) -> Step:
-        """One controller step of the plant with lateral thrust fractions ``thrust`` (P, 2)."""
+    def _hold(self, thrust: torch.Tensor) -> None:
+        """The six loops' commands of this controller step, lateral thrust fractions
+        ``thrust`` (P, 2) and the PD array's range and attitude commands, held by the
+        simulator."""
         sim = self.sim
         cmd = self.loops.act(sim.e, sim.e_d)
-        cmd = torch.cat([cmd[:, :1], thrust * sim.p.thrust_max, cmd[:, 3:]], 1)
-        self.last = sim.step(cmd)
+        sim.hold(torch.cat([cmd[:, :1], thrust * sim.p.thrust_max, cmd[:, 3:]], 1))
+
+    def _apply(self, thrust: torch.Tensor) -> Step:
+        """One controller step of the plant with lateral thrust fractions ``thrust`` (P, 2)."""
+        self._hold(thrust)
+        self.last = self.sim.advance()
+        if self.last.plant_step:
+            self._x = None
         return self.last
+
+    def _quiet(self, reward: torch.Tensor) -> Transition:
+        """The transition of a controller step within a plant step: the plant did not move,
+        no trial ended."""
+        no = self._no
+        return Transition(reward, no, no, no, {})
 
     def _trial_metrics(self, ended: torch.Tensor, failed: torch.Tensor
                        ) -> dict[str, torch.Tensor]:
@@ -140,15 +170,16 @@ class LateralTrials:
         learner steps: the plant clock is shared, ``active`` is not used)."""
         sim = self.sim
         step = self._apply(u.reshape(sim.population, 2))
+        if not step.plant_step:
+            return self._quiet(sim.reward.reshape(self.P))
         failed = step.failed.repeat_interleave(2)
         ended = (step.failed | step.succeeded).repeat_interleave(2)
         terminated = step.crossed.reshape(self.P)
         reward = torch.where(terminated, torch.full_like(sim.reward.reshape(self.P), sim.penalty),
                              sim.reward.reshape(self.P))
-        if step.plant_step:
-            err = step.errors
-            self.trial.add(err["e_real"].reshape(self.P, 1), err["e_real_d"].reshape(self.P, 1),
-                           err["force"].reshape(self.P, 1), sim.p.plant_dt)
+        err = step.errors
+        self.trial.add(err["e_real"].reshape(self.P, 1), err["e_real_d"].reshape(self.P, 1),
+                       err["force"].reshape(self.P, 1), sim.p.plant_dt)
         return Transition(reward, ended, terminated, failed, self._trial_metrics(ended, failed))
 
     def state_dict(self) -> dict:
@@ -157,5 +188,6 @@ class LateralTrials:
 
     def load_state_dict(self, state: dict) -> None:
         self.sim.load_state_dict(state["sim"])
+        self._x = None
         for k, v in state["trial"].items():
             setattr(self.trial, k, v.to(self.device).clone())

@@ -85,9 +85,9 @@ class MimoTrials(LateralTrials):
         self.block, self.state_dim = input_dim, 2 * input_dim
         self.P = sim.population
         self.trial = IntervalStats(self.P, sim.dtype, sim.device)   # over both axes
+        self._no = torch.zeros(self.P, dtype=torch.bool, device=sim.device)
 
-    @property
-    def x(self) -> torch.Tensor:
+    def _state(self) -> torch.Tensor:
         """Learner states (P, 2 input_dim): the y block, then the z block."""
         return self.axis_x().reshape(self.P, self.state_dim)
 
@@ -95,12 +95,13 @@ class MimoTrials(LateralTrials):
         """Apply the learners' thrust fractions ``u`` (P, 2) for one controller step."""
         step = self._apply(u.reshape(self.P, 2))
         sim = self.sim
+        if not step.plant_step:
+            return self._quiet(sim.reward.sum(1))
         ended = step.failed | step.succeeded
         terminated = step.crossed.any(1)
         reward = torch.where(terminated, sim.penalty * step.crossed.sum(1).to(sim.reward.dtype),
                              sim.reward.sum(1))
-        if step.plant_step:
-            err = step.errors
-            self.trial.add(err["e_real"], err["e_real_d"], err["force"], sim.p.plant_dt)
+        err = step.errors
+        self.trial.add(err["e_real"], err["e_real_d"], err["force"], sim.p.plant_dt)
         return Transition(reward, ended, terminated, step.failed,
                           self._trial_metrics(ended, step.failed))

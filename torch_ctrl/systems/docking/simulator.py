@@ -80,6 +80,8 @@ class DockingSim:
         self._noise_at = 0
         self.reward_fn, self.penalty = REWARDS[p.reward]
         self._no_axis = torch.zeros(population, 2, dtype=torch.bool, device=self.device)
+        self._no = torch.zeros(population, dtype=torch.bool, device=self.device)
+        self._plant_kernel = self._plant_update
         self.tick = 0            # controller steps done
         self.plant_tick = 0      # plant steps done
         self.time = 0.0          # simulated time, s (plant_tick * plant_dt)
@@ -114,41 +116,74 @@ class DockingSim:
     # ------------------------------------------------------------------ step
     def step(self, u: torch.Tensor) -> Step:
         """Apply the six loop commands ``u`` (P, 6) for one controller step."""
+        self.hold(u)
+        return self.advance()
+
+    def hold(self, u: torch.Tensor) -> None:
+        """Add this controller step's saturated commands ``u`` (P, 6) to the plant step's sum
+        (a tensor kernel: no host logic)."""
+        self._u_sum = self._u_sum + self.saturate(u)
+
+    def advance(self) -> Step:
+        """End the controller step whose commands ``hold`` took: the host's clock decides
+        whether the plant advances (``tick % plant_every``) and whether this is a sensor instant;
+        the plant step itself is one tensor kernel (``_plant_update``, compiled by ``compile``),
+        and the host looks at the device once, for a non-finite state and any crossing."""
         p = self.p
-        self._u_sum += self.saturate(u)
         self.tick += 1
-        no = torch.zeros(self.population, dtype=torch.bool, device=self.device)
         if self.tick % p.plant_every:
-            return Step(self.reward, no, no, False, None, self._no_axis)
-        self.force = self._u_sum / p.plant_every
-        self._u_sum.zero_()
-        self.x = dynamics.rowwise(self.x, self._ad) + dynamics.rowwise(self.force, self._bd)
+            return Step(self.reward, self._no, self._no, False, None, self._no_axis)
         self.plant_tick += 1
         self.time = self.plant_tick * p.plant_dt
-        self._f_sum += self.force
-        w, w_d = self.motion(self.time)
-        self._refresh_truth(w, w_d)
-        failed, crossed = no, self._no_axis
+        t = torch.tensor(self.time, dtype=torch.float64)
         if self.plant_tick % p.sensor_every == 0:
-            noise = self._draw_noise()
-            self.measurement = self.z + noise
-            self.nav.update(self.measurement, self._f_sum / p.sensor_every)
-            self._f_sum.zero_()
-            self._observe()
-            crossed = self.axis_out_of_bounds()
-            failed = crossed.any(1)
-        self.check_finite()
-        errors = self.lateral_errors()
-        if bool(failed.any()):  # only at a sensor instant
-            self._restart(failed, w, w_d, noise)
+            failed, crossed, ok, errors = self._plant_kernel(t, self._draw_noise())
+        else:
+            failed, crossed, ok, errors = self._plant_kernel(t)
+        finite, any_failed = torch.stack([ok, failed.any()]).tolist()
+        if not finite:
+            self.check_finite()
         age = self.time - self.trial_start
         succeeded = (age >= p.success_time - 1e-9 * p.success_time).to(self.device) & ~failed
         restart = (failed | succeeded).cpu()
         self.trial_start = torch.where(restart, torch.full_like(self.trial_start, self.time),
                                        self.trial_start)
         reward = (torch.where(failed[:, None], torch.full_like(self.reward, self.penalty),
-                              self.reward) if bool(failed.any()) else self.reward)
+                              self.reward) if any_failed else self.reward)
         return Step(reward, failed, succeeded, True, errors, crossed)
+
+    def _plant_update(self, t: torch.Tensor, noise: torch.Tensor | None = None
+                      ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict]:
+        """One plant step at time ``t`` (a float64 tensor), with the sensor's ``noise`` (P, 6)
+        at a sensor instant: integrate with the mean command, refresh the truth, and at a
+        sensor instant measure, update the navigation, test the bounds and restart who crossed
+        them (by ``torch.where``). Returns ``failed`` (P,), ``crossed`` (P, 2), whether every
+        plant and navigation state is finite, and the lateral errors before any restart."""
+        p = self.p
+        self.force = self._u_sum / p.plant_every
+        self._u_sum = torch.zeros_like(self._u_sum)
+        self.x = dynamics.rowwise(self.x, self._ad) + dynamics.rowwise(self.force, self._bd)
+        self._f_sum = self._f_sum + self.force
+        w, w_d = self.motion(t)
+        self._refresh_truth(w, w_d)
+        failed, crossed = self._no, self._no_axis
+        if noise is not None:
+            self.measurement = self.z + noise
+            self.nav.update(self.measurement, self._f_sum / p.sensor_every)
+            self._f_sum = torch.zeros_like(self._f_sum)
+            self._observe()
+            crossed = self.axis_out_of_bounds()
+            failed = crossed.any(1)
+        ok = self._finite().all()
+        errors = self.lateral_errors()
+        if noise is not None:
+            self._restart(failed, w, w_d, noise)
+        return failed, crossed, ok, errors
+
+    def compile(self, options: dict) -> None:
+        """Run the plant step's kernel as ``torch.compile`` graphs (one for a plant step, one
+        for a sensor instant; ``trainer.compile``)."""
+        self._plant_kernel = torch.compile(self._plant_update, dynamic=False, options=options)
 
     def lateral_errors(self) -> dict[str, torch.Tensor]:
         """Clones (P, 2) of the lateral errors now (true, navigated, R-trans) and the force."""
@@ -180,12 +215,16 @@ class DockingSim:
     def check_finite(self) -> None:
         """Raise ``DivergenceError`` naming the simulation and the time if its plant or
         navigation state is not finite (``NaN > bound`` is False: it would go on silently)."""
-        ok = (torch.isfinite(self.x).all(1) & torch.isfinite(self.nav.z).all(1)
-              & torch.isfinite(self.nav.z_d).all(1))
+        ok = self._finite()
         if not bool(ok.all()):
             i = int((~ok).nonzero()[0])
             raise DivergenceError(f"docking simulation {i} has a non-finite plant or navigation "
                                   f"state at t={self.time:g} s")
+
+    def _finite(self) -> torch.Tensor:
+        """(P,) bool: the plant and navigation states of each simulation are finite."""
+        return (torch.isfinite(self.x).all(1) & torch.isfinite(self.nav.z).all(1)
+                & torch.isfinite(self.nav.z_d).all(1))
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:

@@ -1,0 +1,56 @@
+"""trainer.compile on the docking (issue 11): learning and acting as one graph, the simulator's
+plant step as compiled kernels under the host's clock; the run equals eager to float64 rounding
+and compiles nothing new once both kernels (plant step, sensor instant) have run."""
+
+import torch
+
+from tests.conftest import make_cfg
+from torch_ctrl.experiments.docking import build_run
+from torch_ctrl.trainers import compiled
+
+# controller 0.25 s, plant 0.5 s, sensor 1 s: steps within a plant step, plant steps between
+# sensor instants and sensor instants; the thesis's learning parameters cross the bounds often
+RATES = ("env.controller_dt=0.25", "env.plant_dt=0.5", "env.sensor_period=1.0",
+         "learner.integrator=exact", "env.duration=60", "population=2", "seed=3",
+         "logger.tensorboard=false", "logger.figures=false", "logger.progress_every=0")
+
+
+def run(mode: str, *extra: str):
+    """A short docking run; its trainer and recorder, and dynamo's graph count per step."""
+    trainer, recorder, _, _ = build_run(make_cfg(*RATES, f"trainer.compile={mode}", *extra))
+    graphs: list[int] = []
+    if mode == "true":
+        trainer.step_callbacks.append(lambda t, tr: graphs.append(compiled._unique_graphs()))
+    trainer.run()
+    return trainer, recorder, graphs
+
+
+def assert_close(a, b) -> None:
+    assert a.global_step == b.global_step and torch.equal(a.completed, b.completed)
+    for p, q in zip(a._params, b._params):
+        assert torch.allclose(p, q, rtol=1e-9, atol=1e-12)
+    for name in b.history.data:
+        assert torch.allclose(a.history[name], b.history[name], rtol=1e-9, atol=1e-12,
+                              equal_nan=True), name
+    assert torch.allclose(a.env.sim.x, b.env.sim.x, rtol=1e-9, atol=1e-12)
+
+
+def test_compiled_docking_equals_eager_and_compiles_nothing_new():
+    comp, comp_rec, graphs = run("true", "experiment=docking_ctrl")
+    eager, eager_rec, _ = run("false", "experiment=docking_ctrl")
+    plan = comp.compiled
+    assert plan.active and plan.whole is None and plan.plant == comp._plant   # host clock
+    assert comp.env.sim._plant_kernel != comp.env.sim._plant_update           # compiled
+    assert eager.env.sim._plant_kernel == eager.env.sim._plant_update
+    assert int(eager.completed.sum()) >= 4            # trials ended, failures among them
+    assert torch.equal(comp_rec.window_failures, eager_rec.window_failures)
+    assert comp_rec.window_failures.sum() > 0
+    assert graphs[-1] == graphs[8]                   # after the first sensor instant: none new
+    assert_close(comp, eager)
+
+
+def test_compiled_mimo_equals_eager():
+    comp, _, _ = run("true", "experiment=docking_mimo", "approximator.counts=[5,5,5,5]")
+    eager, _, _ = run("false", "experiment=docking_mimo", "approximator.counts=[5,5,5,5]")
+    assert comp.compiled.active and comp.env.learners_per_simulation == 1
+    assert_close(comp, eager)
