@@ -158,15 +158,15 @@ def split(population: int = 1, calls: int = 200) -> None:
     for mode in ("false", "true"):
         trainer, _ = trainer_for(population, mode, [])
         plan, active = trainer.compiled, trainer.active
-        n = trainer.noise.advance(active)
         if plan.whole is not None:
-            graph = lambda plan=plan, t=trainer, n=n: plan.whole(t.env.x, active, n)  # noqa: E731
+            graph = lambda plan=plan, t=trainer: plan.whole(t.env.x, active)          # noqa: E731
         else:
-            graph = lambda plan=plan, t=trainer, n=n: (                                # noqa: E731
-                plan.learn_and_act(t.env.x, active, n), plan.plant(u, active))
+            graph = lambda plan=plan, t=trainer: (                                     # noqa: E731
+                plan.learn_and_act(t.env.x, active), plan.plant(u, active))
         for name, fn in (("whole step", trainer.step),
-                         ("learning, acting and plant step (compiled: one graph)", graph),
-                         ("exploration noise", lambda t=trainer: t.noise.advance(active))):
+                         ("exploration, learning, acting and plant step (compiled: one graph)",
+                          graph),
+                         ("exploration noise's host part (refill)", trainer.noise.refill)):
             parts.setdefault(name, {})[mode] = fn
     timings: dict[str, dict[str, float]] = {name: {} for name in parts}
     for _ in range(REPEATS):

@@ -88,11 +88,22 @@ class FilteredNoise:
 
     def advance(self, active: torch.Tensor | None = None) -> torch.Tensor:
         """One step of the filter (eq. 3.37) for the learners in ``active`` (default: all; the
-        others keep their noise); returns ``n``: ``(P, action_dim)``."""
-        if self._left <= 0:                    # refill the blocks that are used up
+        others keep their noise): ``refill`` then ``step``; returns ``n``: ``(P, action_dim)``."""
+        self.refill()
+        return self.step(active)
+
+    def refill(self) -> None:
+        """The host's part of a filter step: new blocks of draws for the learners whose block is
+        used up, where a Python count of the steps left says that one may be (the device is
+        looked at only then)."""
+        if self._left <= 0:
             self._draw(self.cursor >= self.steps_per_trial)
             self._left = self.steps_per_trial - int(self.cursor.max())
         self._left -= 1
+
+    def step(self, active: torch.Tensor | None = None) -> torch.Tensor:
+        """The tensor part of a filter step (eq. 3.37), after ``refill``: no host logic, so that
+        a compiled step takes it inside its graph; returns ``n``: ``(P, action_dim)``."""
         self.steps = self.steps + 1
         idx = self.cursor.clamp(max=self.steps_per_trial - 1)
         big_n = self.draws[torch.arange(len(idx), device=idx.device), idx]

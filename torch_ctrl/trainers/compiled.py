@@ -304,14 +304,13 @@ class Plan:
         first = text.splitlines()[0] if text else type(exc).__name__
         self._say(f"trainer.compile=auto: eager (compiling failed: {first})")
 
-    def _probing(self, x: torch.Tensor, active: torch.Tensor,
-                 n: torch.Tensor | None) -> torch.Tensor:
+    def _probing(self, x: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
         """``auto``: eager steps, timed from call to call (whole steps), until there are enough
         to decide."""
         self._probe.append(time.perf_counter())
         if len(self._probe) > PROBE_STEPS:
             self._decide()
-        return self.trainer._learn_and_act(x, active, n)
+        return self.trainer._learn_and_act(x, active)
 
     def remaining_steps(self) -> int:
         """Environment steps the run has left, at most (trial-bounded runs: by the noise block,
@@ -386,7 +385,8 @@ class _StepState:
 
     @staticmethod
     def _bound(t: CTTrainer) -> list:
-        return [t.env.x, t.x_prev, t.u_prev, t.has_prev, t.terminal]
+        noise = [t.noise.n, t.noise.cursor] if t.noise is not None else []
+        return [t.env.x, t.x_prev, t.u_prev, t.has_prev, t.terminal] + noise
 
     def unchanged(self, trainer: CTTrainer) -> bool:
         return (all(a is b for a, b in zip(self.bound, self._bound(trainer)))

@@ -27,9 +27,12 @@ finished a trial (what changes a learner goes here, keeping DESIGN 2.1's contrac
 run early.
 
 The environment's ``x`` must be rebound by ``step``, never written to in place (the trainer
-keeps it as ``x(t - dt)`` without a copy). ``compile`` (``trainer.compile``) runs steps 1-4 as
-one ``torch.compile`` graph where the environment allows, else steps 1-3 as one and step 4
-compiled or eager (``torch_ctrl.trainers.compiled``; docs/performance.md).
+keeps it as ``x(t - dt)`` without a copy; it may return the same tensor while its state is
+held). ``compile`` (``trainer.compile``) runs steps 1-4 as one ``torch.compile`` graph where the
+environment allows, else steps 1-3 as one and step 4 compiled or eager, or, for an environment
+with a host clock (``host_clock``: the docking), eager around its own compiled kernels
+(``torch_ctrl.trainers.compiled``; docs/performance.md). The exploration filter's draws are
+refilled on the host (``FilteredNoise.refill``) and its step taken with step 3.
 
 Divergence (``on_divergence``): a non-finite TD error, value or model error of a learner is
 caught before its weights are used again (eager: one host sync per step for all three checks;
@@ -268,14 +271,15 @@ class CTTrainer:
         env = self.env
         x = env.x                                   # rebound by env.step, never written to
         active = self.active
-        n = self.noise.advance(active) if self.noise is not None else None
+        if self.noise is not None:
+            self.noise.refill()                     # its step is taken in _learn_and_act
         plan = self.compiled
         if plan.active and self.learner is not None:
             self._check_reuse()
         if plan.whole is not None:                  # steps 1-4 as one graph
-            u, tr, restart, flags, reset = plan.whole(x, active, n)
+            u, tr, restart, flags, reset = plan.whole(x, active)
         else:
-            u = plan.learn_and_act(x, active, n)
+            u = plan.learn_and_act(x, active)
             if self.fallback is not None and bool(self._frozen_cpu.any()):  # host copy: no sync
                 u = torch.where(self.frozen[:, None], self.fallback.act(x), u)
             self.x_prev, self.u_prev = x, u
@@ -286,19 +290,20 @@ class CTTrainer:
             self.policy.observe(tr, env.x)
         self._end_step(tr, active, restart, flags, reset)
 
-    def _whole_step(self, x: torch.Tensor, active: torch.Tensor, n: torch.Tensor | None
+    def _whole_step(self, x: torch.Tensor, active: torch.Tensor
                     ) -> tuple[torch.Tensor, Transition, torch.Tensor, torch.Tensor, bool]:
         """Steps 1-4 as one function, for a trainer without a fallback policy: what
         ``torch.compile`` turns into one graph where the environment allows (the pendulum's
         fixed starts)."""
-        u = self._learn_and_act(x, active, n)
+        u = self._learn_and_act(x, active)
         self.x_prev, self.u_prev = x, u
         return (u, *self._plant(u, active))
 
-    def _learn_and_act(self, x: torch.Tensor, active: torch.Tensor,
-                       n: torch.Tensor | None) -> torch.Tensor:
+    def _learn_and_act(self, x: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
         """Steps 1-3 of the module docstring: the part of a step that ``torch.compile`` may
-        turn into one graph (no host syncs when compiling); returns the action ``(P, m)``."""
+        turn into one graph (no host syncs when compiling), the exploration filter's step
+        (after the host's ``refill``) included; returns the action ``(P, m)``."""
+        n = self.noise.step(active) if self.noise is not None else None
         learner = self.learner
         grad_x, value = None, None
         if learner is not None:
