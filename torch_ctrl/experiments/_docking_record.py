@@ -58,8 +58,9 @@ class DockingRecorder:
         now = sim.time
         keys = ["window", "run"] + (["last"] if now > self.last_start else []) + (
             ["tail"] if now > self.tail_start else [])
+        sample = IntervalStats.sample(e, e_d, force, p.plant_dt)
         for key in keys:
-            self.stats[key].add(e, e_d, force, p.plant_dt)
+            self.stats[key].add_sample(sample)
         if now > self.last_start:
             self.trace_time.append(now)
             for key, source in TRACES.items():

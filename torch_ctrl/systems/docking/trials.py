@@ -7,10 +7,24 @@ rate, and the applied lateral forces: RMS and max of ``e_p2p`` and of its rate, 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 
 METRICS = ("duration", "rms_e_p2p", "max_e_p2p", "rms_e_p2p_rate", "max_e_p2p_rate",
            "fuel_per_400s")
+
+
+class Sample(NamedTuple):
+    """One plant step's contribution to an interval's sums (``IntervalStats.sample``)."""
+
+    samples: int             # error samples per learner (axes)
+    dt: float
+    sum_e2: torch.Tensor     # (P,) each
+    sum_ed2: torch.Tensor
+    max_e: torch.Tensor
+    max_ed: torch.Tensor
+    fuel: torch.Tensor
 
 
 class IntervalStats:
@@ -22,15 +36,26 @@ class IntervalStats:
         self.sum_ed2, self.max_ed, self.fuel = z.clone(), z.clone(), z.clone()
         self.samples = z.clone()
 
+    @staticmethod
+    def sample(e: torch.Tensor, e_d: torch.Tensor, force: torch.Tensor, dt: float) -> Sample:
+        """What one plant step adds, from ``e``, ``e_d``, ``force`` each (P, k): computed once
+        for all the intervals that take the same step."""
+        return Sample(e.shape[1], dt, (e * e).sum(1), (e_d * e_d).sum(1), e.abs().amax(1),
+                      e_d.abs().amax(1), force.abs().sum(1) * dt)
+
     def add(self, e: torch.Tensor, e_d: torch.Tensor, force: torch.Tensor, dt: float) -> None:
-        """One plant step: ``e``, ``e_d``, ``force`` each (P, 2)."""
-        self.samples += e.shape[1]
-        self.time += dt
-        self.sum_e2 += (e * e).sum(1)
-        self.sum_ed2 += (e_d * e_d).sum(1)
-        self.max_e = torch.maximum(self.max_e, e.abs().amax(1))
-        self.max_ed = torch.maximum(self.max_ed, e_d.abs().amax(1))
-        self.fuel += force.abs().sum(1) * dt
+        """One plant step: ``e``, ``e_d``, ``force`` each (P, k)."""
+        self.add_sample(self.sample(e, e_d, force, dt))
+
+    def add_sample(self, s: Sample) -> None:
+        """One plant step's ``sample``."""
+        self.samples += s.samples
+        self.time += s.dt
+        self.sum_e2 += s.sum_e2
+        self.sum_ed2 += s.sum_ed2
+        torch.maximum(self.max_e, s.max_e, out=self.max_e)
+        torch.maximum(self.max_ed, s.max_ed, out=self.max_ed)
+        self.fuel += s.fuel
 
     def values(self) -> dict[str, torch.Tensor]:
         """The metrics (each (P,)) of the interval so far; NaN where it has no sample yet
