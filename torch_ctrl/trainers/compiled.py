@@ -51,6 +51,7 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.config import BOOLEAN, require
+from torch_ctrl.trainers import precompiled
 
 if TYPE_CHECKING:
     from torch_ctrl.trainers.ct_trainer import CTTrainer
@@ -62,6 +63,8 @@ EXPECTED_SPEEDUP = 4.0    # compiled over eager step time assumed by "auto" (mea
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
 MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
+PRECOMPILE = True         # the whole step saved and loaded (torch_ctrl.trainers.precompiled)
+LOAD_S = 1.5              # load time assumed by "auto" for a saved step where none was measured
 # inductor's checks of its inputs' sizes and strides repeat dynamo's guards (a tenth of a P=1
 # step; docs/performance.md)
 OPTIONS = {"size_asserts": False}
@@ -211,6 +214,8 @@ class Plan:
         if t.fallback is None:
             self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
             self.whole = self._first_call(self._watched_call, t._whole_step)
+            if PRECOMPILE:
+                self.whole = self._precompiled_first(self.whole)
         else:
             self._compile_learning()
             self._compiled = torch.compile(t._plant, dynamic=False, options=OPTIONS)
@@ -292,6 +297,56 @@ class Plan:
             return out
         return first
 
+    def _precompiled_first(self, traced):
+        """The whole step's first call by its saved precompiled function
+        (``torch_ctrl.trainers.precompiled``): loaded where the file of this signature holds
+        one whose sources, ISA and guards hold for this trainer, else traced as one graph and
+        saved (over what was there); ``traced`` (the whole step by ``torch.compile``) where it
+        is not one graph or precompiling fails. The log says which."""
+        def first(x, active, n):
+            t = self.trainer
+            args, key = (t, x, active, n), _signature(t)
+            path = precompiled.path_for(_cache_file().parent, key)
+            start = time.perf_counter()
+            try:
+                try:
+                    fn, how = precompiled.load(path, key, args), "loaded the precompiled step"
+                except (FileNotFoundError, precompiled.Unusable) as exc:
+                    why = "none saved" if isinstance(exc, FileNotFoundError) else str(exc)
+                    fn = precompiled.save(path, key, args, OPTIONS)
+                    how = f"traced the step as one graph and saved it ({why})"
+            except precompiled.NotOneGraph as exc:
+                return self._trace_instead(traced, f"not one graph: {exc}", args)
+            except Exception as exc:             # noqa: BLE001 (torch's precompile API)
+                return self._trace_instead(traced, f"precompiling failed: "
+                                           f"{precompiled._first_line(exc)}", args)
+            out = self._run_precompiled(fn, traced, args)
+            self.compile_s = time.perf_counter() - start
+            print(f"trainer.compile: {how} in {self.compile_s:.1f} s ({path})", flush=True)
+            if how.startswith("loaded"):
+                self._remember_load(self.compile_s)
+            else:
+                self._remember(self.compile_s)
+            self.whole = lambda x, active, n: self._run_precompiled(fn, traced,
+                                                                    (t, x, active, n))
+            return out
+        return first
+
+    def _trace_instead(self, traced, why: str, args: tuple):
+        print(f"trainer.compile: no precompiled step ({why}); tracing it", flush=True)
+        self.whole = traced
+        return traced(*args[1:])
+
+    def _run_precompiled(self, fn, traced, args: tuple):
+        """One step by the precompiled ``fn`` where its guards pass, else (nothing of the
+        step has run) by ``traced`` from now on."""
+        why = precompiled.check(fn, args)
+        if why is None:
+            return fn(*args)
+        self._say(f"trainer.compile: the precompiled step's guards fail ({why}); tracing it")
+        self.whole = traced
+        return traced(*args[1:])
+
     def _fall_back(self, exc: Exception) -> None:
         self.active = False
         self.whole = None
@@ -322,9 +377,13 @@ class Plan:
         times = self._probe[PROBE_STEPS // 4:]
         step_s = statistics.median(b - a for a, b in zip(times, times[1:]))
         eager_s = step_s * self.remaining_steps()
-        known = self._recall()
+        known, what = self._recall(), "measured before"
+        if self._loadable():
+            known, what = self._recall(" load"), "loading the precompiled step, measured before"
+            if known is None:
+                known, what = LOAD_S, "loading the precompiled step, assumed"
         compile_s = known if known is not None else COLD_COMPILE_S
-        what = "measured before" if known is not None else "assumed"
+        what = what if known is not None else "assumed"
         est = (f"eager {1e3 * step_s:.2f} ms/step x {self.remaining_steps()} steps = "
                f"{eager_s:.0f} s; compile {compile_s:.0f} s ({what})")
         if eager_s > compile_s + eager_s / EXPECTED_SPEEDUP:
@@ -333,11 +392,26 @@ class Plan:
             self.learn_and_act = self.trainer._learn_and_act
             self._say(f"trainer.compile=auto: eager, compiling would not pay ({est})")
 
-    def _recall(self) -> float | None:
+    def _recall(self, what: str = "") -> float | None:
+        """The remembered compile time (``what=" load"``: load time of the precompiled step)."""
         try:
-            return float(_read_times(_cache_file())[_signature(self.trainer)])
+            return float(_read_times(_cache_file())[_signature(self.trainer) + what])
         except (KeyError, TypeError, ValueError):
             return None
+
+    def _loadable(self) -> bool:
+        """Whether compiling would load a saved precompiled whole step (its header says so:
+        the load checks the rest)."""
+        if not PRECOMPILE or self.trainer.fallback is not None:
+            return False
+        key = _signature(self.trainer)
+        return precompiled.saved(precompiled.path_for(_cache_file().parent, key), key)
+
+    def _remember_load(self, seconds: float) -> None:
+        """Keep ``seconds`` as the load time of this trainer's precompiled step."""
+        known = _read_times(_cache_file())
+        known[_signature(self.trainer) + " load"] = round(seconds, 2)
+        _write_times(known)
 
     def _remember(self, seconds: float) -> None:
         """Keep ``seconds`` as the compile time of this trainer's graphs: the first compile of
@@ -353,14 +427,20 @@ class Plan:
         if not fresh and isinstance(old, (int, float)) and old >= seconds:
             return
         known[key] = round(seconds, 2)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-            with os.fdopen(fd, "w") as f:
-                json.dump(known, f, indent=1)
-            os.replace(tmp, path)
-        except OSError:
-            pass                              # a missing record only makes "auto" guess
+        _write_times(known)
+
+
+def _write_times(known: dict) -> None:
+    """The compile times file written whole (a temporary file renamed over it)."""
+    path = _cache_file()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            json.dump(known, f, indent=1)
+        os.replace(tmp, path)
+    except OSError:
+        pass                                  # a missing record only makes "auto" guess
 
 
 class _StepState:

@@ -1,0 +1,269 @@
+"""The whole compiled step saved to disk and loaded in a later process without tracing.
+
+``torch.compile`` traces the step (dynamo) in every process, a few seconds, before inductor's
+FX-graph cache gives it its kernel; where the step is one graph (``CTTrainer._whole_step`` of
+the pendulum's fixed starts) torch's precompile API keeps dynamo's output as well:
+``torch.compile(fn, fullgraph=True).aot_compile(...)`` gives a function with its guards and
+its transformed bytecode (the step's side effects on the trainer), which
+``save_compiled_function`` writes and ``torch.compiler.load_compiled_function`` reads back in
+about a second (docs/performance.md). The traced function is ``whole_step``, which takes the
+trainer as an argument: the file holds no trainer, and any trainer of the same signature
+(``compiled._signature``) whose guards pass runs it.
+
+A file is one header line of JSON (format, the signature, the sources of every module dynamo
+traced, the CPU's vector ISA inductor built for, the payload's SHA-256) and the payload. It is
+used only where all of these still hold and its guards pass for the trainer at hand; anything
+else (a missing, truncated, corrupt or stale file, a load that fails) is ``Unusable`` with the
+reason, and the caller traces and saves a new one over it. A step that is not one graph (the
+pendulum's random starts break it) is saved as a header saying so, so that later runs do not
+try again. The payload is a pickle, as inductor's own cache entries are: the directory is
+trusted as inductor's is.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import copyreg
+import hashlib
+import importlib
+import inspect
+import io
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import torch
+
+if TYPE_CHECKING:
+    from torch._dynamo.aot_compile import AOTCompiledFunction
+
+    from torch_ctrl.trainers.ct_trainer import CTTrainer
+
+FORMAT = "torch_ctrl precompiled step 1"
+DIRECTORY = "torch_ctrl_precompiled"
+# what the step never reads, left out of the trainer dynamo traces (its guards pickle what
+# they reach: hooks hold loggers, files and threads; the plan holds the compiled functions)
+UNREAD = ("callbacks", "learner_callbacks", "step_callbacks", "interval_callbacks", "compiled",
+          "history", "trajectory", "diverged")
+
+
+class Unusable(Exception):
+    """A saved step that cannot be used here (the message says why)."""
+
+
+class NotOneGraph(Exception):
+    """The step does not trace as one graph (the message: dynamo's reason)."""
+
+
+def whole_step(trainer: CTTrainer, x: torch.Tensor, active: torch.Tensor,
+               n: torch.Tensor | None):
+    """The traced function: ``trainer._whole_step`` with the trainer an argument."""
+    return trainer._whole_step(x, active, n)
+
+
+def path_for(root: Path, signature: str) -> Path:
+    """The file of the step of ``signature`` under the cache directory ``root``."""
+    return root / DIRECTORY / (hashlib.sha256(signature.encode()).hexdigest()[:24] + ".step")
+
+
+def _vector_isa() -> str:
+    """The CPU vector ISA inductor compiles for, with its flags (probed where not known)."""
+    from torch._inductor.cpu_vec_isa import pick_vec_isa
+    isa = pick_vec_isa()
+    return f"{isa} {isa.build_arch_flags()}" if isa else "none"
+
+
+@contextlib.contextmanager
+def _known_isa(saved: str) -> Iterator[None]:
+    """Inductor probes every vector ISA the CPU reports by compiling and loading a test
+    library in a child process (about 1.4 s per process, at the first load of a kernel). A
+    saved step records the ISA its process picked by probing; where the CPU's flags give the
+    same ISA unprobed (``cpp.vec_isa_ok``, the flags' own checks still probed), the probe is
+    skipped. Inductor's ISA decisions are dropped afterwards either way: a later compile in
+    the process probes."""
+    from torch._inductor import config
+    from torch._inductor.cpu_vec_isa import valid_vec_isa_list
+    if config.cpp.vec_isa_ok is not None or valid_vec_isa_list.cache_info().currsize:
+        yield                               # decided already (by a setting or a probe)
+        return
+    with config.patch({"cpp.vec_isa_ok": True}):
+        same = _vector_isa() == saved
+        if same:
+            try:
+                yield
+            finally:
+                _forget_isa()
+            return
+    _forget_isa()
+    yield
+
+
+def _forget_isa() -> None:
+    """Inductor's cached ISA decisions dropped (a later compile in this process probes)."""
+    from torch._inductor.cpu_vec_isa import valid_vec_isa_list
+    valid_vec_isa_list.cache_clear()
+    for isa in _isa_types():
+        if hasattr(isa.__bool__, "cache_clear"):
+            isa.__bool__.cache_clear()
+
+
+def _isa_types() -> list[type]:
+    from torch._inductor import cpu_vec_isa
+    return [t for t in vars(cpu_vec_isa).values()
+            if isinstance(t, type) and issubclass(t, cpu_vec_isa.VecISA)]
+
+
+@contextlib.contextmanager
+def _fresh_generators() -> Iterator[None]:
+    """Dynamo pickles the objects its guards reach through with the guards; a
+    ``torch.Generator`` pickles its state as a tensor no guard reads, which it saves as
+    missing, and the generator then fails to load. The guards read no generator: they are
+    saved as new ones."""
+    table, old = copyreg.dispatch_table, copyreg.dispatch_table.get(torch.Generator)
+    table[torch.Generator] = lambda g: (torch.Generator, (g.device,))
+    try:
+        yield
+    finally:
+        if old is None:
+            del table[torch.Generator]
+        else:
+            table[torch.Generator] = old
+
+
+def _traced_trainer(trainer: CTTrainer) -> CTTrainer:
+    """A shallow copy of ``trainer`` without what the step never reads (``UNREAD``): dynamo
+    traces it (tracing runs nothing), the saved function then runs the trainer itself."""
+    proxy = copy.copy(trainer)
+    for name in UNREAD:
+        if hasattr(proxy, name):
+            setattr(proxy, name, None)
+    return proxy
+
+
+def _sources(fn: AOTCompiledFunction) -> dict[str, str]:
+    """SHA-256 of the source of every module dynamo traced code of, at the trace."""
+    return {s.module: hashlib.sha256(s.content.encode()).hexdigest()
+            for s in fn.source_info().inlined_sources}
+
+
+def _stale_source(sources: dict[str, str]) -> str | None:
+    """The first module whose source changed since the trace (``None``: none)."""
+    for module, digest in sorted(sources.items()):
+        try:
+            text = inspect.getsource(importlib.import_module(module))
+        except (ImportError, OSError, TypeError):
+            return module
+        if hashlib.sha256(text.encode()).hexdigest() != digest:
+            return module
+    return None
+
+
+def _write(path: Path, header: dict, payload: bytes = b"") -> None:
+    """The file written whole (a temporary file renamed over it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    head = {"format": FORMAT, **header, "payload_sha256": hashlib.sha256(payload).hexdigest()}
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(json.dumps(head).encode() + b"\n" + payload)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _read(path: Path, signature: str) -> tuple[dict, bytes]:
+    """Header and payload of ``path``; ``FileNotFoundError`` where there is none,
+    ``Unusable`` where it is not a whole file of this signature."""
+    data = path.read_bytes()
+    line, _, payload = data.partition(b"\n")
+    try:
+        header = json.loads(line)
+    except ValueError:
+        raise Unusable("its header is not JSON") from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise Unusable("not a precompiled step of this format")
+    if header.get("signature") != signature:
+        raise Unusable("saved for another signature")
+    if hashlib.sha256(payload).hexdigest() != header.get("payload_sha256"):
+        raise Unusable("its payload is corrupt (checksum)")
+    return header, payload
+
+
+def saved(path: Path, signature: str) -> bool:
+    """Whether ``path`` holds a whole precompiled step of ``signature`` (its header and
+    checksum; ``load`` checks the rest)."""
+    try:
+        header, _ = _read(path, signature)
+    except (OSError, Unusable):
+        return False
+    return "not_one_graph" not in header
+
+
+def load(path: Path, signature: str, args: tuple) -> AOTCompiledFunction:
+    """The saved step of ``signature``, checked against ``args`` (``(trainer, x, active,
+    n)``, those of its first call): its guards' check left to the caller (``check``).
+    ``FileNotFoundError``: none saved; ``NotOneGraph``: the step was found not to be one
+    graph; ``Unusable``: it cannot be used (why)."""
+    header, payload = _read(path, signature)
+    if "not_one_graph" in header:
+        raise NotOneGraph(header["not_one_graph"])
+    module = _stale_source(header.get("sources", {}))
+    if module is not None:
+        raise Unusable(f"the source of {module} changed")
+    from torch._guards import TracingContext, tracing
+    from torch._subclasses import FakeTensorMode
+    try:
+        # guards of imported modules install themselves into a tracing context as they load
+        with _known_isa(header.get("isa", "")), tracing(TracingContext(FakeTensorMode())):
+            fn = torch.compiler.load_compiled_function(io.BytesIO(payload),
+                                                       f_globals=globals())
+    except Exception as exc:                 # noqa: BLE001 (a file torch cannot read)
+        raise Unusable(f"loading failed: {_first_line(exc)}") from exc
+    fn.disable_guard_check()                # checked by ``check`` (once per call)
+    why = check(fn, args)
+    if why is not None:
+        raise Unusable(f"its guards fail for this trainer ({why})")
+    return fn
+
+
+def check(fn: AOTCompiledFunction, args: tuple) -> str | None:
+    """Why the guards of ``fn`` fail for ``args`` (``None``: they pass)."""
+    if fn.guard_check(*args):
+        return None
+    try:   # dynamo's own account of the failed guard (internal: best effort)
+        manager = fn._artifacts.guard_manager
+        parts = manager.check_verbose(fn.prepare_f_locals(*args)).verbose_code_parts
+        return _first_line(parts[0]) if parts else "a guard failed"
+    except Exception:                       # noqa: BLE001
+        return "a guard failed"
+
+
+def save(path: Path, signature: str, args: tuple, options: dict[str, Any]
+         ) -> AOTCompiledFunction:
+    """Trace and compile ``whole_step`` for ``args`` as one graph and save it (or, where it
+    is not one graph, a header saying so, and ``NotOneGraph``). Returns the compiled function
+    (its guards' check left to the caller, ``check``)."""
+    trainer, *rest = args
+    compiled = torch.compile(whole_step, fullgraph=True, dynamic=False, options=options)
+    try:
+        with _fresh_generators():
+            fn = compiled.aot_compile(((_traced_trainer(trainer), *rest), {}))
+    except torch._dynamo.exc.Unsupported as exc:   # a graph break
+        _write(path, {"signature": signature, "not_one_graph": _first_line(exc)})
+        raise NotOneGraph(_first_line(exc)) from exc
+    payload = type(fn).serialize(fn).serialized_data
+    _write(path, {"signature": signature, "isa": _vector_isa(), "sources": _sources(fn)},
+           payload)
+    fn.disable_guard_check()
+    return fn
+
+
+def _first_line(exc: object) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
