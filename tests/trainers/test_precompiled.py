@@ -1,0 +1,165 @@
+"""The precompiled whole step (``torch_ctrl.trainers.precompiled``): saved by one process,
+loaded by a fresh one without tracing, equal to the traced step and to eager to rounding; a
+corrupt, stale or foreign file is found out and replaced, never run."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests.conftest import make_cfg
+from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.trainers import compiled, precompiled
+
+ROOT = Path(__file__).resolve().parents[2]
+# fixed starts (one graph), float64, learners over-rotating at different steps
+RUN = ["population=3", "seed=1", "dtype=float64", "trials=3", "env.start=fixed",
+       "env.trial_time=1.0", "env.over_rotation=3.5", "env.penalty_time=0.1",
+       "learner.test_trial=false"]
+CHILD = """
+import sys, torch
+from tests.conftest import make_cfg
+from torch_ctrl.experiments.pendulum import build_run
+trainer, _ = build_run(make_cfg(*sys.argv[2:]))
+trainer.run()
+torch.save({"params": [p.detach() for p in trainer._params],
+            "history": trainer.history.data, "steps": trainer.global_step}, sys.argv[1])
+"""
+
+
+def child_run(cache: Path, out: Path, *overrides: str) -> str:
+    """A compiled run in a fresh process whose inductor cache is ``cache``; its log."""
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", CHILD, str(out), *RUN, "trainer.compile=true",
+                           *overrides], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
+
+
+def result_of(trainer) -> dict:
+    return {"params": [p.detach() for p in trainer._params], "history": trainer.history.data,
+            "steps": trainer.global_step}
+
+
+def eager_result(*overrides: str) -> dict:
+    trainer, _ = build_run(make_cfg(*RUN, *overrides))
+    trainer.run()
+    return result_of(trainer)
+
+
+def assert_close(a: dict, b: dict, rtol: float = 1e-9) -> None:
+    """Same steps; weights and histories to float64 rounding."""
+    assert a["steps"] == b["steps"]
+    for p, q in zip(a["params"], b["params"]):
+        assert torch.allclose(p, q, rtol=rtol, atol=1e-11)
+    for name, h in b["history"].items():
+        assert torch.allclose(a["history"][name], h, rtol=rtol, atol=1e-11,
+                              equal_nan=True), name
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """A cache directory where a fresh process traced and saved the step, and that run."""
+    cache = tmp_path_factory.mktemp("inductor")
+    log = child_run(cache, cache / "first.pt")
+    return cache, log, torch.load(cache / "first.pt")
+
+
+def the_file(cache: Path) -> Path:
+    files = list((cache / precompiled.DIRECTORY).iterdir())
+    assert len(files) == 1
+    return files[0]
+
+
+def test_a_fresh_process_loads_the_saved_step_and_gets_the_traced_and_eager_results(
+        saved, tmp_path):
+    cache, first_log, first = saved
+    assert "traced the step as one graph and saved it (none saved)" in first_log
+    log = child_run(cache, tmp_path / "loaded.pt")
+    assert "loaded the precompiled step" in log and "traced" not in log
+    loaded, eager = torch.load(tmp_path / "loaded.pt"), eager_result()
+    duration = eager["history"]["duration"]
+    assert duration.min() < 1.0 and duration[:, 1].unique().numel() > 1   # trials end apart
+    for p, q in zip(loaded["params"], first["params"]):
+        assert torch.equal(p, q)                   # the traced step's kernel
+    assert_close(loaded, eager)                    # eager to float64 rounding
+    times = json.loads((cache / "torch_ctrl_compile_times.json").read_text())
+    key = next(k for k in times if k.endswith(" load"))
+    assert 0 < times[key] < times[key.removesuffix(" load")]    # what auto counts
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "source", "signature"])
+def test_a_damaged_stale_or_foreign_file_is_refused_before_it_is_unpickled(
+        saved, tmp_path, damage):
+    path = tmp_path / "step"
+    data = the_file(saved[0]).read_bytes()
+    head, _, payload = data.partition(b"\n")
+    header = json.loads(head)
+    key = header["signature"]
+    if damage == "garbage":
+        data = b"\x00not a step\n" + payload
+    elif damage == "truncated":
+        data = head + b"\n" + payload[: len(payload) // 2]
+    elif damage == "source":
+        assert "torch_ctrl.trainers.ct_trainer" in header["sources"]
+        header["sources"]["torch_ctrl.trainers.ct_trainer"] = "0" * 64
+        data = json.dumps(header).encode() + b"\n" + payload
+    else:
+        key += "/another"
+    path.write_bytes(data)
+    why = {"garbage": "its header is not JSON", "truncated": "its payload is corrupt",
+           "source": "the source of torch_ctrl.trainers.ct_trainer changed",
+           "signature": "saved for another signature"}[damage]
+    with pytest.raises(precompiled.Unusable, match=why):
+        precompiled.load(path, key, ())
+    assert not precompiled.saved(path, key) or damage == "source"
+
+
+def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path):
+    cache, _, first = saved
+    copy = tmp_path / "cache"
+    shutil.copytree(cache, copy)
+    path = the_file(copy)
+    data = path.read_bytes()
+    path.write_bytes(data[:-100])
+    log = child_run(copy, tmp_path / "out.pt")
+    assert "traced the step as one graph and saved it (its payload is corrupt" in log
+    assert_close(torch.load(tmp_path / "out.pt"), first, rtol=0)
+    assert precompiled.saved(path, compiled._signature(build_run(make_cfg(
+        *RUN, "trainer.compile=true"))[0]))              # a whole file again
+
+
+def test_guards_that_fail_for_a_trainer_of_the_same_signature_replace_the_file(
+        saved, tmp_path):
+    """The trial length is no part of the signature but a constant of the graph: the saved
+    step's guards fail, it is traced again for this trainer and saved over the old one."""
+    copy = tmp_path / "cache"
+    shutil.copytree(saved[0], copy)
+    log = child_run(copy, tmp_path / "out.pt", "env.trial_time=0.9")
+    assert "traced the step as one graph and saved it (its guards fail" in log
+    assert_close(torch.load(tmp_path / "out.pt"), eager_result("env.trial_time=0.9"))
+
+
+def test_a_step_that_is_not_one_graph_is_traced_and_marked(tmp_path, monkeypatch, capsys):
+    """Random starts break the graph: the trace says so, a header records it, and the next
+    trainer goes straight to ``torch.compile`` (no second try)."""
+    path = tmp_path / "step"
+    monkeypatch.setattr(precompiled, "path_for", lambda root, signature: path)
+    traces, save = [], precompiled.save
+    monkeypatch.setattr(precompiled, "save", lambda *a: traces.append(a) or save(*a))
+    logs = []
+    for _ in range(2):
+        trainer, _ = build_run(make_cfg(*RUN, "env.start=random", "trials=1",
+                                        "trainer.compile=true"))
+        trainer.run()
+        logs.append(capsys.readouterr().out)
+    assert "no precompiled step (not one graph" in logs[0]
+    assert "no precompiled step (not one graph" in logs[1]
+    assert len(traces) == 1
+    assert "not_one_graph" in json.loads(path.read_bytes().partition(b"\n")[0])
+    assert not precompiled.saved(path, compiled._signature(trainer))
