@@ -15,8 +15,10 @@ with like on a shared machine (docs/performance.md).
 - ``split``: microseconds per call of the parts of a P=1 step, eager and compiled (compiled,
   learning, acting and the plant step are one graph).
 - ``swing``: wall seconds (build and compile included) until learner 0 of ``population=1
-  seed=0`` has its first successful trial, per mode, each in a fresh process: compiled with an
-  empty inductor cache (cold) and again with the cache that run left (warm).
+  seed=0`` has its first successful trial, per mode, each in a fresh process (three each, but
+  the cold one): compiled with an empty inductor cache (cold: traced, compiled and saved as a
+  precompiled step), with the cache that run left (warm: the precompiled step loaded), and
+  warm with the precompiled steps removed (traced again); also the process's wall seconds.
 - ``train``: wall seconds of ``python train.py logger=none`` per mode (a subprocess each).
 - ``thesis``: the 32-learner thesis run in float64 (``python train.py population=32
   dtype=float64 logger=none``), eager and compiled (a subprocess each): wall seconds, the
@@ -34,6 +36,8 @@ import argparse
 import json
 import os
 import resource
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -197,14 +201,41 @@ def swing_up(mode: str) -> tuple[float, int | None]:
     return found.get("s", float("nan")), found.get("trial")
 
 
-def swing_up_in_child(mode: str, cache: str, threads: int) -> tuple[float, int | None]:
+def swing_up_in_child(mode: str, cache: str, threads: int) -> tuple[float, float, int | None]:
     """``swing_up`` in a fresh process whose inductor cache is ``cache`` (this script with
-    ``--swing``)."""
+    ``--swing``): its seconds from ``build_run``, the process's wall seconds (imports and
+    exit included), the trial."""
     env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache}
+    start = time.perf_counter()
     out = subprocess.run([sys.executable, __file__, "--threads", str(threads), "--swing", mode],
                          check=True, capture_output=True, text=True, cwd=ROOT, env=env).stdout
+    wall = time.perf_counter() - start
     s, trial = out.split()[-2:]
-    return float(s), None if trial == "None" else int(trial)
+    return float(s), wall, None if trial == "None" else int(trial)
+
+
+def swing(threads: int, repeats: int = 3) -> None:
+    """The ``swing`` part: fresh processes on one inductor cache, first empty (cold: trace,
+    compile, save the precompiled step), then warm (the precompiled step loaded), and warm
+    with the precompiled steps removed (traced again, inductor's kernels from its cache)."""
+    from torch_ctrl.trainers.precompiled import DIRECTORY
+    print("\n| trainer.compile | cache | s to first swing-up from build_run (median, range) "
+          "| process wall s, imports included (median) | trial |")
+    print("| --- | --- | ---: | ---: | ---: |")
+    rows = (("false", "-", repeats), ("true", "cold", 1), ("true", "warm", repeats),
+            ("auto", "warm", repeats), ("true", "warm, no precompiled step", repeats))
+    with tempfile.TemporaryDirectory() as cache:
+        for mode, state, n in rows:
+            runs = []
+            for _ in range(n):
+                if state.endswith("no precompiled step"):
+                    shutil.rmtree(Path(cache) / DIRECTORY, ignore_errors=True)
+                runs.append(swing_up_in_child(mode, cache, threads))
+            s = sorted(r[0] for r in runs)
+            spread = f" ({s[0]:.1f}-{s[-1]:.1f})" if n > 1 else ""
+            print(f"| {mode} | {state} | {statistics.median(s):.1f}{spread} | "
+                  f"{statistics.median(r[1] for r in runs):.1f} | "
+                  f"{', '.join(str(r[2]) for r in runs)} |", flush=True)
 
 
 def train_wall(mode: str) -> float:
@@ -307,14 +338,7 @@ def main() -> None:
     if args.baseline is not None:
         against(args.baseline.resolve(), args.steps, args.threads)
     if "swing" in args.parts:
-        print("\n| trainer.compile | inductor cache | wall s to first swing-up (P=1, seed 0) "
-              "| trial |")
-        print("| --- | --- | ---: | ---: |")
-        with tempfile.TemporaryDirectory() as cache:
-            for mode, state in (("false", "-"), ("true", "cold"), ("true", "warm"),
-                                ("auto", "warm")):
-                s, trial = swing_up_in_child(mode, cache, args.threads)
-                print(f"| {mode} | {state} | {s:.1f} | {trial} |", flush=True)
+        swing(args.threads)
     if "train" in args.parts:
         print("\n| trainer.compile | `python train.py logger=none` wall s |")
         print("| --- | ---: |")

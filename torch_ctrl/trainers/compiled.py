@@ -32,8 +32,14 @@ Modes:
   The decision is printed.
 
 Inductor's FX-graph cache (on by default, ``TORCHINDUCTOR_CACHE_DIR``) makes a second run with
-the same graphs compile in a fraction of the first run's time. A trainer without a value learner
-(a fixed or self-learning controller) always runs eager.
+the same graphs compile in a fraction of the first run's time, but dynamo still traces the step
+in every process. Where the whole step is one graph (``PRECOMPILE``), its first call goes to
+``torch_ctrl.trainers.precompiled`` instead: a step saved beside that cache for the trainer's
+signature is loaded without tracing (about a second, where its sources, CPU vector ISA and
+guards still hold), else the step is traced as one graph and saved (over a damaged or stale
+file); each later call runs it where its guards pass, else ``torch.compile``'s step from then
+on. ``auto`` counts a saved step's load time as its compile time. A trainer without a value
+learner (a fixed or self-learning controller) always runs eager.
 """
 
 from __future__ import annotations
