@@ -161,5 +161,12 @@ def test_a_step_that_is_not_one_graph_is_traced_and_marked(tmp_path, monkeypatch
     assert "no precompiled step (not one graph" in logs[0]
     assert "no precompiled step (not one graph" in logs[1]
     assert len(traces) == 1
-    assert "not_one_graph" in json.loads(path.read_bytes().partition(b"\n")[0])
-    assert not precompiled.saved(path, compiled._signature(trainer))
+    key = compiled._signature(trainer)
+    header = json.loads(path.read_bytes().partition(b"\n")[0])
+    assert "not_one_graph" in header and not precompiled.saved(path, key)
+    with pytest.raises(precompiled.NotOneGraph):
+        precompiled.load(path, key, ())
+    header["package"] = "0" * 64                     # found with other sources: try again
+    path.write_bytes(json.dumps(header).encode() + b"\n")
+    with pytest.raises(precompiled.Unusable, match="other sources"):
+        precompiled.load(path, key, ())

@@ -4,9 +4,9 @@
 FX-graph cache gives it its kernel; where the step is one graph (``CTTrainer._whole_step`` of
 the pendulum's fixed starts) torch's precompile API keeps dynamo's output as well:
 ``torch.compile(fn, fullgraph=True).aot_compile(...)`` gives a function with its guards and
-its transformed bytecode (the step's side effects on the trainer), which
-``save_compiled_function`` writes and ``torch.compiler.load_compiled_function`` reads back in
-about a second (docs/performance.md). The traced function is ``whole_step``, which takes the
+its transformed bytecode (the step's side effects on the trainer), which serializes (what
+``save_compiled_function`` writes) and ``torch.compiler.load_compiled_function`` reads back
+in about a second (docs/performance.md). The traced function is ``whole_step``, which takes the
 trainer as an argument: the file holds no trainer, and any trainer of the same signature
 (``compiled._signature``) whose guards pass runs it.
 
@@ -15,9 +15,9 @@ traced, the CPU's vector ISA inductor built for, the payload's SHA-256) and the 
 used only where all of these still hold and its guards pass for the trainer at hand; anything
 else (a missing, truncated, corrupt or stale file, a load that fails) is ``Unusable`` with the
 reason, and the caller traces and saves a new one over it. A step that is not one graph (the
-pendulum's random starts break it) is saved as a header saying so, so that later runs do not
-try again. The payload is a pickle, as inductor's own cache entries are: the directory is
-trusted as inductor's is.
+pendulum's random starts break it) is saved as a header saying so (valid for the sources of
+``torch_ctrl`` it was found with), so that later runs do not try again. The payload is a
+pickle, as inductor's own cache entries are: the directory is trusted as inductor's is.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def _vector_isa() -> str:
 @contextlib.contextmanager
 def _known_isa(saved: str) -> Iterator[None]:
     """Inductor probes every vector ISA the CPU reports by compiling and loading a test
-    library in a child process (about 1.4 s per process, at the first load of a kernel). A
+    library in a child process (1-3 s on a 2-core machine, at a process's first kernel). A
     saved step records the ISA its process picked by probing; where the CPU's flags give the
     same ISA unprobed (``cpp.vec_isa_ok``, the flags' own checks still probed), the probe is
     skipped. Inductor's ISA decisions are dropped afterwards either way: a later compile in
@@ -212,6 +212,8 @@ def load(path: Path, signature: str, args: tuple) -> AOTCompiledFunction:
     graph; ``Unusable``: it cannot be used (why)."""
     header, payload = _read(path, signature)
     if "not_one_graph" in header:
+        if header.get("package") != _package_digest():
+            raise Unusable("found not to be one graph by other sources of torch_ctrl")
         raise NotOneGraph(header["not_one_graph"])
     module = _stale_source(header.get("sources", {}))
     if module is not None:
@@ -255,13 +257,26 @@ def save(path: Path, signature: str, args: tuple, options: dict[str, Any]
         with _fresh_generators():
             fn = compiled.aot_compile(((_traced_trainer(trainer), *rest), {}))
     except torch._dynamo.exc.Unsupported as exc:   # a graph break
-        _write(path, {"signature": signature, "not_one_graph": _first_line(exc)})
+        with contextlib.suppress(OSError):
+            _write(path, {"signature": signature, "not_one_graph": _first_line(exc),
+                          "package": _package_digest()})
         raise NotOneGraph(_first_line(exc)) from exc
     payload = type(fn).serialize(fn).serialized_data
-    _write(path, {"signature": signature, "isa": _vector_isa(), "sources": _sources(fn)},
-           payload)
+    with contextlib.suppress(OSError):       # a cache not written costs the next run a trace
+        _write(path, {"signature": signature, "isa": _vector_isa(), "sources": _sources(fn)},
+               payload)
     fn.disable_guard_check()
     return fn
+
+
+def _package_digest() -> str:
+    """SHA-256 of the sources of the ``torch_ctrl`` package (where a graph break is, is
+    known only for these: dynamo names no sources of a trace it gave up)."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for file in sorted(root.rglob("*.py")):
+        digest.update(str(file.relative_to(root)).encode() + b"\0" + file.read_bytes())
+    return digest.hexdigest()
 
 
 def _first_line(exc: object) -> str:
