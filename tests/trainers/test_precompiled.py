@@ -170,3 +170,25 @@ def test_a_step_that_is_not_one_graph_is_traced_and_marked(tmp_path, monkeypatch
     path.write_bytes(json.dumps(header).encode() + b"\n")
     with pytest.raises(precompiled.Unusable, match="other sources"):
         precompiled.load(path, key, ())
+
+
+def test_centres_moved_at_trial_ends_under_a_saved_and_a_loaded_step(tmp_path, monkeypatch,
+                                                                     capsys):
+    """As SOM placement does: the step recomputes the features of ``x(t - dt)`` it would
+    otherwise reuse; the saved step (in the process that traced it) and the loaded one (a
+    second trainer) equal eager."""
+    path = tmp_path / "step"
+    monkeypatch.setattr(precompiled, "path_for", lambda root, signature: path)
+
+    def moved_centres(mode):
+        trainer, _ = build_run(make_cfg(*RUN, f"trainer.compile={mode}"))
+        trainer.learner_callbacks.append(lambda t, ended: t.learner.value.centres_1.mul_(1.1))
+        trainer.run()
+        return result_of(trainer), capsys.readouterr().out
+
+    (saved, log_saved), (loaded, log_loaded) = moved_centres("true"), moved_centres("true")
+    assert "traced the step as one graph and saved it" in log_saved
+    assert "loaded the precompiled step" in log_loaded
+    eager, _ = moved_centres("false")
+    assert_close(saved, eager)
+    assert_close(loaded, eager)
