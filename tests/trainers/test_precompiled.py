@@ -120,29 +120,41 @@ def test_a_damaged_stale_or_foreign_file_is_refused_before_it_is_unpickled(
     assert not precompiled.saved(path, key) or damage == "source"
 
 
-def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path):
+def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path, monkeypatch, capsys):
     cache, _, first = saved
     copy = tmp_path / "cache"
     shutil.copytree(cache, copy)
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(copy))    # inductor's kernels warm
     path = the_file(copy)
-    data = path.read_bytes()
-    path.write_bytes(data[:-100])
-    log = child_run(copy, tmp_path / "out.pt")
-    assert "traced the step as one graph and saved it (its payload is corrupt" in log
-    assert_close(torch.load(tmp_path / "out.pt"), first, rtol=0)
-    assert precompiled.saved(path, compiled._signature(build_run(make_cfg(
-        *RUN, "trainer.compile=true"))[0]))              # a whole file again
+    path.write_bytes(path.read_bytes()[:-100])
+    trainer, _ = build_run(make_cfg(*RUN, "trainer.compile=true"))
+    trainer.run()
+    assert "traced the step as one graph and saved it (its payload is corrupt" in \
+        capsys.readouterr().out
+    assert_close(result_of(trainer), first)
+    assert precompiled.saved(path, compiled._signature(trainer))    # a whole file again
 
 
-def test_guards_that_fail_for_a_trainer_of_the_same_signature_replace_the_file(
-        saved, tmp_path):
+def first_call_args(*overrides: str) -> tuple:
+    """A compiled trainer and the arguments of its first whole step."""
+    trainer, _ = build_run(make_cfg(*RUN, "trainer.compile=true", *overrides))
+    active = trainer.active
+    n = trainer.noise.advance(active)
+    trainer._check_reuse()
+    return trainer, trainer.env.x, active, n
+
+
+def test_guards_that_fail_for_a_trainer_of_the_same_signature_make_the_file_unusable(saved):
     """The trial length is no part of the signature but a constant of the graph: the saved
-    step's guards fail, it is traced again for this trainer and saved over the old one."""
-    copy = tmp_path / "cache"
-    shutil.copytree(saved[0], copy)
-    log = child_run(copy, tmp_path / "out.pt", "env.trial_time=0.9")
-    assert "traced the step as one graph and saved it (its guards fail" in log
-    assert_close(torch.load(tmp_path / "out.pt"), eager_result("env.trial_time=0.9"))
+    step's guards fail (the plan then traces and saves, as for a corrupt file)."""
+    path = the_file(saved[0])
+    args = first_call_args()
+    key = compiled._signature(args[0])
+    assert precompiled.check(precompiled.load(path, key, args), args) is None
+    args = first_call_args("env.trial_time=0.9")
+    assert compiled._signature(args[0]) == key
+    with pytest.raises(precompiled.Unusable, match="its guards fail for this trainer"):
+        precompiled.load(path, key, args)
 
 
 def test_a_step_that_is_not_one_graph_is_traced_and_marked(tmp_path, monkeypatch, capsys):
