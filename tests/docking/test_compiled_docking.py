@@ -54,3 +54,31 @@ def test_compiled_mimo_equals_eager():
     eager, _, _ = run("false", "experiment=docking_mimo", "approximator.counts=[5,5,5,5]")
     assert comp.compiled.active and comp.env.learners_per_simulation == 1
     assert_close(comp, eager)
+
+
+def test_auto_falls_back_to_eager_where_the_plant_kernel_fails_to_compile(monkeypatch, capsys):
+    """The simulator's kernel is one graph: where it fails to compile, nothing of it has run,
+    so ``auto`` runs it eager and the rest of the run eager, losing nothing (here the learning
+    graph is "compiled" to itself: the run equals eager bit for bit)."""
+    def broken(fn, **kwargs):
+        if getattr(fn, "__name__", "") != "_plant_update":
+            return fn
+
+        def fail(*args):
+            raise RuntimeError("backend exploded")
+        return fail
+    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
+    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
+    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
+    monkeypatch.setattr(compiled.torch, "compile", broken)
+    trainer, _, _ = run("auto", "experiment=docking_ctrl", "dtype=float32")
+    monkeypatch.undo()
+    eager, _, _ = run("false", "experiment=docking_ctrl", "dtype=float32")
+    plan, sim = trainer.compiled, trainer.env.sim
+    assert not plan.active and plan.learn_and_act == trainer._learn_and_act
+    assert plan.reason == "trainer.compile=auto: eager (compiling failed: backend exploded)"
+    assert "compiling failed" in capsys.readouterr().out
+    assert sim._plant_kernel == sim._plant_update and sim.tick == trainer.global_step
+    for p, q in zip(trainer._params, eager._params):
+        assert torch.equal(p, q)
+    assert torch.equal(sim.x, eager.env.sim.x)

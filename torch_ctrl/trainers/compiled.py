@@ -180,6 +180,7 @@ class Plan:
         self.whole = None
         self.learn_and_act = trainer._learn_and_act
         self.plant = trainer._plant
+        self._kernels: list[tuple[object, str, object]] = []   # an environment's (host clock)
         self._probe: list[float] = []
         if mode == "false":
             return
@@ -218,6 +219,7 @@ class Plan:
         self.active = True
         self.learn_and_act = t._learn_and_act     # (auto: no longer probing)
         host_clock = getattr(t.env, "host_clock", False)
+        self._kernels = t.env.kernels() if host_clock else []
         if t.fallback is None and not host_clock:
             self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
             self.whole = self._first_call(self._watched_call, t._whole_step)
@@ -225,8 +227,10 @@ class Plan:
                 self.whole = self._precompiled_first(self.whole)
             return
         self._compile_learning()
-        if host_clock:                 # its step decides on Python counters: not traced
-            t.env.compile(OPTIONS)
+        if host_clock:                 # its step decides on Python counters: its kernels only
+            for owner, name, eager in self._kernels:
+                compiled = torch.compile(eager, dynamic=False, fullgraph=True, options=OPTIONS)
+                setattr(owner, name, self._first_call(compiled, eager, (owner, name)))
         else:
             self._compiled = torch.compile(t._plant, dynamic=False, options=OPTIONS)
             self.plant = self._first_call(self._watched_call, t._plant)
@@ -266,25 +270,28 @@ class Plan:
                 self.plant = self._compiled
         return out
 
-    def _first_call(self, compiled, eager):
+    def _first_call(self, compiled, eager, kernel: tuple[object, str] | None = None):
         """``compiled`` wrapped so that its first call (the compile) is timed, the step's
         compile time told, and remembered once every compiled function has had it where that
         call really compiled (dynamo's graph count rose: a second trainer with the same graphs
         finds them compiled). In ``auto`` mode a failure there falls back to eager for the whole
         step (``eager`` does this call) where nothing of the step has run yet; a failure after
         part of it ran (the graph before a graph break) is raised: running the step eager
-        would apply that part twice."""
+        would apply that part twice. ``kernel``: ``(owner, attribute)`` of an environment's
+        kernel (one graph: a failure leaves nothing of it run), where the compiled function
+        goes after its first call."""
         self._uncompiled += 1
 
         def first(*args):
             start, graphs = time.perf_counter(), _unique_graphs()
-            before = _StepState(self.trainer) if self.mode == "auto" else None
+            before = (_StepState(self.trainer) if self.mode == "auto" and kernel is None
+                      else None)
             try:
                 out = compiled(*args)
             except Exception as exc:            # noqa: BLE001 (any backend failure)
                 if self.mode == "true" or not self.active:
                     raise
-                if not before.unchanged(self.trainer):
+                if before is not None and not before.unchanged(self.trainer):
                     raise RuntimeError(
                         "trainer.compile=auto: compiling failed after part of the step had run "
                         "(a graph break); it cannot be run again eager (trainer.compile=false "
@@ -296,6 +303,8 @@ class Plan:
             for name in ("whole", "learn_and_act", "plant"):
                 if getattr(self, name) is first:
                     setattr(self, name, compiled)
+            if kernel is not None:
+                setattr(*kernel, compiled)
             self._uncompiled -= 1
             if self._uncompiled == 0:
                 if self._graphs_compiled > 0:
@@ -360,6 +369,8 @@ class Plan:
         self.active = False
         self.whole = None
         self.learn_and_act, self.plant = self.trainer._learn_and_act, self.trainer._plant
+        for owner, name, eager in self._kernels:
+            setattr(owner, name, eager)
         text = str(exc).strip()
         first = text.splitlines()[0] if text else type(exc).__name__
         self._say(f"trainer.compile=auto: eager (compiling failed: {first})")

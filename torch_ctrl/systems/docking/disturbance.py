@@ -38,8 +38,9 @@ class PortMotion:
                  rise_fraction: tuple[float, float], harmonics: int, phase: torch.Tensor) -> None:
         b = torch.stack([sawtooth_coefficients(r, harmonics) for r in rise_fraction])  # (2, K)
         self.coeff = (torch.tensor(amplitude, dtype=torch.float64)[:, None] * b).to(phase)
-        self.omega = torch.tensor([2 * math.pi / T for T in period], dtype=torch.float64)
-        self.k = torch.arange(1, harmonics + 1, dtype=torch.float64)
+        self.omega = torch.tensor([2 * math.pi / T for T in period], dtype=torch.float64,
+                                  device=phase.device)
+        self.k = torch.arange(1, harmonics + 1, dtype=torch.float64, device=phase.device)
         self.phase = phase.double()
 
     def __call__(self, t: float) -> tuple[torch.Tensor, torch.Tensor]:

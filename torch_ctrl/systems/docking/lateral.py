@@ -110,11 +110,11 @@ class LateralTrials:
             parts += [sim.e_p2p / p.error_bound, sim.e_p2p_d / p.rate_bound]
         return torch.stack(parts, -1).reshape(2 * sim.population, self.input_dim)
 
-    def compile(self, options: dict) -> None:
-        """Run the simulator's plant step as ``torch.compile`` graphs (``trainer.compile``;
-        the host keeps the clock). A controller step within a plant step stays eager: its
-        few operations take less time than a compiled call (docs/performance.md)."""
-        self.sim.compile(options)
+    def kernels(self) -> list[tuple[object, str, object]]:
+        """The step's tensor kernels that ``trainer.compile`` compiles (the host keeps the
+        clock): the simulator's. A controller step within a plant step stays eager: its few
+        operations take less time than a compiled call (docs/performance.md)."""
+        return self.sim.kernels()
 
     def _state(self) -> torch.Tensor:
         """Learner states (2P, input_dim): the normalised navigated errors of each axis."""

@@ -127,8 +127,9 @@ class DockingSim:
     def advance(self) -> Step:
         """End the controller step whose commands ``hold`` took: the host's clock decides
         whether the plant advances (``tick % plant_every``) and whether this is a sensor instant;
-        the plant step itself is one tensor kernel (``_plant_update``, compiled by ``compile``),
-        and the host looks at the device once, for a non-finite state and any crossing."""
+        the plant step itself is one tensor kernel (``_plant_update``, which ``trainer.compile``
+        compiles through ``kernels``), and the host looks at the device once, for a non-finite
+        state and any crossing (eager: once more, to restart only where a simulation crossed)."""
         p = self.p
         self.tick += 1
         if self.tick % p.plant_every:
@@ -140,9 +141,9 @@ class DockingSim:
             failed, crossed, ok, errors = self._plant_kernel(t, self._draw_noise())
         else:
             failed, crossed, ok, errors = self._plant_kernel(t)
-        finite, any_failed = torch.stack([ok, failed.any()]).tolist()
+        finite, any_failed = torch.stack([ok.all(), failed.any()]).tolist()
         if not finite:
-            self.check_finite()
+            self._raise_non_finite(ok)
         age = self.time - self.trial_start
         succeeded = (age >= p.success_time - 1e-9 * p.success_time).to(self.device) & ~failed
         restart = (failed | succeeded).cpu()
@@ -157,8 +158,9 @@ class DockingSim:
         """One plant step at time ``t`` (a float64 tensor), with the sensor's ``noise`` (P, 6)
         at a sensor instant: integrate with the mean command, refresh the truth, and at a
         sensor instant measure, update the navigation, test the bounds and restart who crossed
-        them (by ``torch.where``). Returns ``failed`` (P,), ``crossed`` (P, 2), whether every
-        plant and navigation state is finite, and the lateral errors before any restart."""
+        them (by ``torch.where``; eager only where one did). Returns ``failed`` (P,),
+        ``crossed`` (P, 2), whether each simulation's plant and navigation state is finite
+        (before any restart) and the lateral errors before any restart."""
         p = self.p
         self.force = self._u_sum / p.plant_every
         self._u_sum = torch.zeros_like(self._u_sum)
@@ -174,16 +176,17 @@ class DockingSim:
             self._observe()
             crossed = self.axis_out_of_bounds()
             failed = crossed.any(1)
-        ok = self._finite().all()
+        ok = self._finite()
         errors = self.lateral_errors()
-        if noise is not None:
-            self._restart(failed, w, w_d, noise)
+        if noise is not None and (torch.compiler.is_compiling() or bool(failed.any())):
+            self._restart(failed, w, w_d, noise)        # compiled: by torch.where, no look
         return failed, crossed, ok, errors
 
-    def compile(self, options: dict) -> None:
-        """Run the plant step's kernel as ``torch.compile`` graphs (one for a plant step, one
-        for a sensor instant; ``trainer.compile``)."""
-        self._plant_kernel = torch.compile(self._plant_update, dynamic=False, options=options)
+    def kernels(self) -> list[tuple[object, str, object]]:
+        """``(owner, attribute, eager function)`` of the step's tensor kernel, which
+        ``trainer.compile`` replaces by its graphs (one for a plant step, one for a sensor
+        instant): ``_plant_update``."""
+        return [(self, "_plant_kernel", self._plant_update)]
 
     def lateral_errors(self) -> dict[str, torch.Tensor]:
         """Clones (P, 2) of the lateral errors now (true, navigated, R-trans) and the force."""
@@ -217,9 +220,13 @@ class DockingSim:
         navigation state is not finite (``NaN > bound`` is False: it would go on silently)."""
         ok = self._finite()
         if not bool(ok.all()):
-            i = int((~ok).nonzero()[0])
-            raise DivergenceError(f"docking simulation {i} has a non-finite plant or navigation "
-                                  f"state at t={self.time:g} s")
+            self._raise_non_finite(ok)
+
+    def _raise_non_finite(self, ok: torch.Tensor) -> None:
+        """``DivergenceError`` naming the first simulation that is not ``ok`` (P,)."""
+        i = int((~ok).nonzero()[0])
+        raise DivergenceError(f"docking simulation {i} has a non-finite plant or navigation "
+                              f"state at t={self.time:g} s")
 
     def _finite(self) -> torch.Tensor:
         """(P,) bool: the plant and navigation states of each simulation are finite."""
