@@ -7,15 +7,19 @@ Compiled, a trainer without a fallback policy runs both as one function
 (``CTTrainer._whole_step``): one graph where the environment resets by ``torch.where`` (the
 pendulum's fixed starts), with graph breaks where it draws its learners' start states on the
 host (the pendulum's random starts: a function dynamo does not trace, of fixed shapes, so that
-nothing recompiles as the number of restarting learners changes). A trainer with a fallback
-policy (which acts where the host has seen a learner diverge: the docking) compiles learning and
-acting as one graph (``fullgraph=True``) and the plant step apart. The gradients still come
+nothing recompiles as the number of restarting learners changes); its first call loads the
+step precompiled by an earlier run where one is saved (``torch_ctrl.trainers.precompiled``). A
+trainer with a fallback policy (which acts where the host has seen a learner diverge) compiles
+learning and acting as one graph (``fullgraph=True``) and the plant step apart, watched for
+recompiles; an environment with a host clock (``host_clock``: the docking, whose Python ticks
+decide which controller step is a plant step) has its plant step run eager around its own
+tensor kernels (``env.kernels()``), each compiled as one graph. The gradients still come
 from autograd, through ``torch.func.vjp`` (``ValueLearner.evaluate``, ``LearnedModel.update``
 and ``gain_vjp`` switch to it while compiling). Divergence is then found on the device and
 recorded there (``CTTrainer._freeze_on_device``); the host reads the records every
 ``CTTrainer.check_every`` steps and at trial ends. A compiled plant step that recompiles at
-every step (a Python clock in the environment) goes back to eager, learning and acting staying
-compiled; the message names the frames that recompiled.
+every step (a Python clock in an environment that does not say ``host_clock``) goes back to
+eager, learning and acting staying compiled; the message names the frames that recompiled.
 
 Modes:
 
@@ -206,7 +210,9 @@ class Plan:
 
     def _compile(self, reason: str) -> None:
         """Compile the whole step as one function where the trainer has no fallback policy
-        (which acts on a host decision), else learning and acting and the plant step apart."""
+        (which acts on a host decision) and its environment no host clock; else learning and
+        acting as one graph, and the plant step apart (watched for recompiles) or, with a host
+        clock, the environment's kernels."""
         t = self.trainer
         self._say(reason)
         for key in ("recompile_limit", "accumulated_recompile_limit"):
@@ -243,8 +249,8 @@ class Plan:
     def _watched_call(self, *args):
         """The compiled plant step (alone or in the whole step), for its first
         ``WATCH_STEPS`` calls: an environment whose step depends on a Python value that changes
-        every step (the docking simulator's clock tick) makes dynamo compile a new graph at
-        each call; after ``MAX_NEW_GRAPHS`` such graphs the plant step runs eager (learning
+        every step (a clock tick, where the environment does not say ``host_clock``) makes
+        dynamo compile a new graph at each call; after ``MAX_NEW_GRAPHS`` such graphs the plant step runs eager (learning
         and acting stay compiled, as one graph of their own), and the message names the frames
         that recompiled."""
         before, last = _unique_graphs(), _last_compilation()
