@@ -138,16 +138,20 @@ class PendulumTrials:
         self.penalty_left = torch.where(mask, 0, self.penalty_left)
         self.t_up = torch.where(mask, 0, self.t_up)
         self.ret = torch.where(mask, 0, self.ret)
-        start = self._fixed_start if self._fixed_start is not None else self._random_starts(mask)
+        if self._fixed_start is not None:
+            start = self._fixed_start
+        elif torch.compiler.is_compiling():      # outside the graph (dynamo imported only then)
+            start = torch.compiler.disable(self._random_starts)(mask)
+        else:
+            start = self._random_starts(mask)
         self.x = torch.where(mask[:, None], start, self.x)
 
-    @torch.compiler.disable
     def _random_starts(self, mask: torch.Tensor) -> torch.Tensor:
         """``(P, 2)``: a random start state for each learner in ``mask`` (zeros elsewhere), each
         drawn on the host from the learner's own generator (the draws of a learner do not depend
-        on the others'). Never compiled: a compiled step calls it eager (a graph break of
-        fixed shapes, where tracing it would compile new graphs for every number of
-        restarting learners)."""
+        on the others'). Never compiled: a compiled step calls it eager, through
+        ``torch.compiler.disable`` (a graph break of fixed shapes, where tracing it would
+        compile new graphs for every number of restarting learners)."""
         start = torch.zeros(self.P, 2, dtype=self.dtype, device=self.device)
         idx = mask.nonzero().flatten()
         if len(idx):
