@@ -67,7 +67,7 @@ def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population
     assert not torch.allclose(comp._params[0][0], comp._params[0][2])   # learners differ
 
 
-def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager(monkeypatch):
+def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager():
     """Fixed starts (the thesis's): learning, acting, plant step, trial ends and restarts in one
     graph (no break, no recompile over trial ends and the terminal second). Centres moved at
     trial ends (as SOM placement does) make the compiled step recompute the features of
@@ -77,14 +77,14 @@ def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager(monkeypatch):
     def moved_centres(mode):
         trainer, _ = build_run(make_cfg(*SHORT, "dtype=float64", f"trainer.compile={mode}",
                                         "population=3", "seed=1", "env.start=fixed", "trials=3",
-                                        "env.over_rotation=3.5", "env.trial_time=1.0"))
+                                        "env.over_rotation=3.5", "env.trial_time=1.0",
+                                        "trainer.precompile=false"))   # torch.compile's step
         trainer.learner_callbacks.append(lambda t, ended: t.learner.value.centres_1.mul_(1.1))
         trainer.run()
         return trainer
 
-    monkeypatch.setattr(compiled, "PRECOMPILE", False)   # torch.compile's step (a saved one:
-    torch._dynamo.reset()                   # test_precompiled.py); the graphs of an earlier
-    before = counters["stats"]["unique_graphs"]          # test are compiled again
+    torch._dynamo.reset()                   # the graphs of an earlier test are compiled again
+    before = counters["stats"]["unique_graphs"]
     comp = moved_centres("true")
     assert comp.compiled.whole is not None
     assert counters["stats"]["unique_graphs"] - before == 1

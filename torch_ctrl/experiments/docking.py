@@ -200,7 +200,7 @@ def build_run(cfg: DictConfig, logger: RunLogger | None = None, run_dir: Path | 
                         max_steps=round(p.duration / p.controller_dt),
                         step_callbacks=[recorder], interval_callbacks=intervals,
                         on_divergence=on_div, fallback=info.get("fallback"),
-                        compile=cfg.trainer.compile)
+                        compile=cfg.trainer.compile, precompile=cfg.trainer.precompile)
     if logger is not None:
         trainer.learner_callbacks.append(TrialLogger(logger))
     return trainer, recorder, checkpointer, info

@@ -107,7 +107,8 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
                         early_stop=cfg.learner.early_stop, callbacks=callbacks,
                         record_trajectory=record_trajectory,
-                        on_divergence=cfg.learner.on_divergence, compile=cfg.trainer.compile)
+                        on_divergence=cfg.learner.on_divergence, compile=cfg.trainer.compile,
+                        precompile=cfg.trainer.precompile)
     trainer.learner_callbacks += som_build.placement_callbacks(cfg, trainer)   # nrbf_som
     return trainer, gens
 

@@ -37,7 +37,8 @@ Modes:
 
 Inductor's FX-graph cache (on by default, ``TORCHINDUCTOR_CACHE_DIR``) makes a second run with
 the same graphs compile in a fraction of the first run's time, but dynamo still traces the step
-in every process. Where the whole step is one graph (``PRECOMPILE``), its first call goes to
+in every process. Where the whole step is one graph (and ``precompile``, ``trainer.precompile``),
+its first call goes to
 ``torch_ctrl.trainers.precompiled`` instead: a step saved beside that cache for the trainer's
 signature is loaded without tracing (about a second, where its sources, CPU vector ISA and
 guards still hold), else the step is traced as one graph and saved (over a damaged or stale
@@ -60,7 +61,7 @@ from typing import TYPE_CHECKING
 import torch
 from omegaconf import DictConfig
 
-from torch_ctrl.config import BOOLEAN, require
+from torch_ctrl.config import BOOLEAN, require, require_bool
 from torch_ctrl.trainers import precompiled
 
 if TYPE_CHECKING:
@@ -73,7 +74,6 @@ EXPECTED_SPEEDUP = 4.0    # compiled over eager step time assumed by "auto" (mea
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
 MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
-PRECOMPILE = True         # the whole step saved and loaded (torch_ctrl.trainers.precompiled)
 LOAD_S = 1.5              # load time assumed by "auto" for a saved step where none was measured
 # inductor's checks of its inputs' sizes and strides repeat dynamo's guards (a tenth of a P=1
 # step; docs/performance.md)
@@ -86,9 +86,11 @@ def mode_of(value: str | bool) -> str:
 
 
 def validate(cfg: DictConfig) -> str:
-    """Check ``trainer.compile`` (``ConfigError`` naming it); returns the mode."""
+    """Check ``trainer.compile`` and ``trainer.precompile`` (``ConfigError`` naming the key);
+    returns the mode."""
     value = require(cfg, "trainer.compile", lambda v: mode_of(v) in MODES,
                     f"{BOOLEAN} or auto")
+    require_bool(cfg, "trainer.precompile")
     return mode_of(value)
 
 
@@ -173,11 +175,11 @@ class Plan:
     ``whole`` is the whole step as one compiled function (``CTTrainer._whole_step``), or
     ``None``: the trainer then calls ``learn_and_act`` and ``plant``, each compiled or eager."""
 
-    def __init__(self, trainer: CTTrainer, mode: str | bool) -> None:
+    def __init__(self, trainer: CTTrainer, mode: str | bool, precompile: bool = True) -> None:
         mode = mode_of(mode)
         if mode not in MODES:
             raise ValueError(f"compile must be one of {MODES}, got {mode!r}")
-        self.trainer, self.mode = trainer, mode
+        self.trainer, self.mode, self.precompile = trainer, mode, precompile
         self.active = False                  # the compiled functions are in use
         self.compile_s: float | None = None  # measured on the first compiled calls
         self.reason = "trainer.compile=false: eager"
@@ -229,7 +231,7 @@ class Plan:
         if t.fallback is None and not host_clock:
             self._compiled = torch.compile(t._whole_step, dynamic=False, options=OPTIONS)
             self.whole = self._first_call(self._watched_call, t._whole_step)
-            if PRECOMPILE:
+            if self.precompile:
                 self.whole = self._precompiled_first(self.whole)
             return
         self._compile_learning()
@@ -427,7 +429,7 @@ class Plan:
     def _loadable(self) -> bool:
         """Whether compiling would load a saved precompiled whole step (its header says so:
         the load checks the rest)."""
-        if not PRECOMPILE or self.trainer.fallback is not None:
+        if not self.precompile or self.trainer.fallback is not None:
             return False
         key = _signature(self.trainer)
         return precompiled.saved(precompiled.path_for(_cache_file().parent, key), key)

@@ -136,6 +136,8 @@ class CTTrainer:
             (the docking's lateral PD law), or ``None``: they act with their frozen weights.
         compile: ``"false"`` (eager), ``"true"`` or ``"auto"``: the step as ``torch.compile``
             graphs (``torch_ctrl.trainers.compiled``).
+        precompile: a compiled whole step saved to, and loaded from, the compile cache
+            (``torch_ctrl.trainers.precompiled``).
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
@@ -146,7 +148,7 @@ class CTTrainer:
                  step_callbacks: list[StepCallback] | None = None,
                  interval_callbacks: list[tuple[int, IntervalCallback]] | None = None,
                  max_steps: int | None = None, on_divergence: str = "freeze",
-                 fallback=None, compile: str = "false") -> None:
+                 fallback=None, compile: str = "false", precompile: bool = True) -> None:
         if (trials is None) == (max_steps is None):
             raise ValueError("give exactly one of trials and max_steps")
         if on_divergence not in ("freeze", "stop"):
@@ -200,7 +202,7 @@ class CTTrainer:
         # compiled: what the value learner reuses for x(t - dt), from the last step's x(t)
         self._reuse: list[torch.Tensor] | None = None
         self._reuse_key: tuple | None = None
-        self.compiled = compiled.Plan(self, compile)
+        self.compiled = compiled.Plan(self, compile, precompile)
 
     # ------------------------------------------------------------------ run control
     @property
