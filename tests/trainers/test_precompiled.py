@@ -89,8 +89,7 @@ def test_a_fresh_process_loads_the_saved_step_and_gets_the_traced_and_eager_resu
         assert torch.equal(p, q)                   # the traced step's kernel
     assert_close(loaded, eager)                    # eager to float64 rounding
     times = json.loads((cache / "torch_ctrl_compile_times.json").read_text())
-    key = next(k for k in times if k.endswith(" load"))
-    assert 0 < times[key] < times[key.removesuffix(" load")]    # what auto counts
+    assert len(times) == 1 and list(times.values())[0] > 0     # the trace, not the load
 
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "source", "signature"])
@@ -204,3 +203,41 @@ def test_centres_moved_at_trial_ends_under_a_saved_and_a_loaded_step(tmp_path, m
     eager, _ = moved_centres("false")
     assert_close(saved, eager)
     assert_close(loaded, eager)
+
+
+def test_a_step_saved_for_another_vector_isa_is_refused_and_traced_again(saved, tmp_path):
+    """Kernels built for another ISA would compute garbage: the file (named for the ISA too)
+    is refused, and the step traced again equals eager."""
+    cache = tmp_path / "cache"
+    shutil.copytree(saved[0], cache)
+    header = json.loads(the_file(cache).read_bytes().partition(b"\n")[0])
+    path, (head, _, payload) = the_file(cache), the_file(cache).read_bytes().partition(b"\n")
+    header["isa"] = "another_isa -mfoo"
+    path.write_bytes(json.dumps(header).encode() + b"\n" + payload)
+    log = child_run(cache, tmp_path / "out.pt")
+    assert "saved for the vector ISA 'another_isa'" in log and "traced the step" in log
+    assert_close(torch.load(tmp_path / "out.pt"), eager_result())
+
+
+def test_a_guarded_constant_keeps_its_own_slot_and_a_function_attribute_is_not_saved(
+        saved, tmp_path, capsys):
+    """Two configs of one signature that differ in a guarded constant (the trial length) are
+    kept side by side, each loaded where its guards pass; ``policy.squash`` (once a function
+    attribute, whose identity guard torch does not save) is guarded by its name."""
+    cache = tmp_path / "cache"
+    shutil.copytree(saved[0], cache)
+    log = child_run(cache, tmp_path / "other.pt", "env.trial_time=0.9")
+    assert "its guards fail for this trainer" in log and "traced the step" in log
+    assert len(list((cache / precompiled.DIRECTORY).iterdir())) == 2      # the first kept
+    assert "loaded the precompiled step" in child_run(cache, tmp_path / "a.pt")
+    assert "loaded the precompiled step" in child_run(cache, tmp_path / "b.pt",
+                                                      "env.trial_time=0.9")
+    assert_close(torch.load(tmp_path / "b.pt"), eager_result("env.trial_time=0.9"))
+    log = child_run(cache, tmp_path / "clip.pt", "policy.squash=clip")
+    assert "loaded the precompiled step" not in log
+    assert_close(torch.load(tmp_path / "clip.pt"), eager_result("policy.squash=clip"))
+    seen: list[str] = []
+    keep = precompiled._saved_guards(seen)
+    entry = type("Guard", (), {"is_global": False, "guard_type": "ID_MATCH",
+                               "name": "trainer.policy.act"})
+    assert keep([entry]) == [False] and seen == ["ID_MATCH trainer.policy.act"]

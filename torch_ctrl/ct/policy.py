@@ -45,7 +45,7 @@ class ValueGradientPolicy:
         if squash not in SQUASHES:
             raise ValueError(f"squash must be one of {sorted(SQUASHES)}, got {squash!r}")
         self.model, self.u_max, self.c = model, u_max, c
-        self.squash = SQUASHES[squash]
+        self.squash = squash      # by name: a compiled step guards its value (a saved step too)
 
     def act(self, x: torch.Tensor, grad_x: torch.Tensor,
             noise: torch.Tensor | None = None) -> torch.Tensor:
@@ -54,4 +54,4 @@ class ValueGradientPolicy:
         z = self.model.gain_vjp(x, grad_x) / self.c
         if noise is not None:
             z = z + noise
-        return self.u_max * self.squash(z)
+        return self.u_max * SQUASHES[self.squash](z)

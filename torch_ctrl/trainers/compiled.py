@@ -74,7 +74,6 @@ EXPECTED_SPEEDUP = 4.0    # compiled over eager step time assumed by "auto" (mea
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
 MAX_NEW_GRAPHS = 4        # ... and the new graphs after its first call that make it eager
-LOAD_S = 1.5              # load time assumed by "auto" for a saved step where none was measured
 # inductor's checks of its inputs' sizes and strides repeat dynamo's guards (a tenth of a P=1
 # step; docs/performance.md)
 OPTIONS = {"size_asserts": False}
@@ -187,6 +186,7 @@ class Plan:
         self.learn_and_act = trainer._learn_and_act
         self.plant = trainer._plant
         self._kernels: list[tuple[object, str, object]] = []   # an environment's (host clock)
+        self._preloaded: tuple | None = None   # auto: (step, file, load s) loaded to decide
         self._probe: list[float] = []
         if mode == "false":
             return
@@ -333,26 +333,28 @@ class Plan:
         def first(x, active):
             t = self.trainer
             args, key = (t, x, active), _signature(t)
-            path = precompiled.path_for(_cache_file().parent, key)
             start = time.perf_counter()
             try:
-                try:
-                    fn, how = precompiled.load(path, key, args), "loaded the precompiled step"
-                except (FileNotFoundError, precompiled.Unusable) as exc:
-                    why = "none saved" if isinstance(exc, FileNotFoundError) else str(exc)
-                    fn = precompiled.save(path, key, args, OPTIONS)
-                    how = f"traced the step as one graph and saved it ({why})"
+                if self._preloaded is not None:        # loaded by auto's decision
+                    (fn, path, _), start = self._preloaded, start - self._preloaded[2]
+                    how = "loaded the precompiled step"
+                else:
+                    fn, path, refused = precompiled.load_any(
+                        precompiled.path_for(_cache_file().parent, key), key, args)
+                    how = "loaded the precompiled step"
+                    if fn is None:
+                        fn = precompiled.save(path, key, args, OPTIONS)
+                        why = "; ".join(refused) if refused else "none saved"
+                        how = f"traced the step as one graph and saved it ({why})"
             except precompiled.NotOneGraph as exc:
-                return self._trace_instead(traced, f"not one graph: {exc}", args)
+                return self._trace_instead(traced, str(exc), args)
             except Exception as exc:             # noqa: BLE001 (torch's precompile API)
                 return self._trace_instead(traced, f"precompiling failed: "
                                            f"{precompiled._first_line(exc)}", args)
             out = self._run_precompiled(fn, traced, args)
             self.compile_s = time.perf_counter() - start
             print(f"trainer.compile: {how} in {self.compile_s:.1f} s ({path})", flush=True)
-            if how.startswith("loaded"):
-                self._remember_load(self.compile_s)
-            else:
+            if not how.startswith("loaded"):
                 self._remember(self.compile_s)
             self.whole = lambda x, active: self._run_precompiled(fn, traced, (t, x, active))
             return out
@@ -370,7 +372,7 @@ class Plan:
         if why is None:
             return fn(*args)
         self._say(f"trainer.compile: the precompiled step's guards fail ({why}); tracing it")
-        self.whole = traced
+        self.whole, self.compile_s = traced, 0.0    # the trace's time is the compile time
         return traced(*args[1:])
 
     def _fall_back(self, exc: Exception) -> None:
@@ -405,10 +407,9 @@ class Plan:
         step_s = statistics.median(b - a for a, b in zip(times, times[1:]))
         eager_s = step_s * self.remaining_steps()
         known, what = self._recall(), "measured before"
-        if self._loadable():
-            known, what = self._recall(" load"), "loading the precompiled step, measured before"
-            if known is None:
-                known, what = LOAD_S, "loading the precompiled step, assumed"
+        self._preloaded = self._preload()
+        if self._preloaded is not None:
+            known, what = self._preloaded[2], "loading the precompiled step: done"
         compile_s = known if known is not None else COLD_COMPILE_S
         what = what if known is not None else "assumed"
         est = (f"eager {1e3 * step_s:.2f} ms/step x {self.remaining_steps()} steps = "
@@ -419,26 +420,33 @@ class Plan:
             self.learn_and_act = self.trainer._learn_and_act
             self._say(f"trainer.compile=auto: eager, compiling would not pay ({est})")
 
-    def _recall(self, what: str = "") -> float | None:
-        """The remembered compile time (``what=" load"``: load time of the precompiled step)."""
+    def _recall(self) -> float | None:
+        """The remembered compile time of this trainer's graphs."""
         try:
-            return float(_read_times(_cache_file())[_signature(self.trainer) + what])
+            return float(_read_times(_cache_file())[_signature(self.trainer)])
         except (KeyError, TypeError, ValueError):
             return None
 
-    def _loadable(self) -> bool:
-        """Whether compiling would load a saved precompiled whole step (its header says so:
-        the load checks the rest)."""
-        if not self.precompile or self.trainer.fallback is not None:
-            return False
-        key = _signature(self.trainer)
-        return precompiled.saved(precompiled.path_for(_cache_file().parent, key), key)
-
-    def _remember_load(self, seconds: float) -> None:
-        """Keep ``seconds`` as the load time of this trainer's precompiled step."""
-        known = _read_times(_cache_file())
-        known[_signature(self.trainer) + " load"] = round(seconds, 2)
-        _write_times(known)
+    def _preload(self) -> tuple | None:
+        """``auto``: the saved precompiled whole step whose checks and guards pass for the
+        trainer's next step, the file and the seconds its load took (``None``: none, or the
+        step is not compiled whole): what compiling would cost is then that load. The guards
+        are checked with what the next step reuses (``_check_reuse``) computed aside, the
+        trainer left as it was."""
+        t = self.trainer
+        if not self.precompile or t.fallback is not None or getattr(t.env, "host_clock", False):
+            return None
+        start, key = time.perf_counter(), _signature(t)
+        kept = t._reuse, t._reuse_key
+        try:
+            t._check_reuse()
+            fn, path, _ = precompiled.load_any(precompiled.path_for(_cache_file().parent, key),
+                                               key, (t, t.env.x, t.active))
+        except Exception:                   # noqa: BLE001 (not one graph; torch's API)
+            return None
+        finally:
+            t._reuse, t._reuse_key = kept
+        return (fn, path, time.perf_counter() - start) if fn is not None else None
 
     def _remember(self, seconds: float) -> None:
         """Keep ``seconds`` as the compile time of this trainer's graphs: the first compile of

@@ -43,8 +43,9 @@ if TYPE_CHECKING:
 
     from torch_ctrl.trainers.ct_trainer import CTTrainer
 
-FORMAT = "torch_ctrl precompiled step 1"
+FORMAT = "torch_ctrl precompiled step 2"
 DIRECTORY = "torch_ctrl_precompiled"
+SLOTS = 4   # steps kept per signature: configs that differ only in a guarded constant (a sweep)
 # what the step never reads, left out of the trainer dynamo traces (its guards pickle what
 # they reach: hooks hold loggers, files and threads; the plan holds the compiled functions)
 UNREAD = ("callbacks", "learner_callbacks", "step_callbacks", "interval_callbacks", "compiled",
@@ -55,8 +56,14 @@ class Unusable(Exception):
     """A saved step that cannot be used here (the message says why)."""
 
 
+class GuardsFail(Unusable):
+    """A whole, current step whose guards fail for this trainer (kept: another config of the
+    signature may be its own)."""
+
+
 class NotOneGraph(Exception):
-    """The step does not trace as one graph (the message: dynamo's reason)."""
+    """The step cannot be saved as one graph: a graph break, or guards torch cannot save (the
+    message says which)."""
 
 
 def whole_step(trainer: CTTrainer, x: torch.Tensor, active: torch.Tensor):
@@ -65,8 +72,25 @@ def whole_step(trainer: CTTrainer, x: torch.Tensor, active: torch.Tensor):
 
 
 def path_for(root: Path, signature: str) -> Path:
-    """The file of the step of ``signature`` under the cache directory ``root``."""
-    return root / DIRECTORY / (hashlib.sha256(signature.encode()).hexdigest()[:24] + ".step")
+    """The first file of the steps of ``signature`` under the cache directory ``root`` (named
+    for the signature and this CPU's vector ISA: machines sharing a cache keep their own; the
+    others: ``slots``)."""
+    name = hashlib.sha256(f"{signature}\0{_cpu_isa()}".encode()).hexdigest()[:24]
+    return root / DIRECTORY / f"{name}.step"
+
+
+def slots(first: Path) -> list[Path]:
+    """The ``SLOTS`` files of one signature, ``first`` (``path_for``) the first."""
+    return [first] + [first.with_name(f"{first.name}.{k}") for k in range(1, SLOTS)]
+
+
+def _cpu_isa() -> str:
+    """The vector ISA inductor would pick from the CPU's flags alone (no probe)."""
+    from torch._inductor import config
+    with config.patch({"cpp.vec_isa_ok": True}):
+        isa = _vector_isa()
+    _forget_isa()
+    return isa
 
 
 def _vector_isa() -> str:
@@ -86,8 +110,11 @@ def _known_isa(saved: str) -> Iterator[None]:
     the process probes."""
     from torch._inductor import config
     from torch._inductor.cpu_vec_isa import valid_vec_isa_list
+    wrong = Unusable(f"saved for the vector ISA {saved.split()[0]!r}, not this process's")
     if config.cpp.vec_isa_ok is not None or valid_vec_isa_list.cache_info().currsize:
-        yield                               # decided already (by a setting or a probe)
+        if _vector_isa() != saved:          # decided already (by a setting or a probe)
+            raise wrong
+        yield
         return
     with config.patch({"cpp.vec_isa_ok": True}):
         same = _vector_isa() == saved
@@ -98,6 +125,8 @@ def _known_isa(saved: str) -> Iterator[None]:
                 _forget_isa()
             return
     _forget_isa()
+    if _vector_isa() != saved:              # probed: kernels of another ISA would run wrong
+        raise wrong
     yield
 
 
@@ -169,6 +198,7 @@ def _write(path: Path, header: dict, payload: bytes = b"") -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(json.dumps(head).encode() + b"\n" + payload)
+        os.chmod(tmp, 0o644)                # as inductor's own cache files
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -217,20 +247,57 @@ def load(path: Path, signature: str, args: tuple) -> AOTCompiledFunction:
     module = _stale_source(header.get("sources", {}))
     if module is not None:
         raise Unusable(f"the source of {module} changed")
+    if header.get("package") != _package_digest():     # what the step reaches untraced too
+        raise Unusable("the sources of torch_ctrl changed")
     from torch._guards import TracingContext, tracing
     from torch._subclasses import FakeTensorMode
-    try:
-        # guards of imported modules install themselves into a tracing context as they load
-        with _known_isa(header.get("isa", "")), tracing(TracingContext(FakeTensorMode())):
-            fn = torch.compiler.load_compiled_function(io.BytesIO(payload),
-                                                       f_globals=globals())
-    except Exception as exc:                 # noqa: BLE001 (a file torch cannot read)
-        raise Unusable(f"loading failed: {_first_line(exc)}") from exc
+    with _known_isa(header.get("isa", "")):
+        try:
+            # guards of imported modules install themselves into a tracing context as they load
+            with tracing(TracingContext(FakeTensorMode())):
+                fn = torch.compiler.load_compiled_function(io.BytesIO(payload),
+                                                           f_globals=globals())
+        except Exception as exc:             # noqa: BLE001 (a file torch cannot read)
+            raise Unusable(f"loading failed: {_first_line(exc)}") from exc
     fn.disable_guard_check()                # checked by ``check`` (once per call)
     why = check(fn, args)
     if why is not None:
-        raise Unusable(f"its guards fail for this trainer ({why})")
+        raise GuardsFail(f"its guards fail for this trainer ({why})")
     return fn
+
+
+def load_any(first: Path, signature: str, args: tuple
+             ) -> tuple[AOTCompiledFunction | None, Path, list[str]]:
+    """The first saved step of ``signature`` among its ``slots`` (the most recently used
+    first) whose checks and guards pass for ``args``, the file it is in, and why the files
+    before it were refused; where none passes, ``None``, the file to save a new step in (a free
+    slot: a broken or stale file's, else a free one, else the least recently used) and why
+    each was refused. ``NotOneGraph`` where a file says the step is not one graph."""
+    files = slots(first)
+    saved_files = [p for p in files if p.exists()]
+    reasons, broken = [], []
+    for path in sorted(saved_files, key=_mtime, reverse=True):
+        try:
+            fn = load(path, signature, args)
+        except FileNotFoundError:
+            continue
+        except Unusable as exc:
+            reasons.append(str(exc))
+            if not isinstance(exc, GuardsFail):
+                broken.append(path)
+            continue
+        with contextlib.suppress(OSError):
+            os.utime(path)                  # the most recently used
+        return fn, path, reasons
+    free = [p for p in files if p not in saved_files]
+    return None, (broken or free or [min(saved_files, key=_mtime)])[0], reasons
+
+
+def _mtime(path: Path) -> float:
+    try:
+        return path.stat().st_mtime
+    except OSError:
+        return 0.0
 
 
 def check(fn: AOTCompiledFunction, args: tuple) -> str | None:
@@ -251,21 +318,45 @@ def save(path: Path, signature: str, args: tuple, options: dict[str, Any]
     is not one graph, a header saying so, and ``NotOneGraph``). Returns the compiled function
     (its guards' check left to the caller, ``check``)."""
     trainer, *rest = args
-    compiled = torch.compile(whole_step, fullgraph=True, dynamic=False, options=options)
+    unsaved: list[str] = []
+    compiled = torch.compile(whole_step, fullgraph=True, dynamic=False,
+                             options={**options, "guard_filter_fn": _saved_guards(unsaved)})
     try:
         with _fresh_generators():
             fn = compiled.aot_compile(((_traced_trainer(trainer), *rest), {}))
-    except torch._dynamo.exc.Unsupported as exc:   # a graph break
+        if unsaved:
+            raise NotOneGraph(f"not savable: identity guards torch cannot save: "
+                              f"{', '.join(unsaved)}")
+    except (torch._dynamo.exc.Unsupported, NotOneGraph) as exc:   # a graph break, or unsavable
+        why = str(exc) if isinstance(exc, NotOneGraph) else f"not one graph: {_first_line(exc)}"
         with contextlib.suppress(OSError):
-            _write(path, {"signature": signature, "not_one_graph": _first_line(exc),
+            _write(path, {"signature": signature, "not_one_graph": why,
                           "package": _package_digest()})
-        raise NotOneGraph(_first_line(exc)) from exc
+        raise NotOneGraph(why) from exc
     payload = type(fn).serialize(fn).serialized_data
     with contextlib.suppress(OSError):       # a cache not written costs the next run a trace
-        _write(path, {"signature": signature, "isa": _vector_isa(), "sources": _sources(fn)},
-               payload)
+        _write(path, {"signature": signature, "isa": _vector_isa(), "sources": _sources(fn),
+                      "package": _package_digest()}, payload)
     fn.disable_guard_check()
     return fn
+
+
+def _saved_guards(unsaved: list[str]):
+    """torch's filter of the guards it saves (no global guard, none of a type it cannot
+    serialize), noting in ``unsaved`` the identity guards it drops on what the trainer holds
+    (a function kept as an attribute): a saved step without them would run its old graph for
+    another value, so such a step is not saved."""
+    def keep(entries) -> list[bool]:
+        from torch._dynamo.guards import CheckFunctionManager
+        out = []
+        for g in entries:
+            ok = not (g.is_global or g.guard_type
+                      in CheckFunctionManager.UNSUPPORTED_SERIALIZATION_GUARD_TYPES)
+            if not ok and not g.is_global and g.name.startswith("trainer."):
+                unsaved.append(f"{g.guard_type} {g.name}")
+            out.append(ok)
+        return out
+    return keep
 
 
 def _package_digest() -> str:
