@@ -268,10 +268,11 @@ def test_checkpoints_of_runs_older_than_the_new_init_and_decay_keys_still_match(
         load_checkpoint(tmp_path / "changed.pt", _checkpoint_config(cfg), normalise=comparable)
     old = OmegaConf.to_container(cfg, resolve=True)
     del old["init"]["iterations"], old["init"]["model_gain"]
-    del old["policy"]["exploration"]["decay_time"]
+    del old["policy"]["exploration"]["decay_time"], old["trainer"]["precompile"]
     restored = with_legacy_defaults(OmegaConf.create(old))
     experiments.validate(restored)
     assert restored.init.iterations == 30 and restored.init.model_gain == "zero"
+    assert restored.trainer.precompile is True
 
 
 def test_a_pre_refusal_one_second_run_is_still_evaluated(tmp_path):

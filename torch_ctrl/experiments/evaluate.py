@@ -204,7 +204,8 @@ def evaluate_docking(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dic
     per_seed, gif = [], None
     for seed in cfg.evaluate.seeds:
         test_cfg = OmegaConf.merge(run_cfg, {"seed": seed, "env": {"duration": duration},
-                                             "logger": {"progress_every": 0}})
+                                             "logger": {"progress_every": 0},
+                                             "trainer": {"compile": False}})   # short, exact
         trainer, recorder, _, _ = docking.build_run(test_cfg)
         try:
             if trainer.learner is not None:
