@@ -215,15 +215,10 @@ class DockingSim:
         e_d = torch.maximum(self.e_d[:, lat].abs(), self.e_p2p_d.abs())
         return (e > p.error_bound) | (e_d > p.rate_bound)
 
-    def check_finite(self) -> None:
-        """Raise ``DivergenceError`` naming the simulation and the time if its plant or
-        navigation state is not finite (``NaN > bound`` is False: it would go on silently)."""
-        ok = self._finite()
-        if not bool(ok.all()):
-            self._raise_non_finite(ok)
-
     def _raise_non_finite(self, ok: torch.Tensor) -> None:
-        """``DivergenceError`` naming the first simulation that is not ``ok`` (P,)."""
+        """``DivergenceError`` naming the first simulation that is not ``ok`` (P,) and the time
+        (a non-finite plant or navigation state: ``NaN > bound`` is False, it would go on
+        silently)."""
         i = int((~ok).nonzero()[0])
         raise DivergenceError(f"docking simulation {i} has a non-finite plant or navigation "
                               f"state at t={self.time:g} s")
