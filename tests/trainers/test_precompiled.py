@@ -241,3 +241,13 @@ def test_a_guarded_constant_keeps_its_own_slot_and_a_function_attribute_is_not_s
     entry = type("Guard", (), {"is_global": False, "guard_type": "ID_MATCH",
                                "name": "trainer.policy.act"})
     assert keep([entry]) == [False] and seen == ["ID_MATCH trainer.policy.act"]
+
+
+def test_a_learned_model_step_is_saved_and_loaded(tmp_path):
+    """The affine model's networks hold their model (not a bound method, whose identity guard
+    torch would not save): its step saves, and a fresh process loads it, equal to eager."""
+    cache = tmp_path / "cache"
+    assert "traced the step as one graph and saved it" in child_run(
+        cache, tmp_path / "a.pt", "model=affine")
+    assert "loaded the precompiled step" in child_run(cache, tmp_path / "b.pt", "model=affine")
+    assert_close(torch.load(tmp_path / "b.pt"), eager_result("model=affine"))

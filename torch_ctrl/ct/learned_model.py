@@ -137,10 +137,11 @@ class _Networks(nn.Module):
     def __init__(self, model: LearnedModel) -> None:
         super().__init__()
         self.nets = nn.ModuleList(model.networks)
-        self.predict = model.predict
+        self.model = model    # not a bound method: a compiled step guards it by its type, which
+        # a saved step keeps (an identity guard it would not: torch_ctrl.trainers.precompiled)
 
     def forward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        return self.predict(x, u)
+        return self.model.predict(x, u)
 
 
 class FullModel(LearnedModel):

@@ -70,6 +70,8 @@ if TYPE_CHECKING:
 MODES = ("auto", "true", "false")
 PROBE_STEPS = 20          # eager steps timed by "auto" before it decides
 COLD_COMPILE_S = 40.0     # compile time assumed where none was measured (2 shared CPU cores)
+LOAD_FLOOR_S = 2.0        # what loading a precompiled step may take (1-2 s measured): auto
+                          # looks for one only where a compiled run would save more
 EXPECTED_SPEEDUP = 4.0    # compiled over eager step time assumed by "auto" (measured: 3.3-10)
 RECOMPILE_LIMIT = 64      # graphs per function: each trainer (population, parts) adds its own
 WATCH_STEPS = 50          # compiled plant steps watched for recompiles ...
@@ -186,7 +188,7 @@ class Plan:
         self.learn_and_act = trainer._learn_and_act
         self.plant = trainer._plant
         self._kernels: list[tuple[object, str, object]] = []   # an environment's (host clock)
-        self._preloaded: tuple | None = None   # auto: (step, file, load s) loaded to decide
+        self._preloaded: tuple | None = None   # auto: load_any's (step, file, why) and its s
         self._probe: list[float] = []
         if mode == "false":
             return
@@ -326,32 +328,37 @@ class Plan:
 
     def _precompiled_first(self, traced):
         """The whole step's first call by its saved precompiled function
-        (``torch_ctrl.trainers.precompiled``): loaded where the file of this signature holds
+        (``torch_ctrl.trainers.precompiled``): loaded where a file of this signature holds
         one whose sources, ISA and guards hold for this trainer, else traced as one graph and
-        saved (over what was there); ``traced`` (the whole step by ``torch.compile``) where it
-        is not one graph or precompiling fails. The log says which."""
+        saved (``load_any`` says where); ``traced`` (the whole step by ``torch.compile``) where
+        it is not one graph or precompiling fails. ``auto`` may have looked already
+        (``_preloaded``). The log says which."""
         def first(x, active):
             t = self.trainer
             args, key = (t, x, active), _signature(t)
             start = time.perf_counter()
             try:
-                if self._preloaded is not None:        # loaded by auto's decision
-                    (fn, path, _), start = self._preloaded, start - self._preloaded[2]
-                    how = "loaded the precompiled step"
-                else:
+                fn, path, refused, looked_s = self._preloaded or (None, None, [], 0.0)
+                self._preloaded = None
+                if fn is not None and precompiled.check(fn, args) is not None:
+                    fn = path = None                   # auto's arguments passed, these do not
+                if path is None:
                     fn, path, refused = precompiled.load_any(
                         precompiled.path_for(_cache_file().parent, key), key, args)
-                    how = "loaded the precompiled step"
-                    if fn is None:
-                        fn = precompiled.save(path, key, args, OPTIONS)
-                        why = "; ".join(refused) if refused else "none saved"
-                        how = f"traced the step as one graph and saved it ({why})"
+                start -= looked_s
+                how = "loaded the precompiled step"
+                if fn is None:
+                    fn = precompiled.save(path, key, args, OPTIONS)
+                    why = "; ".join(refused) if refused else "none saved"
+                    how = f"traced the step as one graph and saved it ({why})"
             except precompiled.NotOneGraph as exc:
                 return self._trace_instead(traced, str(exc), args)
             except Exception as exc:             # noqa: BLE001 (torch's precompile API)
                 return self._trace_instead(traced, f"precompiling failed: "
                                            f"{precompiled._first_line(exc)}", args)
             out = self._run_precompiled(fn, traced, args)
+            if self.whole is not first:                # its guards failed: traced from now on
+                return out
             self.compile_s = time.perf_counter() - start
             print(f"trainer.compile: {how} in {self.compile_s:.1f} s ({path})", flush=True)
             if not how.startswith("loaded"):
@@ -407,9 +414,10 @@ class Plan:
         step_s = statistics.median(b - a for a, b in zip(times, times[1:]))
         eager_s = step_s * self.remaining_steps()
         known, what = self._recall(), "measured before"
-        self._preloaded = self._preload()
-        if self._preloaded is not None:
-            known, what = self._preloaded[2], "loading the precompiled step: done"
+        if eager_s - eager_s / EXPECTED_SPEEDUP > LOAD_FLOOR_S:      # a load might pay
+            self._preloaded = self._preload()
+        if self._preloaded is not None and self._preloaded[0] is not None:
+            known, what = self._preloaded[3], "loading the precompiled step: done"
         compile_s = known if known is not None else COLD_COMPILE_S
         what = what if known is not None else "assumed"
         est = (f"eager {1e3 * step_s:.2f} ms/step x {self.remaining_steps()} steps = "
@@ -428,11 +436,12 @@ class Plan:
             return None
 
     def _preload(self) -> tuple | None:
-        """``auto``: the saved precompiled whole step whose checks and guards pass for the
-        trainer's next step, the file and the seconds its load took (``None``: none, or the
-        step is not compiled whole): what compiling would cost is then that load. The guards
-        are checked with what the next step reuses (``_check_reuse``) computed aside, the
-        trainer left as it was."""
+        """``auto``: ``load_any``'s answer for the trainer's next step (the saved precompiled
+        whole step whose checks and guards pass, or ``None`` and where to save one; the file;
+        why others were refused) and the seconds it took, or ``None`` where the step is not
+        compiled whole or none can be saved: what compiling costs is a load where one passes.
+        The guards are checked with what the next step reuses (``_check_reuse``) computed
+        aside, the trainer left as it was."""
         t = self.trainer
         if not self.precompile or t.fallback is not None or getattr(t.env, "host_clock", False):
             return None
@@ -440,13 +449,13 @@ class Plan:
         kept = t._reuse, t._reuse_key
         try:
             t._check_reuse()
-            fn, path, _ = precompiled.load_any(precompiled.path_for(_cache_file().parent, key),
-                                               key, (t, t.env.x, t.active))
+            found = precompiled.load_any(precompiled.path_for(_cache_file().parent, key),
+                                         key, (t, t.env.x, t.active))
         except Exception:                   # noqa: BLE001 (not one graph; torch's API)
             return None
         finally:
             t._reuse, t._reuse_key = kept
-        return (fn, path, time.perf_counter() - start) if fn is not None else None
+        return (*found, time.perf_counter() - start)
 
     def _remember(self, seconds: float) -> None:
         """Keep ``seconds`` as the compile time of this trainer's graphs: the first compile of

@@ -110,7 +110,8 @@ def _known_isa(saved: str) -> Iterator[None]:
     the process probes."""
     from torch._inductor import config
     from torch._inductor.cpu_vec_isa import valid_vec_isa_list
-    wrong = Unusable(f"saved for the vector ISA {saved.split()[0]!r}, not this process's")
+    wrong = Unusable(f"saved for the vector ISA {(saved.split() or ['none'])[0]!r}, not this "
+                     f"process's")
     if config.cpp.vec_isa_ok is not None or valid_vec_isa_list.cache_info().currsize:
         if _vector_isa() != saved:          # decided already (by a setting or a probe)
             raise wrong
@@ -272,14 +273,18 @@ def load_any(first: Path, signature: str, args: tuple
     first) whose checks and guards pass for ``args``, the file it is in, and why the files
     before it were refused; where none passes, ``None``, the file to save a new step in (a free
     slot: a broken or stale file's, else a free one, else the least recently used) and why
-    each was refused. ``NotOneGraph`` where a file says the step is not one graph."""
+    each was refused. ``NotOneGraph`` where none loads and a file says the step is not one
+    graph (or not savable)."""
     files = slots(first)
     saved_files = [p for p in files if p.exists()]
-    reasons, broken = [], []
+    reasons, broken, marked = [], [], None
     for path in sorted(saved_files, key=_mtime, reverse=True):
         try:
             fn = load(path, signature, args)
         except FileNotFoundError:
+            continue
+        except NotOneGraph as exc:          # raised where no other file loads
+            marked = exc
             continue
         except Unusable as exc:
             reasons.append(str(exc))
@@ -289,6 +294,8 @@ def load_any(first: Path, signature: str, args: tuple
         with contextlib.suppress(OSError):
             os.utime(path)                  # the most recently used
         return fn, path, reasons
+    if marked is not None:
+        raise marked
     free = [p for p in files if p not in saved_files]
     return None, (broken or free or [min(saved_files, key=_mtime)])[0], reasons
 
@@ -327,13 +334,16 @@ def save(path: Path, signature: str, args: tuple, options: dict[str, Any]
         if unsaved:
             raise NotOneGraph(f"not savable: identity guards torch cannot save: "
                               f"{', '.join(unsaved)}")
+        try:
+            payload = type(fn).serialize(fn).serialized_data
+        except Exception as exc:            # noqa: BLE001 (a guard torch cannot serialize)
+            raise NotOneGraph(f"not savable: {_first_line(exc)}") from exc
     except (torch._dynamo.exc.Unsupported, NotOneGraph) as exc:   # a graph break, or unsavable
         why = str(exc) if isinstance(exc, NotOneGraph) else f"not one graph: {_first_line(exc)}"
         with contextlib.suppress(OSError):
             _write(path, {"signature": signature, "not_one_graph": why,
                           "package": _package_digest()})
         raise NotOneGraph(why) from exc
-    payload = type(fn).serialize(fn).serialized_data
     with contextlib.suppress(OSError):       # a cache not written costs the next run a trace
         _write(path, {"signature": signature, "isa": _vector_isa(), "sources": _sources(fn),
                       "package": _package_digest()}, payload)
