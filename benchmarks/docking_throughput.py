@@ -19,6 +19,10 @@ steps). Settings:
   step a plant step and a sensor instant);
 - ``MIMO 9^4, 1 s``: ``experiment=docking_mimo``.
 
+``--hold`` also times a controller step's commands within a plant step (``LateralTrials._hold``:
+the PD array, a concatenation, the saturation and a sum), eager against ``torch.compile``d, the
+reason it stays eager.
+
 Last line: ``compiled_over_eager_thesis_P8: value``.
 """
 
@@ -81,6 +85,26 @@ def compare(name: str, population: int, blocks: int) -> float:
     return ratio
 
 
+def hold_cost(population: int, blocks: int, calls: int = 3000) -> None:
+    """Microseconds per ``LateralTrials._hold`` call, eager and compiled (best of ``blocks``
+    interleaved blocks)."""
+    trainer = trainer_for(SETTINGS["thesis rates"][0], population, "false", 0)[0]
+    env = trainer.env
+    thrust = torch.zeros(env.sim.population, 2, dtype=env.dtype)
+    compiled = torch.compile(env._hold, dynamic=False)
+    for _ in range(5):
+        compiled(thrust)
+    best = {"eager": float("inf"), "compiled": float("inf")}
+    for _ in range(blocks):
+        for key, fn in (("eager", env._hold), ("compiled", compiled)):
+            start = time.perf_counter()
+            for _ in range(calls):
+                fn(thrust)
+            best[key] = min(best[key], (time.perf_counter() - start) / calls)
+    print(f"\ncommands within a plant step (LateralTrials._hold, P={population}): eager "
+          f"{1e6 * best['eager']:.1f} us, compiled {1e6 * best['compiled']:.1f} us", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
@@ -88,6 +112,8 @@ def main() -> None:
                     help="numbers of simulations P")
     ap.add_argument("--blocks", type=int, default=3, help="timing blocks per trainer")
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    ap.add_argument("--hold", action="store_true",
+                    help="also time a controller step's commands, eager and compiled")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print("| setting | P (simulations) | learners | eager us/step | compiled us/step | "
@@ -95,6 +121,8 @@ def main() -> None:
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     ratios = {(name, p): compare(name, p, args.blocks)
               for name in args.settings for p in args.sizes}
+    if args.hold:
+        hold_cost(args.sizes[0], args.blocks)
     print(f"compiled_over_eager_thesis_P8: {ratios.get(('thesis rates', 8), float('nan')):.2f}")
 
 

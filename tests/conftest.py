@@ -14,6 +14,18 @@ CONF = str(Path(__file__).resolve().parents[1] / "conf")
 torch.set_num_threads(1)
 
 
+def auto_compiles_with(monkeypatch, compile_fn) -> None:
+    """``trainer.compile=auto`` decides to compile after 3 probe steps (no remembered compile
+    time or saved step: a compile assumed free), with ``torch.compile`` replaced by
+    ``compile_fn``."""
+    from torch_ctrl.trainers import compiled
+    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
+    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
+    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
+    monkeypatch.setattr(compiled.Plan, "_preload", lambda self: None)
+    monkeypatch.setattr(compiled.torch, "compile", compile_fn)
+
+
 def make_cfg(*overrides: str):
     """The composed config of ``python train.py <overrides>``; eager unless the overrides say
     ``trainer.compile`` (a test's run time must not depend on a remembered compile time)."""

@@ -4,7 +4,7 @@ and compiles nothing new once both kernels (plant step, sensor instant) have run
 
 import torch
 
-from tests.conftest import make_cfg
+from tests.conftest import auto_compiles_with, make_cfg
 from torch_ctrl.experiments.docking import build_run
 from torch_ctrl.trainers import compiled
 
@@ -67,10 +67,7 @@ def test_auto_falls_back_to_eager_where_the_plant_kernel_fails_to_compile(monkey
         def fail(*args):
             raise RuntimeError("backend exploded")
         return fail
-    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
-    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
-    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
-    monkeypatch.setattr(compiled.torch, "compile", broken)
+    auto_compiles_with(monkeypatch, broken)
     trainer, _, _ = run("auto", "experiment=docking_ctrl", "dtype=float32")
     monkeypatch.undo()
     eager, _, _ = run("false", "experiment=docking_ctrl", "dtype=float32")

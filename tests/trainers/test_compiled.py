@@ -7,7 +7,7 @@ import os
 import pytest
 import torch
 
-from tests.conftest import make_cfg
+from tests.conftest import auto_compiles_with, make_cfg
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import validate
 from torch_ctrl.experiments.pendulum import build_run
@@ -124,10 +124,7 @@ def test_auto_falls_back_where_compile_is_unavailable_or_fails(monkeypatch, caps
         def fail(*args):
             raise RuntimeError("backend exploded")
         return fail
-    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
-    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
-    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
-    monkeypatch.setattr(compiled.torch, "compile", broken)
+    auto_compiles_with(monkeypatch, broken)
     trainer = run("auto", "population=2", "dtype=float32")
     assert not trainer.compiled.active
     assert trainer.compiled.reason == "trainer.compile=auto: eager (compiling failed: " \
@@ -148,11 +145,8 @@ def test_auto_raises_where_compiling_fails_after_part_of_the_step_ran(monkeypatc
         if len(calls) > 1:
             raise RuntimeError("second graph exploded")
         return gm.forward
-    monkeypatch.setattr(compiled, "PROBE_STEPS", 3)
-    monkeypatch.setattr(compiled, "COLD_COMPILE_S", 0.0)
-    monkeypatch.setattr(compiled.Plan, "_recall", lambda self: None)
-    monkeypatch.setattr(compiled.torch, "compile",
-                        lambda fn, **kw: real(fn, backend=second_fails, dynamic=False))
+    auto_compiles_with(monkeypatch,
+                       lambda fn, **kw: real(fn, backend=second_fails, dynamic=False))
     torch._dynamo.reset()
     with pytest.raises(RuntimeError, match="after part of the step had run"):
         run("auto", "population=2", "dtype=float32")

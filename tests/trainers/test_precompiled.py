@@ -70,6 +70,15 @@ def saved(tmp_path_factory):
     return cache, log, torch.load(cache / "first.pt")
 
 
+def whole_step_in(path: Path, signature: str) -> bool:
+    """Whether ``path`` holds a whole precompiled step of ``signature`` (header and checksum)."""
+    try:
+        header, _ = precompiled._read(path, signature)
+    except (OSError, precompiled.Unusable):
+        return False
+    return "not_one_graph" not in header
+
+
 def the_file(cache: Path) -> Path:
     files = list((cache / precompiled.DIRECTORY).iterdir())
     assert len(files) == 1
@@ -116,7 +125,7 @@ def test_a_damaged_stale_or_foreign_file_is_refused_before_it_is_unpickled(
            "signature": "saved for another signature"}[damage]
     with pytest.raises(precompiled.Unusable, match=why):
         precompiled.load(path, key, ())
-    assert not precompiled.saved(path, key) or damage == "source"
+    assert not whole_step_in(path, key) or damage == "source"
 
 
 def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path, monkeypatch, capsys):
@@ -131,7 +140,7 @@ def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path, monkeypatch,
     assert "traced the step as one graph and saved it (its payload is corrupt" in \
         capsys.readouterr().out
     assert_close(result_of(trainer), first)
-    assert precompiled.saved(path, compiled._signature(trainer))    # a whole file again
+    assert whole_step_in(path, compiled._signature(trainer))    # a whole file again
 
 
 def first_call_args(*overrides: str) -> tuple:
@@ -174,7 +183,7 @@ def test_a_step_that_is_not_one_graph_is_traced_and_marked(tmp_path, monkeypatch
     assert len(traces) == 1
     key = compiled._signature(trainer)
     header = json.loads(path.read_bytes().partition(b"\n")[0])
-    assert "not_one_graph" in header and not precompiled.saved(path, key)
+    assert "not_one_graph" in header and not whole_step_in(path, key)
     with pytest.raises(precompiled.NotOneGraph):
         precompiled.load(path, key, ())
     header["package"] = "0" * 64                     # found with other sources: try again

@@ -70,7 +70,7 @@ class ValueLearner:
         if normalise not in ("none", "vario_eta"):
             raise ValueError(f"normalise must be 'none' or 'vario_eta', got {normalise!r}")
         self.value, self.dt, self.tau_v, self.kappa = value, dt, tau_v, kappa
-        self._modules = list(value.modules())    # whose buffers ``features_key`` reads
+        self._value_modules = list(value.modules())   # whose buffers ``features_key`` reads
         self.integrator = integrator
         self.params = list(value.parameters())
         # features of the last x(t), reused as those of x(t - dt) at the next step (NRBF)
@@ -156,7 +156,7 @@ class ValueLearner:
     def features_key(self) -> tuple:
         """What the features depend on besides the state: the approximator's buffers (the
         centres, which SOM placement moves), by identity and version."""
-        return tuple((id(b), b._version) for m in self._modules for b in m._buffers.values()
+        return tuple((id(b), b._version) for m in self._value_modules for b in m._buffers.values()
                      if b is not None)
 
     def reusable(self, x_prev: torch.Tensor) -> list[torch.Tensor] | None:

@@ -254,9 +254,9 @@ class Plan:
         """The compiled plant step (alone or in the whole step), for its first
         ``WATCH_STEPS`` calls: an environment whose step depends on a Python value that changes
         every step (a clock tick, where the environment does not say ``host_clock``) makes
-        dynamo compile a new graph at each call; after ``MAX_NEW_GRAPHS`` such graphs the plant step runs eager (learning
-        and acting stay compiled, as one graph of their own), and the message names the frames
-        that recompiled."""
+        dynamo compile a new graph at each call; after ``MAX_NEW_GRAPHS`` such graphs the plant
+        step runs eager (learning and acting stay compiled, as one graph of their own), and the
+        message names the frames that recompiled."""
         before, last = _unique_graphs(), _last_compilation()
         out = self._compiled(*args)
         self._watched += 1

@@ -85,8 +85,12 @@ def slots(first: Path) -> list[Path]:
 
 
 def _cpu_isa() -> str:
-    """The vector ISA inductor would pick from the CPU's flags alone (no probe)."""
+    """The vector ISA of this process: inductor's decision where it has made one, else the one
+    it would pick from the CPU's flags alone (no probe, and no decision left behind)."""
     from torch._inductor import config
+    from torch._inductor.cpu_vec_isa import valid_vec_isa_list
+    if config.cpp.vec_isa_ok is not None or valid_vec_isa_list.cache_info().currsize:
+        return _vector_isa()
     with config.patch({"cpp.vec_isa_ok": True}):
         isa = _vector_isa()
     _forget_isa()
@@ -117,15 +121,13 @@ def _known_isa(saved: str) -> Iterator[None]:
             raise wrong
         yield
         return
-    with config.patch({"cpp.vec_isa_ok": True}):
-        same = _vector_isa() == saved
-        if same:
+    if _cpu_isa() == saved:                 # the flags give the saved (probed) ISA
+        with config.patch({"cpp.vec_isa_ok": True}):
             try:
                 yield
             finally:
                 _forget_isa()
-            return
-    _forget_isa()
+        return
     if _vector_isa() != saved:              # probed: kernels of another ISA would run wrong
         raise wrong
     yield
@@ -223,16 +225,6 @@ def _read(path: Path, signature: str) -> tuple[dict, bytes]:
     if hashlib.sha256(payload).hexdigest() != header.get("payload_sha256"):
         raise Unusable("its payload is corrupt (checksum)")
     return header, payload
-
-
-def saved(path: Path, signature: str) -> bool:
-    """Whether ``path`` holds a whole precompiled step of ``signature`` (its header and
-    checksum; ``load`` checks the rest)."""
-    try:
-        header, _ = _read(path, signature)
-    except (OSError, Unusable):
-        return False
-    return "not_one_graph" not in header
 
 
 def load(path: Path, signature: str, args: tuple) -> AOTCompiledFunction:
