@@ -1,9 +1,9 @@
 """Configuration helpers shared by every experiment: one rule set for values, and the record of
 which keys a task reads.
 
-Range checks that types cannot express run right after Hydra composes the config and before
-anything is built (DESIGN section 4). Each failure names the offending key. One rule holds for
-every value read through ``require`` (and so through every ``require_*`` helper): NaN and
+Range checks that types cannot express run right after Hydra composes the config and before anything
+is built (docs/architecture.md#configuration). Each failure names the offending key. One rule holds
+for every value read through ``require`` (and so through every ``require_*`` helper): NaN and
 infinities are refused, in lists too, and a boolean is accepted only by a key documented as
 ``true or false`` (YAML's ``true`` is Python's ``1``; without this rule ``seed=true`` would be
 seed 1). ``is_finite_number`` is the one "is a finite number" predicate.

@@ -5,7 +5,8 @@ parameter tensor has a leading dimension ``P``, and learner ``i``'s output depen
 ``i`` of each parameter and of the input. It maps inputs ``x`` of shape ``(P, B, in_dim)`` (``B``
 query points per learner) to outputs of shape ``(P, B, out_dim)``. Because the learners are
 independent, ``torch.autograd.grad(y.sum(), (x, *params))`` gives every learner's own gradients
-(value gradient dV/dx, eq. 3.18; eligibility input dV/dw, eq. 3.29) in one call (DESIGN 2.2).
+(value gradient dV/dx, eq. 3.18; eligibility input dV/dw, eq. 3.29) in one call
+(docs/architecture.md#gradients-by-autograd).
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ class Approximator(nn.Module):
     linear_in_features: bool = False
 
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
-        """Draw learner ``i``'s initial parameters from ``generators[i]`` (DESIGN 2.1)."""
+        """Draw learner ``i``'s initial parameters from ``generators[i]``
+        (docs/architecture.md#population-contract)."""
         raise NotImplementedError
 
     def check_input(self, x: torch.Tensor) -> None:

@@ -20,7 +20,7 @@ run's time ``t`` (steps taken times ``dt``).
 Each learner's normal draws come from its own generator, pre-drawn one block of
 ``steps_per_trial`` at a time (a new block at each trial start, and when a long trial, such as a
 docking trial that goes on after success, has used its block), so a learner sees the same noise
-whatever population it runs in (DESIGN 2.1).
+whatever population it runs in (docs/architecture.md#population-contract).
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ derivative of the observed states, updating the past estimate (eq. 3.33-3.36):
     w_m    += dt eta_m delta_m . df^/dw_m
 
 The gradient ``delta_m . df^/dw_m`` is one backward pass through the network (autograd), and so is
-the model gain the policy needs, ``(df^/du)^T dV/dx`` at ``u = 0`` (DESIGN 2.2).
+the model gain the policy needs, ``(df^/du)^T dV/dx`` at ``u = 0``
+(docs/architecture.md#gradients-by-autograd).
 
 ``rule="nlms"`` replaces the fixed rate by normalised least mean squares, the adaptive-filter
 standard: ``w_m += mu delta_m . df^/dw_m / |df^/dw_m|^2``, which removes a fraction ``mu`` of the

@@ -1,8 +1,9 @@
 """Dynamics models that supply the model gain ``df/du`` to the value-gradient policy (eq. 3.20).
 
 The policy needs only ``(df/du)^T dV/dx`` at ``u = 0``: a vector-Jacobian product, which autograd
-computes in one backward pass through ``f`` (DESIGN 2.2). ``KnownModel`` differentiates the
-system's own ``f``; learned models (``torch_ctrl.ct.learned_model``) differentiate their network.
+computes in one backward pass through ``f`` (docs/architecture.md#gradients-by-autograd).
+``KnownModel`` differentiates the system's own ``f``; learned models
+(``torch_ctrl.ct.learned_model``) differentiate their network.
 """
 
 from __future__ import annotations

@@ -23,8 +23,9 @@ the step (second order in ``dt`` where Euler is first). As ``dt -> 0`` both inte
 sensitivity, as in an MLP's layers, then learn at comparable speeds. ``eta_v`` is then the step
 in units of gradient RMS.
 
-Gradients come from autograd through the approximator (DESIGN 2.2), so the learner does not know
-whether it holds an NRBF or an MLP. Per-learner hyperparameters may be tensors of shape ``(P,)``.
+Gradients come from autograd through the approximator (docs/architecture.md#gradients-by-autograd),
+so the learner does not know whether it holds an NRBF or an MLP. Per-learner hyperparameters may be
+tensors of shape ``(P,)``.
 """
 
 from __future__ import annotations

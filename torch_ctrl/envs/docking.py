@@ -26,10 +26,10 @@ that new start); ``reset(seed=s)`` starts a new simulation at ``t = 0`` whose di
 and sensor noise come from seed ``s`` (a mid-trial ``reset()`` without a seed does the same with a
 seed drawn from ``np_random``).
 
-``DockingLateralVectorEnv`` runs ``num_envs`` simulations as one population batch (DESIGN 2.1)
-with ``AutoresetMode.SAME_STEP`` (``info["final_obs"]``, ``info["final_info"]`` and their masks, as
-``SyncVectorEnv``); sub-environment ``i`` of ``reset(seed=s)`` equals the single environment reset
-with seed ``s + i``.
+``DockingLateralVectorEnv`` runs ``num_envs`` simulations as one population batch
+(docs/architecture.md#population-contract) with ``AutoresetMode.SAME_STEP`` (``info["final_obs"]``,
+``info["final_info"]`` and their masks, as ``SyncVectorEnv``); sub-environment ``i`` of
+``reset(seed=s)`` equals the single environment reset with seed ``s + i``.
 
 Parameters: ``conf/env/docking.yaml`` (the repository's config; every number's source is in
 docs/docking.md), with ``overrides`` (a dict of ``env`` keys, dotted for nested ones:

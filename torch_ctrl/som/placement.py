@@ -9,7 +9,7 @@ that learner's map to them starting from its current centres (the map's nodes *a
 centres, node ``i`` = basis ``i``), moves the centres there with ``ScatteredNRBF.place`` (which
 re-fits the weights to keep the value function) and zeroes the learner's eligibility traces,
 which belong to the old centres. Placing at each learner's own trial end keeps the population
-contract (DESIGN 2.1) when trials end at different times.
+contract (docs/architecture.md#population-contract) when trials end at different times.
 
 The map works in a box-normalised space: a non-periodic dimension ``x`` becomes
 ``(x - low) / (high - low)``, an angle ``theta`` the point ``(cos phi, sin phi) / (2 pi)`` on a

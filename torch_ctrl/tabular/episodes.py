@@ -1,4 +1,4 @@
-"""Episodes of a population of tabular learners stepping in lockstep (DESIGN section 2.1).
+"""Episodes of a population of tabular learners stepping in lockstep (docs/architecture.md#population-contract).
 
 Every learner takes one step per iteration; a learner whose episode ends restarts on its own
 (auto-reset) from the MDP's start distribution, so the batch never waits. A learner that has

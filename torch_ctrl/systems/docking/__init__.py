@@ -1,4 +1,5 @@
-"""ATV-ISS docking simulator (thesis chapters 6-7, DESIGN section 5): a documented reconstruction.
+"""ATV-ISS docking simulator (thesis chapters 6-7): a documented reconstruction
+(docs/docking.md).
 
 ``params`` (numbers and compose-time checks), ``dynamics`` (Clohessy-Wiltshire translation and
 small-angle attitude, exact discretisation), ``disturbance`` (the ISS port saw-tooth as a 10-term

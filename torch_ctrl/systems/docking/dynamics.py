@@ -2,7 +2,7 @@
 
 Frame: target local-vertical-local-horizontal (LVLH), origin at the ISS centre of mass, x along
 the orbital velocity (V-bar, the docking axis), z radial towards the Earth, y completing the
-right-handed frame (minus the orbit normal). Equations (DESIGN 5, Fehse's form of Clohessy-
+right-handed frame (minus the orbit normal). Equations (docs/docking.md, Fehse's form of Clohessy-
 Wiltshire):
 
     x_dd = 2 n z_d + Fx/m,   y_dd = -n^2 y + Fy/m,   z_dd = 3 n^2 z - 2 n x_d + Fz/m.

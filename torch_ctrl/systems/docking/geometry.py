@@ -1,4 +1,4 @@
-"""R-transform, guidance point and port-to-port error (thesis 6.5, eqs. 7.2-7.3; DESIGN 5).
+"""R-transform, guidance point and port-to-port error (thesis 6.5, eqs. 7.2-7.3; docs/docking.md).
 
 Small-angle geometry in the LVLH frame of ``dynamics`` (lateral axes y and z alike). The ISS
 docking axis points along +x rotated by the slope ``alpha = -w / L_t`` (``w``: the port's lateral

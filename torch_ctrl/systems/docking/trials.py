@@ -1,4 +1,5 @@
-"""Per-learner statistics of an interval (a trial, a 400 s window): DESIGN 5's trial metrics.
+"""Per-learner statistics of an interval (a trial, a 400 s window): the trial metrics of
+docs/docking.md.
 
 Sampled at every plant step from the true port-to-port error ``e_real`` (both lateral axes), its
 rate, and the applied lateral forces: RMS and max of ``e_p2p`` and of its rate, and the fuel
