@@ -18,9 +18,9 @@ the docking's 10,000 s), exactly one. In a trial-bounded run a learner that has 
 trials stays frozen; in a time-based run every learner steps to the end (a shared plant clock).
 
 Hooks attach behaviour that differs between runs (logging, checkpoints, monitoring), each at a
-named point (CONVENTIONS): ``callbacks`` ``fn(trainer, k)`` when every learner has finished trial
-``k``; ``learner_callbacks`` ``fn(trainer, ended)`` when the learners in ``ended`` have just
-finished a trial (what changes a learner goes here, keeping DESIGN 2.1's contract);
+named point (docs/architecture.md#hooks): ``callbacks`` ``fn(trainer, k)`` when every learner has
+finished trial ``k``; ``learner_callbacks`` ``fn(trainer, ended)`` when the learners in ``ended``
+have just finished a trial (what changes a learner goes here, keeping the population contract);
 ``step_callbacks`` ``fn(trainer, transition)`` after every environment step (cheap);
 ``interval_callbacks`` ``(n, fn(trainer))`` every ``n`` steps. A hook with ``state_dict`` /
 ``load_state_dict`` is saved in the trainer's checkpoint state. ``request_stop(reason)`` ends a
