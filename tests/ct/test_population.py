@@ -1,9 +1,10 @@
-"""DESIGN 2.1: learner i of a seed-s population equals a single run with seed s + i."""
+"""Population contract (docs/architecture.md#population-contract): learner i of a seed-s
+population equals a single run with seed s + i."""
 
 import torch
 
 from tests.conftest import make_cfg
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 
 SHORT = ["env.trial_time=1.5", "env.start=random", "trials=3", "dtype=float64",
          "env.over_rotation=3.0", "env.penalty_time=0.2"]

@@ -1,4 +1,5 @@
-"""Population contract (DESIGN 2.1): learner i of a seed-s run equals a population-1 run of s + i."""
+"""Population contract (docs/architecture.md#population-contract): learner i of a seed-s run
+equals a population-1 run of s + i."""
 
 from __future__ import annotations
 

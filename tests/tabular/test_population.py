@@ -1,5 +1,5 @@
-"""Population contract (DESIGN 2.1): learner i of a seed-s population run is the population-1 run
-with seed s + i, number for number in float64."""
+"""Population contract (docs/architecture.md#population-contract): learner i of a seed-s
+population run is the population-1 run with seed s + i, number for number in float64."""
 
 import pytest
 import torch
