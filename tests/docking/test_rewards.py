@@ -22,6 +22,7 @@ def test_rewards_match_their_formulas():
 
 
 def test_termination_penalties():
-    assert REWARDS["linear"][1] == -15.0
-    assert REWARDS["saddle"][1] == -25.0
-    assert REWARDS["sqrt"][1] < 0
+    """Thesis 7.2: -15 (eq. 7.4) and -25 (eq. 7.5); the thesis gives none for eq. 7.6, whose
+    penalty is that of 7.5 (an assumption, docs/docking.md)."""
+    assert {name: penalty for name, (_, penalty) in REWARDS.items()} == {
+        "linear": -15.0, "saddle": -25.0, "sqrt": -25.0}
