@@ -1,5 +1,6 @@
 """Task ``random_walk``: thesis section 2.6, tabular TD(0), Q-learning and Watkins' Q(lambda) on the
-random walk (and Sarsa(lambda), Peng's Q(lambda)).
+random walk (and Sarsa(lambda), Peng's Q(lambda)), with the other methods of chapter 2: first-visit
+Monte Carlo (2.2.2), Dyna-Q (2.4) and Q-KOHEN (2.5).
 
 The learner of ``cfg.learner`` and every learner under ``cfg.compare`` (each a ``learner`` group
 option, placed with ``- /learner@compare.NAME: OPTION``) run as populations of ``cfg.population``
@@ -15,8 +16,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from torch_ctrl.config import (flatten, is_integer, require, require_bool, require_choice,
-                               require_int, require_number, require_positive,
+from torch_ctrl.config import (flatten, in_range, is_integer, require, require_bool,
+                               require_choice, require_int, require_number, require_positive,
                                require_positive_int, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.io import write_json
@@ -25,14 +26,19 @@ from torch_ctrl.systems.finite_mdp import FiniteMDP
 from torch_ctrl.systems.random_walk import random_walk_mdp, state_names
 from torch_ctrl.tabular import dp
 from torch_ctrl.tabular.episodes import EpisodeRecord, run_episodes, settled_after
-from torch_ctrl.tabular.learners import ALGORITHMS, TabularLearner, make_learner
+from torch_ctrl.som.lattice import Lattice
+from torch_ctrl.som.schedules import Schedule
+from torch_ctrl.tabular.learners import (ALGORITHMS, PREDICTION, TRACED, TabularLearner,
+                                         make_learner)
 from torch_ctrl.tabular.policy import uniform_policy
+from torch_ctrl.tabular.q_kohen import QKohen
 from torch_ctrl.tabular.uniforms import PerLearnerUniforms
 from torch_ctrl.viz.tabular import greedy_optimal_figure, rms_error_figure
 
 
 # the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
 USES = ("env", "learner", "compare", "logger", "rms_tolerance")
+TASK_ALGORITHMS = (*ALGORITHMS, "q_kohen")
 
 
 def learner_specs(cfg: DictConfig) -> dict[str, DictConfig]:
@@ -60,12 +66,21 @@ def validate(cfg: DictConfig) -> None:
         if name in names:
             raise ConfigError(f"{path}.name={name!r} is invalid: {names[name]} has the same name")
         names[name] = path
-        algorithm = require_choice(cfg, f"{path}.algorithm", tuple(ALGORITHMS))
-        require_number(cfg, f"{path}.alpha", gt=0, le=1)
+        algorithm = require_choice(cfg, f"{path}.algorithm", TASK_ALGORITHMS)
+        if algorithm == "monte_carlo":
+            require(cfg, f"{path}.alpha", lambda v: v == "1/n" or in_range(v, gt=0, le=1),
+                    "a finite number in (0, 1], or 1/n (the sample average)")
+        else:
+            require_number(cfg, f"{path}.alpha", gt=0, le=1)
         require_number(cfg, f"{path}.gamma", ge=0, le=1)
-        require_number(cfg, f"{path}.lam", ge=0, le=1)
-        if algorithm != "td_lambda":
+        if algorithm in TRACED:
+            require_number(cfg, f"{path}.lam", ge=0, le=1)
+        if algorithm not in PREDICTION:
             require_number(cfg, f"{path}.epsilon", ge=0, le=1)
+        if algorithm == "dyna_q":
+            require_int(cfg, f"{path}.planning_steps", ge=0)
+        if algorithm == "q_kohen":
+            _validate_q_kohen(cfg, path)
     for key in ("tensorboard", "figures"):
         require_bool(cfg, f"logger.{key}")
     require_int(cfg, "logger.progress_every", ge=0)
@@ -73,19 +88,43 @@ def validate(cfg: DictConfig) -> None:
             "0 (task random_walk writes no checkpoints)")
 
 
+def _validate_q_kohen(cfg: DictConfig, path: str) -> None:
+    """The map of ``q_kohen``: its lattice and the decreasing schedules of eq. 4.3-4.6."""
+    for key in ("rows", "cols"):
+        require_positive_int(cfg, f"{path}.{key}")
+    for key, high in (("width", None), ("som_alpha", 1)):
+        start = require_number(cfg, f"{path}.{key}_start", gt=0, le=high)
+        require_number(cfg, f"{path}.{key}_end", gt=0, le=start)
+    require_positive_int(cfg, f"{path}.som_steps")
+
+
 def exact_table(mdp: FiniteMDP, spec: DictConfig) -> tuple[torch.Tensor, torch.Tensor | None]:
     """The exact table a learner is scored against and, for control, its optimal-action mask:
     ``V^pi`` of the equiprobable policy (2.12) or ``Q*`` (2.23-2.24)."""
-    if spec.algorithm == "td_lambda":
+    if spec.algorithm in PREDICTION:
         return dp.policy_evaluation(mdp, uniform_policy(mdp), float(spec.gamma)), None
     q_star = dp.q_value_iteration(mdp, float(spec.gamma))
     return q_star, dp.optimal_actions(q_star)
 
 
-def build_learner(mdp: FiniteMDP, spec: DictConfig, population: int) -> TabularLearner:
-    """The population of learners described by one ``learner`` group config."""
-    return make_learner(spec.algorithm, mdp, population, float(spec.alpha), float(spec.gamma),
-                        float(spec.lam), epsilon=spec.get("epsilon"), pi=uniform_policy(mdp))
+def build_learner(mdp: FiniteMDP, spec: DictConfig, population: int,
+                  seed: int) -> TabularLearner:
+    """The population of learners described by one ``learner`` group config (learner ``i``
+    seeded ``seed + i``)."""
+    if spec.algorithm == "q_kohen":
+        return QKohen(mdp, population, float(spec.alpha), float(spec.gamma), float(spec.epsilon),
+                      Lattice(int(spec.rows), int(spec.cols), "rectangular"),
+                      Schedule("exponential", float(spec.width_start), float(spec.width_end)),
+                      Schedule("exponential", float(spec.som_alpha_start),
+                               float(spec.som_alpha_end)),
+                      int(spec.som_steps), seed)
+    alpha = None if spec.alpha == "1/n" else float(spec.alpha)
+    lam = float(spec.lam) if spec.algorithm in TRACED else None
+    epsilon = None if spec.algorithm in PREDICTION else float(spec.epsilon)
+    planning = int(spec.planning_steps) if spec.algorithm == "dyna_q" else None
+    return make_learner(spec.algorithm, mdp, population, alpha, float(spec.gamma), lam,
+                        epsilon=epsilon, pi=uniform_policy(mdp), planning_steps=planning,
+                        seed=seed)
 
 
 def _stats(values: torch.Tensor) -> dict:
@@ -125,6 +164,9 @@ def learner_summary(mdp: FiniteMDP, learner: TabularLearner, record: EpisodeReco
                q_star=truth[inner].T.tolist(), true_value=truth.max(-1).values[inner].tolist())
     out["episodes_to_optimal"] = _settle_stats(settled_after(record.greedy_optimal))
     out["greedy_optimal_fraction_at_end"] = float(record.greedy_optimal[:, -1].double().mean())
+    if isinstance(learner, QKohen):
+        shared = learner.shared_pairs()
+        out["shared_pairs"] = {**_stats(shared), "resolved": int((shared == 0).sum())}
     return out
 
 
@@ -155,6 +197,10 @@ def format_tables(mdp: FiniteMDP, name: str, summary: dict, population: int,
                      if "median" in e else "never")
             lines.append(f"episodes until {what} and stays so: {stats}; "
                          f"{e['not_settled']} learners never settled")
+    if "shared_pairs" in summary:
+        e = summary["shared_pairs"]
+        lines.append(f"state-action pairs sharing a neuron at the end: mean {e['mean']:.1f}, "
+                     f"max {e['max']:.0f}; {e['resolved']} learners give every pair its own")
     return "\n".join(lines)
 
 
@@ -193,7 +239,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                           f"({time.perf_counter() - start:.1f} s)", flush=True)
 
             truth, optimal = exact_table(mdp, spec)
-            learner = build_learner(mdp, spec, population)
+            learner = build_learner(mdp, spec, population, int(cfg.seed))
             uniforms = PerLearnerUniforms(int(cfg.seed), population, 4, device=cfg.device)
             record = run_episodes(mdp, learner, episodes, uniforms, truth, optimal, progress)
             summary = learner_summary(mdp, learner, record, truth, float(cfg.rms_tolerance))

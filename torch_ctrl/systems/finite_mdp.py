@@ -32,6 +32,10 @@ class FiniteMDP:
         terminal: ``(S,)`` bool, the absorbing states that end an episode (their value is 0).
         start: ``(S,)`` probabilities of the first state of an episode (no mass on terminals).
         state_names, action_names: labels for tables and figures.
+        state_coordinates: optional ``(S, d)`` position of each state in a space with a metric
+            (the random walk's index, the grid world's ``(row, col)``), for learners that
+            generalise between nearby states (the SOM of Q-KOHEN, thesis 2.5).
+        action_coordinates: optional ``(A, e)`` position of each action (its move), likewise.
     """
 
     transitions: torch.Tensor
@@ -40,6 +44,8 @@ class FiniteMDP:
     start: torch.Tensor
     state_names: tuple[str, ...]
     action_names: tuple[str, ...]
+    state_coordinates: torch.Tensor | None = None
+    action_coordinates: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         s, a = len(self.state_names), len(self.action_names)
@@ -49,6 +55,11 @@ class FiniteMDP:
             if tuple(tensor.shape) != shape:
                 raise ValueError(f"FiniteMDP.{name} has shape {tuple(tensor.shape)}, "
                                  f"expected {shape} for {s} states and {a} actions")
+        for name, tensor, rows in (("state_coordinates", self.state_coordinates, s),
+                                   ("action_coordinates", self.action_coordinates, a)):
+            if tensor is not None and (tensor.dim() != 2 or tensor.shape[0] != rows):
+                raise ValueError(f"FiniteMDP.{name} has shape {tuple(tensor.shape)}, "
+                                 f"expected ({rows}, d)")
         if self.terminal.dtype != torch.bool:
             raise ValueError("FiniteMDP.terminal must be a bool tensor")
         if bool(self.terminal.all()):
@@ -75,9 +86,13 @@ class FiniteMDP:
 
     def to(self, dtype: torch.dtype, device: torch.device | str = "cpu") -> FiniteMDP:
         """The same MDP with its float tensors in ``dtype`` on ``device``."""
+        def move(t: torch.Tensor | None) -> torch.Tensor | None:
+            return None if t is None else t.to(device, dtype)
+
         return FiniteMDP(self.transitions.to(device, dtype), self.rewards.to(device, dtype),
                          self.terminal.to(device), self.start.to(device, dtype),
-                         self.state_names, self.action_names)
+                         self.state_names, self.action_names, move(self.state_coordinates),
+                         move(self.action_coordinates))
 
     def sample_start(self, rand: torch.Tensor) -> torch.Tensor:
         """First states ``(P,)`` of new episodes drawn from ``start`` with uniforms ``rand``."""

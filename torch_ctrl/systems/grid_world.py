@@ -6,6 +6,7 @@ leaves the state unchanged. With ``slip > 0`` the move goes in a uniformly rando
 probability ``slip`` (a stochastic MDP). Every transition gives ``step_reward``; episodes start
 in a uniformly random non-terminal cell. Under the equiprobable policy with gamma = 1 and the 4x4
 grid the values are the integers of Sutton and Barto's Figure 4.1 (0, -14, -20, -22, ...).
+A cell's coordinates are ``(row, col)``, an action's its move ``(d row, d col)``.
 """
 
 from __future__ import annotations
@@ -40,4 +41,6 @@ def grid_world_mdp(rows: int = 4, cols: int = 4, step_reward: float = -1.0, slip
     start = (~terminal).to(dtype) / float((~terminal).sum())
     names = tuple(f"({r},{c})" for r in range(rows) for c in range(cols))
     rewards = torch.full((n, len(MOVES), n), step_reward, dtype=dtype)
-    return FiniteMDP(transitions, rewards, terminal, start, names, ACTION_NAMES)
+    cells = torch.tensor([divmod(x, cols) for x in range(n)], dtype=dtype)
+    return FiniteMDP(transitions, rewards, terminal, start, names, ACTION_NAMES, cells,
+                     torch.tensor(MOVES, dtype=dtype))

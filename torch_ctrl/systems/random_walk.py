@@ -5,6 +5,7 @@ Entering G gives reward +1, every other transition 0; episodes start at C. For c
 ``1 (left)`` moves one state left and ``2 (right)`` one state right, deterministically; the policy
 evaluated by TD(0) picks each with probability 1/2 (``torch_ctrl.tabular.policy.uniform_policy``),
 which gives the true values ``k / (n + 1)`` for the k-th non-terminal state (1/6 .. 5/6).
+State ``k`` (A = 0) has coordinate ``k``, the actions their moves ``-1`` and ``+1``.
 """
 
 from __future__ import annotations
@@ -49,4 +50,7 @@ def random_walk_mdp(n_states: int = 5, start: str = "C", left_reward: float = 0.
     terminal[[0, total - 1]] = True
     start_probs = torch.zeros(total, dtype=dtype)
     start_probs[names.index(start)] = 1.0
-    return FiniteMDP(transitions, rewards, terminal, start_probs, names, ACTION_NAMES)
+    coordinates = torch.arange(total, dtype=dtype).unsqueeze(-1)
+    moves = torch.tensor([[-1.0], [1.0]], dtype=dtype)
+    return FiniteMDP(transitions, rewards, terminal, start_probs, names, ACTION_NAMES,
+                     coordinates, moves)

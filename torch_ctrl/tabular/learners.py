@@ -1,5 +1,4 @@
-"""Tabular temporal-difference learners for a population of ``P`` independent learners
-(thesis sections 2.2.3 and 2.3).
+"""Tabular learners for a population of ``P`` independent learners (thesis sections 2.2-2.4).
 
 Each learner owns a table with a leading population dimension (``V``: ``(P, S)``, ``Q``:
 ``(P, S, A)``) and accumulating eligibility traces of the same shape. ``act`` chooses the actions of
@@ -9,10 +8,16 @@ the batch, ``update`` applies one step of experience ``(x, u, r, x', u')`` to ev
 
 - ``TDLambda``: TD(lambda) evaluation of a fixed policy, eq. (2.35)-(2.37); TD(0) (2.28) at
   lambda = 0.
+- ``MonteCarlo``: first-visit Monte Carlo evaluation of a fixed policy (section 2.2.2, eq. 2.27),
+  with a constant step or the sample average ``alpha_k = 1/k`` (which satisfies eq. 2.29).
 - ``WatkinsQ``: Watkins' Q(lambda), eq. (2.38)-(2.40): traces cut to 0 after an exploratory action;
   one-step Q-learning at lambda = 0.
 - ``SarsaLambda``: on-policy Sarsa(lambda) (Sutton and Barto 1998, section 7.5).
 - ``PengQ``: Peng's Q(lambda) (Peng and Williams 1996), the hybrid the thesis leaves out of scope.
+- ``DynaQ``: model-based planning (section 2.4, Sutton and Barto's tabular Dyna-Q): Q-learning on
+  real steps (direct RL), a model learned from them, and planning steps on simulated experience.
+
+The SOM-based Q-KOHEN of section 2.5 is in ``torch_ctrl.tabular.q_kohen``.
 """
 
 from __future__ import annotations
@@ -20,7 +25,9 @@ from __future__ import annotations
 import torch
 
 from torch_ctrl.systems.finite_mdp import FiniteMDP
-from torch_ctrl.tabular.policy import epsilon_greedy, sample_policy
+from torch_ctrl.systems.finite_mdp import sample_categorical
+from torch_ctrl.tabular.policy import epsilon_greedy, pick, sample_policy
+from torch_ctrl.tabular.uniforms import LEARNER_STREAM, PerLearnerUniforms
 
 
 class TabularLearner:
@@ -29,12 +36,13 @@ class TabularLearner:
     Args:
         mdp: the MDP (its sizes shape the tables).
         population: number of independent learners ``P``.
-        alpha, gamma, lam: learning rate, discount factor and trace decay.
+        alpha, gamma, lam: learning rate (``None``: a per-state sample average, Monte Carlo
+            only), discount factor and trace decay.
         table_shape: ``(S,)`` for state values, ``(S, A)`` for action values.
     """
 
-    def __init__(self, mdp: FiniteMDP, population: int, alpha: float, gamma: float, lam: float,
-                 table_shape: tuple[int, ...]) -> None:
+    def __init__(self, mdp: FiniteMDP, population: int, alpha: float | None, gamma: float,
+                 lam: float, table_shape: tuple[int, ...]) -> None:
         dtype, device = mdp.transitions.dtype, mdp.transitions.device
         self.alpha, self.gamma, self.lam = alpha, gamma, lam
         self.table = torch.zeros(population, *table_shape, dtype=dtype, device=device)
@@ -70,24 +78,69 @@ class TabularLearner:
         raise NotImplementedError
 
 
-class TDLambda(TabularLearner):
-    """TD(lambda) evaluation of the fixed policy ``pi`` (``(S, A)``), eq. (2.35)-(2.37)."""
+class PolicyEvaluation(TabularLearner):
+    """A state-value learner ``V`` (``(P, S)``) of the fixed policy ``pi`` (``(S, A)``), whose
+    actions it draws (eq. 2.7)."""
 
-    def __init__(self, mdp: FiniteMDP, population: int, alpha: float, gamma: float, lam: float,
-                 pi: torch.Tensor) -> None:
+    def __init__(self, mdp: FiniteMDP, population: int, alpha: float | None, gamma: float,
+                 lam: float, pi: torch.Tensor) -> None:
         super().__init__(mdp, population, alpha, gamma, lam, (mdp.n_states,))
         self.pi = pi
 
     def act(self, x: torch.Tensor, rand: torch.Tensor) -> torch.Tensor:
         return sample_policy(self.pi[x], rand[:, 0])
 
+    def values(self) -> torch.Tensor:
+        return self.table
+
+
+class TDLambda(PolicyEvaluation):
+    """TD(lambda) evaluation of the fixed policy ``pi`` (``(S, A)``), eq. (2.35)-(2.37)."""
+
     def update(self, x, u, r, x_next, u_next, done, active) -> None:
         v = self.table
         delta = r + self.gamma * v[self.rows, x_next] - v[self.rows, x]  # (2.36)
         self._traced_update((x,), delta, active, ~done)
 
-    def values(self) -> torch.Tensor:
-        return self.table
+
+class MonteCarlo(PolicyEvaluation):
+    """First-visit Monte Carlo evaluation of ``pi`` (thesis section 2.2.2).
+
+    At the end of each episode every state ``x`` visited in it moves towards the return that
+    followed its first visit at step ``t``, ``R_t = r_{t+1} + gamma r_{t+2} + ...`` (eq. 2.5):
+    ``V(x) <- V(x) + alpha_k [R_t - V(x)]`` (eq. 2.27). ``alpha`` a number: a constant step;
+    ``alpha=None``: ``alpha_k = 1/k`` for the ``k``-th episode that visits ``x``, the sample
+    average of its first-visit returns (the step sizes of eq. 2.29).
+
+    ``trace(x)`` holds ``gamma^(k - t)`` from the first visit on (the lambda = 1 trace of eq.
+    2.35, set once rather than incremented on later visits), so the return of every visited
+    state accumulates step by step: ``ret += trace * r``.
+    """
+
+    def __init__(self, mdp: FiniteMDP, population: int, alpha: float | None, gamma: float,
+                 pi: torch.Tensor) -> None:
+        super().__init__(mdp, population, alpha, gamma, 1.0, pi)
+        self.visited = torch.zeros_like(self.table, dtype=torch.bool)
+        self.ret = torch.zeros_like(self.table)
+        self.visits = torch.zeros_like(self.table)  # episodes that visited each state (1/k)
+
+    def update(self, x, u, r, x_next, u_next, done, active) -> None:
+        first = ~self.visited[self.rows, x]
+        self.visited[self.rows, x] = True
+        self.trace[self.rows, x] = torch.where(first, torch.ones_like(r),
+                                               self.trace[self.rows, x])
+        self.ret += self.trace * r.unsqueeze(-1)
+        self.trace = self.trace * self.gamma
+        learn = self.visited & (done & (active > 0)).unsqueeze(-1)
+        self.visits += learn.to(self.visits)
+        step = (self.alpha if self.alpha is not None
+                else 1.0 / self.visits.clamp_min(1.0))
+        self.table += torch.where(learn, step * (self.ret - self.table),
+                                  torch.zeros_like(self.table))
+        ended = done.unsqueeze(-1)
+        self.visited &= ~ended
+        self.ret = torch.where(ended, torch.zeros_like(self.ret), self.ret)
+        self.trace = torch.where(ended, torch.zeros_like(self.trace), self.trace)
 
 
 class ControlLearner(TabularLearner):
@@ -142,21 +195,87 @@ class PengQ(ControlLearner):
         self.trace = self.trace * self._broadcast((~done).to(self.trace))
 
 
-ALGORITHMS = ("td_lambda", "watkins", "sarsa_lambda", "peng")
-CONTROL = {"watkins": WatkinsQ, "sarsa_lambda": SarsaLambda, "peng": PengQ}
+class DynaQ(WatkinsQ):
+    """Dyna-Q (thesis section 2.4; Sutton and Barto 1998, section 9.2): every real step
+    ``(x, u, r, x')`` is used twice, for direct reinforcement learning (one-step Q-learning, eq.
+    2.39-2.40 with lambda = 0) and for model learning; then ``planning_steps`` simulated steps
+    (indirect reinforcement learning, planning) each apply the same Q-learning backup to an
+    experience drawn from the model.
+
+    The model counts the transitions seen, ``N(x, u, x')``, and sums their rewards: a simulated
+    step picks a state seen before and an action taken there (each uniformly), draws
+    ``x' ~ N(x, u, .)`` and returns the mean reward of ``(x, u, x')``, the maximum-likelihood
+    model (on a deterministic MDP, the last transition seen, as in Sutton and Barto's Dyna-Q).
+    The three uniforms of each planning step come from the learner's own stream, seeded
+    ``seed + i + LEARNER_STREAM`` for learner ``i``. ``planning_steps = 0`` is Q-learning.
+    """
+
+    def __init__(self, mdp: FiniteMDP, population: int, alpha: float, gamma: float,
+                 epsilon: float, planning_steps: int, seed: int) -> None:
+        super().__init__(mdp, population, alpha, gamma, 0.0, epsilon)
+        s, a = mdp.n_states, mdp.n_actions
+        self.counts = torch.zeros(population, s, a, s, dtype=self.table.dtype,
+                                  device=self.table.device)
+        self.reward_sums = torch.zeros_like(self.counts)
+        self.planning_steps = planning_steps
+        self.planning = PerLearnerUniforms(seed + LEARNER_STREAM, population, 3 * planning_steps,
+                                           device=self.table.device)
+
+    def update(self, x, u, r, x_next, u_next, done, active) -> None:
+        super().update(x, u, r, x_next, u_next, done, active)  # direct RL
+        self.counts[self.rows, x, u, x_next] += active  # model learning
+        self.reward_sums[self.rows, x, u, x_next] += active * r
+        rand = self.planning.next()
+        for j in range(self.planning_steps):
+            self._plan(rand[:, 3 * j:3 * j + 3], active)
+
+    def _plan(self, rand: torch.Tensor, active: torch.Tensor) -> None:
+        """One simulated step and its Q-learning backup for every active learner (an active
+        learner has seen at least the real step just taken)."""
+        seen_pairs = self.counts.sum(-1) > 0                         # (P, S, A)
+        xs = pick(seen_pairs.any(-1), rand[:, 0])
+        us = pick(seen_pairs[self.rows, xs], rand[:, 1])
+        n = self.counts[self.rows, xs, us]                           # (P, S)
+        xn = sample_categorical(n / n.sum(-1, keepdim=True), rand[:, 2])
+        r = self.reward_sums[self.rows, xs, us, xn] / n[self.rows, xn]
+        q = self.table
+        delta = r + self.gamma * q[self.rows, xn].max(-1).values - q[self.rows, xs, us]
+        self.table[self.rows, xs, us] += torch.where(active > 0, self.alpha * delta,
+                                                     torch.zeros_like(delta))
 
 
-def make_learner(algorithm: str, mdp: FiniteMDP, population: int, alpha: float, gamma: float,
-                 lam: float, epsilon: float | None = None,
-                 pi: torch.Tensor | None = None) -> TabularLearner:
-    """The learner named ``algorithm`` (one of ``ALGORITHMS``): ``td_lambda`` needs the evaluated
-    policy ``pi``, the control learners ``epsilon``."""
-    if algorithm == "td_lambda":
-        if pi is None:
-            raise ValueError("td_lambda evaluates a fixed policy: pass pi")
-        return TDLambda(mdp, population, alpha, gamma, lam, pi)
-    if algorithm not in CONTROL:
+ALGORITHMS = ("td_lambda", "monte_carlo", "watkins", "sarsa_lambda", "peng", "dyna_q")
+PREDICTION = ("td_lambda", "monte_carlo")
+TRACED = {"td_lambda": TDLambda, "watkins": WatkinsQ, "sarsa_lambda": SarsaLambda,
+          "peng": PengQ}
+
+
+def make_learner(algorithm: str, mdp: FiniteMDP, population: int, alpha: float | None,
+                 gamma: float, lam: float | None = None, epsilon: float | None = None,
+                 pi: torch.Tensor | None = None, planning_steps: int | None = None,
+                 seed: int = 0) -> TabularLearner:
+    """The learner named ``algorithm`` (one of ``ALGORITHMS``): the prediction learners
+    (``PREDICTION``) need the evaluated policy ``pi``, the control learners ``epsilon``, the
+    traced ones (``TRACED``) ``lam``, ``dyna_q`` ``planning_steps`` and the ``seed`` of its
+    planning stream; ``alpha=None`` is the sample average of ``monte_carlo``."""
+    if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm={algorithm!r} is unknown: must be one of {list(ALGORITHMS)}")
+    if algorithm in TRACED and lam is None:
+        raise ValueError(f"{algorithm} needs lam")
+    if algorithm not in TRACED and lam is not None:
+        raise ValueError(f"{algorithm} has no trace decay: pass no lam")
+    if alpha is None and algorithm != "monte_carlo":
+        raise ValueError(f"{algorithm} needs alpha (only monte_carlo averages)")
+    if algorithm in PREDICTION:
+        if pi is None:
+            raise ValueError(f"{algorithm} evaluates a fixed policy: pass pi")
+        if algorithm == "monte_carlo":
+            return MonteCarlo(mdp, population, alpha, gamma, pi)
+        return TDLambda(mdp, population, alpha, gamma, lam, pi)
     if epsilon is None:
         raise ValueError(f"{algorithm} needs epsilon")
-    return CONTROL[algorithm](mdp, population, alpha, gamma, lam, epsilon)
+    if algorithm == "dyna_q":
+        if planning_steps is None:
+            raise ValueError("dyna_q needs planning_steps")
+        return DynaQ(mdp, population, alpha, gamma, epsilon, planning_steps, seed)
+    return TRACED[algorithm](mdp, population, alpha, gamma, lam, epsilon)

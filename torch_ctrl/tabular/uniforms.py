@@ -1,10 +1,14 @@
 """Per-learner random numbers: learner ``i`` of a population draws from its own
 ``torch.Generator`` seeded ``seed + i``, in blocks, so a population run reproduces each learner's
-population-1 run exactly (DESIGN section 2.1)."""
+population-1 run exactly (docs/architecture.md#population-contract)."""
 
 from __future__ import annotations
 
 import torch
+
+# Seed offset of a learner's own stream (Dyna-Q's planning, Q-KOHEN's initial map): learner ``i``
+# seeds it ``seed + i + LEARNER_STREAM``, apart from its episode stream ``seed + i``.
+LEARNER_STREAM = 2**32
 
 
 class PerLearnerUniforms:
