@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -45,11 +46,19 @@ def test_optuna_sweep_runs_three_trials_and_reports_the_best(tmp_path):
 
 
 def test_slurm_preset_sets_the_documented_keys():
+    """The preset's defaults are those docs/ecosystem.md's table gives, and a key set on the
+    command line reaches the launcher."""
+    rows = re.findall(r"^  \| `([\w`, ]+)` \| ([^|]+?) \|",
+                      (ROOT / "docs" / "ecosystem.md").read_text(), flags=re.M)
+    documented = {key.strip("` "): value.split(" (")[0]
+                  for keys, value in rows for key in keys.split(",")}
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu",
-                                           "hydra.launcher.gpus_per_node=1"],
-                      return_hydra_config=True)
-    launcher = cfg.hydra.launcher
-    assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
-    assert launcher.partition == "gpu" and launcher.gpus_per_node == 1
-    assert launcher.timeout_min == 60 and launcher.cpus_per_task == 4
+        preset = compose("config", overrides=["hydra/launcher=slurm"],
+                         return_hydra_config=True).hydra.launcher
+        cli = compose("config", overrides=["hydra/launcher=slurm", "hydra.launcher.mem_gb=32"],
+                      return_hydra_config=True).hydra.launcher
+    assert preset._target_.endswith("submitit_launcher.SlurmLauncher")
+    assert set(documented) == {"partition", "timeout_min", "cpus_per_task", "gpus_per_node",
+                               "mem_gb", "array_parallelism", "account", "qos"}
+    assert {key: str(preset[key]).replace("None", "null") for key in documented} == documented
+    assert cli.mem_gb == 32 and cli.timeout_min == preset.timeout_min
