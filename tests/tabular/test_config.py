@@ -14,7 +14,8 @@ from torch_ctrl import experiments
 from torch_ctrl.errors import ConfigError
 
 CONF = str(Path(__file__).resolve().parents[2] / "conf")
-PRESETS = ["random_walk_td0", "random_walk_q", "random_walk_watkins", "random_walk_control"]
+PRESETS = ["random_walk_td0", "random_walk_q", "random_walk_watkins", "random_walk_control",
+           "random_walk_mc", "random_walk_dyna_q", "random_walk_q_kohen"]
 TINY = ["population=3", "trials=20", "logger.progress_every=0"]
 
 
@@ -60,6 +61,51 @@ def test_bad_values_name_the_key(override, key):
     cfg = _compose("experiment=random_walk_watkins", override)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         experiments.validate(cfg)
+
+
+@pytest.mark.parametrize("preset, override, key", [
+    ("random_walk_mc", "learner.alpha=1/m", "learner.alpha"),
+    ("random_walk_mc", "learner.alpha=0", "learner.alpha"),
+    ("random_walk_mc", "+learner.lam=0.5", "learner.lam"),
+    ("random_walk_mc", "+learner.epsilon=0.1", "learner.epsilon"),
+    ("random_walk_dyna_q", "learner.planning_steps=-1", "learner.planning_steps"),
+    ("random_walk_dyna_q", "learner.planning_steps=1.5", "learner.planning_steps"),
+    ("random_walk_dyna_q", "~learner.planning_steps", "learner.planning_steps"),
+    ("random_walk_dyna_q", "+learner.lam=0.9", "learner.lam"),
+    ("random_walk_q_kohen", "learner.rows=0", "learner.rows"),
+    ("random_walk_q_kohen", "learner.width_start=0", "learner.width_start"),
+    ("random_walk_q_kohen", "learner.width_end=5", "learner.width_end"),
+    ("random_walk_q_kohen", "learner.som_alpha_start=1.5", "learner.som_alpha_start"),
+    ("random_walk_q_kohen", "learner.som_alpha_end=0", "learner.som_alpha_end"),
+    ("random_walk_q_kohen", "learner.som_steps=0", "learner.som_steps"),
+    ("random_walk_q_kohen", "learner.epsilon=2", "learner.epsilon"),
+    ("random_walk_q_kohen", "compare.watkins.lam=-1", "compare.watkins.lam"),
+])
+def test_chapter2_learners_bad_values_name_the_key(preset, override, key):
+    cfg = _compose(f"experiment={preset}", override)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        experiments.validate(cfg)
+
+
+def test_chapter2_presets_carry_their_parameters():
+    mc = _compose("experiment=random_walk_mc")
+    dyna = _compose("experiment=random_walk_dyna_q")
+    kohen = _compose("experiment=random_walk_q_kohen")
+    assert (mc.learner.algorithm, mc.learner.alpha, mc.learner.gamma) == ("monte_carlo", "1/n", 1.0)
+    assert set(mc.compare) == {"td0"}
+    assert (dyna.learner.alpha, dyna.learner.epsilon, dyna.learner.planning_steps) == (0.1, 0.1, 5)
+    assert (kohen.learner.rows, kohen.learner.cols) == (3, 7)
+    for cfg in (dyna, kohen):
+        assert set(cfg.compare) == {"q_learning", "watkins"}
+
+
+@pytest.mark.parametrize("preset", ["random_walk_mc", "random_walk_dyna_q", "random_walk_q_kohen"])
+def test_chapter2_tiny_runs(preset, tmp_path):
+    summary = train.train(_compose(f"experiment={preset}", *TINY, "logger=none"), tmp_path)
+    assert len(summary["value_mean"]) == 5
+    main = summary["learners"][summary["learner"]]
+    assert ("q_mean" in summary) == (preset != "random_walk_mc")
+    assert ("shared_pairs" in main) == (preset == "random_walk_q_kohen")
 
 
 def test_missing_epsilon_is_named():

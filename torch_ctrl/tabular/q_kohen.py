@@ -83,10 +83,11 @@ class QKohen(ControlLearner):
         self.steps = torch.zeros(population, dtype=torch.long, device=device)
         self.winners = torch.zeros(population, mdp.n_states, mdp.n_actions, dtype=torch.long,
                                    device=device)
-        self._quantize()
+        self.quantize()
 
-    def _quantize(self) -> None:
-        """Winners ``c(x, u)`` of every pair (eq. 4.2) and the table they give."""
+    def quantize(self) -> None:
+        """Winners ``c(x, u)`` of every pair (eq. 4.2) and the table they give (after a change
+        of ``weights`` or ``q``)."""
         d2 = ((self.inputs.unsqueeze(0).unsqueeze(-2)
                - self.weights.unsqueeze(1).unsqueeze(1)) ** 2).sum(-1)  # (P, S, A, M)
         self.winners = d2.argmin(-1)
@@ -108,7 +109,7 @@ class QKohen(ControlLearner):
         z = self.inputs[x, u]                                                   # (P, d)
         self.weights += (rate.unsqueeze(-1) * n).unsqueeze(-1) * (z.unsqueeze(1) - self.weights)
         self.steps += (active > 0).long()
-        self._quantize()
+        self.quantize()
 
     def shared_pairs(self) -> torch.Tensor:
         """Per learner, the non-terminal state-action pairs whose winner also wins another
