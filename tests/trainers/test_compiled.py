@@ -2,6 +2,7 @@
 the population contract and the divergence records, and ``auto`` says what it chose."""
 
 import getpass
+import json
 import os
 
 import pytest
@@ -154,34 +155,33 @@ def test_auto_raises_where_compiling_fails_after_part_of_the_step_ran(monkeypatc
 
 
 def test_compile_times_are_remembered_where_the_step_compiled(tmp_path, monkeypatch, capsys):
-    """A first call that found its graphs compiled (a second trainer of the same shapes) says
-    nothing about compile time; a process's first compile replaces the remembered time, a
-    later one only raises it; a file that is no JSON object is replaced, the write atomic."""
-    from torch._dynamo.utils import counters
+    """What ``auto`` weighs against the eager run: a compile measured by a run whose graphs
+    compiled is kept in the inductor cache directory under the trainer's signature (a file that
+    is no JSON object is replaced); a second trainer of the same shapes, whose graphs are
+    compiled already, keeps it; ``auto`` then decides with it."""
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(compiled, "_compiled_in_process", False)
-    plan = run("false", "population=1", "trials=1").compiled
-    plan.compile_s, plan._uncompiled, plan._graphs_compiled, plan.active = 0.0, 0, 0, True
+    real = torch.compile        # dynamo traces and counts graphs; the eager backend is quick
+    monkeypatch.setattr(torch, "compile", lambda fn, **kw: real(fn, backend="eager",
+                                                                dynamic=False))
     path = tmp_path / "torch_ctrl_compile_times.json"
-    key = compiled._signature(plan.trainer)
-    path.write_text(f'{{"{key}": 12.0}}')
-
-    def call(graphs):
-        def fn():
-            counters["stats"]["unique_graphs"] += graphs
-        plan._first_call(fn, None)()
-    call(0)                                            # a cache hit: nothing remembered
-    assert plan._recall() == 12.0
+    path.write_text("{broken")
+    short = ("population=1", "trials=1", "dtype=float32", "trainer.precompile=false",
+             "env.over_rotation=100.0")     # a whole trial: enough steps for auto to decide
+    torch.compiler.reset()                          # the graphs compile in this test
+    run("true", *short)
+    assert "compiled the step in" in capsys.readouterr().out
+    known = json.loads(path.read_text())
+    assert len(known) == 1 and list(known.values())[0] > 0
+    run("true", *short)
     assert "compiled already in this process" in capsys.readouterr().out
-    for seconds, kept in ((5.0, 5.0), (3.0, 5.0), (8.0, 8.0)):
-        plan._remember(seconds)
-        assert plan._recall() == kept
-    for bad in ("[]", '"x"', "{broken"):
-        path.write_text(bad)
-        assert plan._recall() is None
-        plan._remember(4.0)
-        assert plan._recall() == 4.0
-    assert list(tmp_path.iterdir()) == [path]
+    assert json.loads(path.read_text()) == known
+    key = next(iter(known))
+    path.write_text(json.dumps({key: 1e6}))
+    trainer = run("auto", *short)
+    assert "compile 1000000 s (measured before)" in trainer.compiled.reason
+    assert not trainer.compiled.active
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
+    torch.compiler.reset()
 
 
 def test_the_compile_times_file_is_in_inductors_default_cache_dir(monkeypatch):

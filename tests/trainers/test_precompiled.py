@@ -103,7 +103,7 @@ def test_a_fresh_process_loads_the_saved_step_and_gets_the_traced_and_eager_resu
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "source", "signature"])
 def test_a_damaged_stale_or_foreign_file_is_refused_before_it_is_unpickled(
-        saved, tmp_path, damage):
+        saved, tmp_path, monkeypatch, damage):
     path = tmp_path / "step"
     data = the_file(saved[0]).read_bytes()
     head, _, payload = data.partition(b"\n")
@@ -123,9 +123,12 @@ def test_a_damaged_stale_or_foreign_file_is_refused_before_it_is_unpickled(
     why = {"garbage": "its header is not JSON", "truncated": "its payload is corrupt",
            "source": "the source of torch_ctrl.trainers.ct_trainer changed",
            "signature": "saved for another signature"}[damage]
+    unpickled = []
+    monkeypatch.setattr(torch.compiler, "load_compiled_function",
+                        lambda *a, **k: unpickled.append(a))
     with pytest.raises(precompiled.Unusable, match=why):
         precompiled.load(path, key, ())
-    assert not whole_step_in(path, key) or damage == "source"
+    assert unpickled == []                         # refused from its header, never unpickled
 
 
 def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path, monkeypatch, capsys):
