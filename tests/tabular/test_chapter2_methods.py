@@ -103,7 +103,8 @@ def test_dyna_q_model_is_the_maximum_likelihood_one():
     dyna.counts[:, C, RIGHT, D], dyna.counts[:, C, RIGHT, B] = 2.0, 1.0
     dyna.reward_sums[:, C, RIGHT, B] = 3.0
     dyna._plan(torch.rand(n, 3, generator=torch.Generator().manual_seed(0),
-                          dtype=torch.float64), torch.ones(n, dtype=torch.float64))
+                          dtype=torch.float64), torch.ones(n, dtype=torch.float64),
+               dyna.counts.sum(-1) > 0)
     # alpha 1, gamma 0: Q(C, right) becomes the simulated reward, 0 or 3
     got = dyna.table[:, C, RIGHT]
     assert set(got.tolist()) == {0.0, 3.0}

@@ -226,13 +226,14 @@ class DynaQ(WatkinsQ):
         self.counts[self.rows, x, u, x_next] += active  # model learning
         self.reward_sums[self.rows, x, u, x_next] += active * r
         rand = self.planning.next()
-        for j in range(self.planning_steps):
-            self._plan(rand[:, 3 * j:3 * j + 3], active)
-
-    def _plan(self, rand: torch.Tensor, active: torch.Tensor) -> None:
-        """One simulated step and its Q-learning backup for every active learner (an active
-        learner has seen at least the real step just taken)."""
         seen_pairs = self.counts.sum(-1) > 0                         # (P, S, A)
+        for j in range(self.planning_steps):
+            self._plan(rand[:, 3 * j:3 * j + 3], active, seen_pairs)
+
+    def _plan(self, rand: torch.Tensor, active: torch.Tensor, seen_pairs: torch.Tensor) -> None:
+        """One simulated step and its Q-learning backup for every active learner (an active
+        learner has seen at least the real step just taken); ``seen_pairs``: the ``(x, u)``
+        the model has seen, ``(P, S, A)``."""
         xs = pick(seen_pairs.any(-1), rand[:, 0])
         us = pick(seen_pairs[self.rows, xs], rand[:, 1])
         n = self.counts[self.rows, xs, us]                           # (P, S)
