@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_dir
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from torch_ctrl.experiments.pendulum import (build_run, first_success,  # noqa: E402
+from torch_ctrl.experiments.ct import (build_run, first_success,  # noqa: E402
                                              median_first_success)
 
 

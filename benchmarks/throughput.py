@@ -50,7 +50,7 @@ from hydra import compose, initialize_config_dir
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from torch_ctrl.experiments.pendulum import build_run  # noqa: E402
+from torch_ctrl.experiments.ct import build_run  # noqa: E402
 
 NRBF_SIZES = (1, 64, 1024, 4096, 16384)
 OTHERS = {"MLP value (64-64)": ["approximator=mlp"],
@@ -113,7 +113,7 @@ def rates(steps: int, sizes: list[int] | None = None) -> float:
 CHILD_RATE = """
 import sys, time, torch
 from hydra import compose, initialize_config_dir
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 torch.set_num_threads({threads})
 with initialize_config_dir(config_dir={conf!r}, version_base="1.3"):
     cfg = compose("config", overrides={overrides!r})

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from _common import compose_cfg, setup  # noqa: E402
-from torch_ctrl.experiments.pendulum import build_run, first_success  # noqa: E402
+from torch_ctrl.experiments.ct import build_run, first_success  # noqa: E402
 
 THESIS = {"eta_v": 50.0, "kappa": 0.1, "c": 0.1, "sigma_0": 0.5, "tau_n": 0.5}
 RANGES = {"eta_v": (10.0, 250.0), "kappa": (0.02, 0.5), "c": (0.02, 0.5),

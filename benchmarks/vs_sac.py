@@ -47,7 +47,7 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from _common import ROOT, compose_cfg, setup  # noqa: E402
 from torch_ctrl.envs.docking import DockingLateralEnv, loop_pd  # noqa: E402
 from torch_ctrl.envs.pendulum import PendulumSwingUpEnv  # noqa: E402
-from torch_ctrl.experiments.pendulum import build_run, run_test_trial  # noqa: E402
+from torch_ctrl.experiments.ct import build_run, run_test_trial  # noqa: E402
 
 
 # ------------------------------------------------------------------------------- pendulum
@@ -61,7 +61,7 @@ def ctrl_pendulum(seed: int, max_trials: int) -> dict:
     def after_trial(trainer, ended: torch.Tensor) -> None:
         nonlocal test_s
         t = time.perf_counter()
-        test = run_test_trial(cfg, trainer)
+        test = run_test_trial(trainer)
         test_s += time.perf_counter() - t
         if bool(test.history["success"][0, 0] == 1):
             result.update(steps=trainer.learner_steps, trials=int(trainer.completed[0]),

@@ -13,7 +13,7 @@ defaults:
   - experiment: pendulum_thesis
   - override hydra/help: torch_ctrl   # python train.py --help (conf/hydra/help/torch_ctrl.yaml)
 
-task: pendulum        # which module of torch_ctrl/experiments runs
+task: ct              # which module of torch_ctrl/experiments runs (ct: the learner on env)
 seed: 0               # learner i of the population uses seed + i
 population: 1         # independent learners run as one tensor batch
 trials: 20            # trials per learner

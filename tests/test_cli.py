@@ -27,7 +27,7 @@ GROUPS = sorted(p.name for p in Path(CONF).iterdir() if p.is_dir() and p.name !=
 TINY_PENDULUM = ["population=2", "trials=2", "env.trial_time=1.0", "logger=none"]
 TINY_WALK = ["experiment=random_walk_td0", "population=3", "trials=10", "logger=none"]
 # a group each task does not use
-UNUSED = {"pendulum": "+som=batch", "random_walk": "approximator=nrbf",
+UNUSED = {"ct": "+som=batch", "random_walk": "approximator=nrbf",
           "som_figures": "monitor=som", "docking": "monitor=som"}
 
 
@@ -82,7 +82,7 @@ def test_docking_with_an_approximator_exits_2(monkeypatch, capsys, tmp_path):
 
 def test_appended_key_nothing_reads_exits_2(monkeypatch, capsys, tmp_path):
     code, _, err = cli(monkeypatch, capsys, tmp_path, *TINY_PENDULUM, "+learner.eta=5")
-    assert code == 2 and "learner.eta=5: task pendulum does not read this key" in err
+    assert code == 2 and "learner.eta=5: task ct does not read this key" in err
     assert "eta_v" in err                        # the keys it does read, for the typo
 
 

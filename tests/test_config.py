@@ -10,7 +10,7 @@ from torch_ctrl.errors import ConfigError
 def test_default_config_is_the_thesis_pendulum():
     cfg = make_cfg()
     experiments.validate(cfg)
-    assert cfg.task == "pendulum"
+    assert cfg.task == "ct" and cfg.env._target_.endswith("pendulum.Pendulum")
     assert cfg.approximator.counts == [15, 15]
     assert (cfg.learner.tau_v, cfg.learner.kappa, cfg.policy.c, cfg.learner.eta_v) == \
         (1.0, 0.1, 0.1, 50.0)

@@ -14,7 +14,7 @@ import torch
 
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import evaluate
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.export import export_pendulum
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -102,7 +102,7 @@ def constant_gain(model, states: torch.Tensor, action_dim: int) -> torch.Tensor:
 def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
     """The greedy controller of learner ``learner`` of a pendulum checkpoint, scripted."""
     from torch_ctrl.experiments import evaluate
-    from torch_ctrl.experiments.pendulum import build_run
+    from torch_ctrl.experiments.ct import build_run
 
     cfg = evaluate.run_config(Path(checkpoint))
     if cfg.model.kind != "known":

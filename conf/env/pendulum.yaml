@@ -1,5 +1,5 @@
 # Pendulum swing-up, thesis section 5.1. Every key is documented in docs/config.md.
-name: pendulum
+_target_: torch_ctrl.systems.pendulum.Pendulum
 mass: 1.0             # m, kg
 length: 1.0           # l, m
 gravity: 9.8          # g, m/s^2

@@ -9,6 +9,6 @@ defaults:
   - override /learner: ct_td
   - override /init: zero
 
-task: pendulum
+task: ct
 population: 4
 trials: 20

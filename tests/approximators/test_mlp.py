@@ -104,10 +104,10 @@ def test_mlp_presets_compose_to_the_documented_recipe(cfg_factory):
 def test_mlp_model_preset_learns_the_pendulum_gain_from_transitions(cfg_factory):
     """conf/model/mlp.yaml fitted on random transitions (eq. 3.35): gain -> (0, 1/(m l^2))."""
     from torch_ctrl.experiments import _ct_build as build
-    from torch_ctrl.experiments.pendulum import system_from
+    from torch_ctrl.experiments._plant import build_plant
 
     cfg = cfg_factory("approximator=mlp", "model=mlp", "population=2")
-    system, spec = system_from(cfg)
+    system = build_plant(cfg)
     model = build.build_model(cfg, system, 2, build.generators(0, 2), torch.float64,
                               torch.device("cpu"))
     gen = torch.Generator().manual_seed(0)
@@ -117,7 +117,7 @@ def test_mlp_model_preset_learns_the_pendulum_gain_from_transitions(cfg_factory)
     for _ in range(3000):
         x = low + (high - low) * torch.rand(2, 2, generator=gen, dtype=torch.float64)
         u = system.u_max * (2 * torch.rand(2, 1, generator=gen, dtype=torch.float64) - 1)
-        model.update(x, u, system.step(x, u, spec.dt), spec.dt, mask)
+        model.update(x, u, system.integrate(x, u), system.dt, mask)
     x = low + (high - low) * torch.rand(2, 50, 2, generator=gen, dtype=torch.float64)
     gain = model.gain(x)[..., 0]                          # (P, 50, 2)
     assert gain[..., 0].abs().max() < 0.1

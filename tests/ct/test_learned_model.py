@@ -1,6 +1,7 @@
 """Learned dynamics models (eq. 3.35-3.36): fitting, gain by autograd, agreement with f."""
 
 import math
+from dataclasses import replace
 
 import pytest
 import torch
@@ -9,7 +10,7 @@ from tests.conftest import make_cfg
 from train import train
 
 from torch_ctrl.experiments import _ct_build as build
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.systems.pendulum import Pendulum
 
 PEND = Pendulum()
@@ -25,7 +26,7 @@ def fit_on_samples(kind_overrides, n=3000, seed=0, dt=0.02):
         x = (torch.rand(1, 2, generator=g, dtype=torch.float64) * 2 - 1) * \
             torch.tensor([math.pi, 3.0], dtype=torch.float64)
         u = (torch.rand(1, 1, generator=g, dtype=torch.float64) * 2 - 1) * 5.0
-        model.update(x, u, PEND.step(x, u, dt), dt, torch.tensor([True]))
+        model.update(x, u, replace(PEND, dt=dt).integrate(x, u), dt, torch.tensor([True]))
     return model
 
 
@@ -75,7 +76,7 @@ def test_nlms_removes_the_chosen_fraction_of_the_error():
                               torch.device("cpu"))
     x = torch.tensor([[0.4, -1.0]], dtype=torch.float64)
     u = torch.tensor([[2.0]], dtype=torch.float64)
-    x_next = PEND.step(x, u, 0.02)
+    x_next = PEND.integrate(x, u)              # dt = 0.02
     target = (x_next - x) / 0.02
     before = target - model.predict(x, u)
     model.update(x, u, x_next, 0.02, torch.tensor([True]))

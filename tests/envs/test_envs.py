@@ -17,7 +17,7 @@ import torch_ctrl.envs as envs
 from torch_ctrl.envs.docking import DockingLateralEnv, DockingLateralVectorEnv, loop_pd
 from torch_ctrl.envs.pendulum import PendulumSwingUpEnv, PendulumSwingUpVectorEnv
 from torch_ctrl.errors import ConfigError
-from torch_ctrl.systems.pendulum import TrialSpec
+from torch_ctrl.systems.pendulum import Pendulum
 
 VARIANTS = [(i, {}) for i in envs.ENV_IDS] + [(envs.ENV_IDS[1], {"axes": "z"}),
                                              (envs.ENV_IDS[0], {"start": "random"})]
@@ -77,9 +77,9 @@ def _compare_with_sync(vec, singles, steps: int, seed: int = 5) -> dict[str, int
 
 
 def test_pendulum_vector_env_equals_sync_vector_env_of_single_envs():
-    spec = TrialSpec(trial_time=0.6, over_rotation=1.0, penalty_time=0.1)  # both end kinds soon
-    vec = PendulumSwingUpVectorEnv(3, start="random", spec=spec)
-    singles = [lambda: PendulumSwingUpEnv(start="random", spec=spec) for _ in range(3)]
+    spec = Pendulum(trial_time=0.6, over_rotation=1.0, penalty_time=0.1)  # both end kinds soon
+    vec = PendulumSwingUpVectorEnv(3, start="random", system=spec)
+    singles = [lambda: PendulumSwingUpEnv(start="random", system=spec) for _ in range(3)]
     ends = _compare_with_sync(vec, singles, steps=200)
     assert ends["terminated"] > 0 and ends["truncated"] > 0
 

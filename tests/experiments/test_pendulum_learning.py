@@ -3,7 +3,7 @@
 import pytest
 
 from tests.conftest import make_cfg
-from torch_ctrl.experiments.pendulum import build_run, first_success, run_test_trial
+from torch_ctrl.experiments.ct import build_run, first_success, run_test_trial
 
 
 def learn(*overrides):
@@ -18,7 +18,7 @@ def test_thesis_nrbf_known_model_learns_the_swing_up():
     cfg, trainer, first = learn("population=4", "trials=10", "seed=0")
     assert sum(f is not None for f in first) >= 3, first
     # the greedy policy alone (learning and exploration off) now balances the pendulum
-    test = run_test_trial(cfg, trainer)
+    test = run_test_trial(trainer)
     assert (test.history["t_up"][:, 0] > 10).sum() >= 3
 
 

@@ -12,7 +12,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from tests.conftest import make_cfg
 from train import train
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.errors import CheckpointError, CheckpointMismatchError, ConfigError
 from torch_ctrl.io import load_checkpoint
 

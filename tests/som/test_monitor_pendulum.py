@@ -4,7 +4,7 @@ from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.viz.som import projection_figure
 from torch_ctrl.som.monitor import SOMMonitor, approximator_value

@@ -10,7 +10,7 @@ from tests.conftest import make_cfg
 from torch_ctrl.approximators.scattered_nrbf import ScatteredNRBF
 from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.errors import ConfigError
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.experiments._som_build import placement_callbacks
 from torch_ctrl.som.placement import SOMPlacement, embed, unembed, validate
 from torch_ctrl.som.settings import SOMSettings

@@ -11,7 +11,7 @@ import torch
 from tests.conftest import auto_compiles_with, make_cfg
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import validate
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.approximators.nrbf import NRBF
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.value import ValueLearner

@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from tests.conftest import make_cfg
-from torch_ctrl.experiments.pendulum import build_run
-from torch_ctrl.systems.pendulum import PendulumTrials
+from torch_ctrl.experiments.ct import build_run
+from torch_ctrl.systems.plant import ODETrials
 from torch_ctrl.trainers.ct_trainer import CTTrainer, _json_number
 
 SHORT = ["population=3", "seed=2", "trials=3", "dtype=float64", "env.trial_time=1.5",
@@ -104,8 +104,8 @@ class ReferenceTrainer(CTTrainer):
         return update & ~bad
 
 
-class IndexResetTrials(PendulumTrials):
-    """``PendulumTrials.reset`` as it was before the resets by ``torch.where``: index
+class IndexResetTrials(ODETrials):
+    """``ODETrials.reset`` as it was before the resets by ``torch.where``: index
     assignment after a host look (on copies, as the step's record then kept ``t_up`` and
     ``ret`` by clones)."""
 
@@ -115,11 +115,11 @@ class IndexResetTrials(PendulumTrials):
             return
         self.x, self.steps, self.penalty_left = self.x.clone(), self.steps.clone(), \
             self.penalty_left.clone()
-        self.t_up, self.ret = self.t_up.clone(), self.ret.clone()
+        self.t_goal, self.ret = self.t_goal.clone(), self.ret.clone()
         self.x[idx] = self.start_states(idx)
         self.steps[idx] = 0
         self.penalty_left[idx] = 0
-        self.t_up[idx] = 0
+        self.t_goal[idx] = 0
         self.ret[idx] = 0
 
 

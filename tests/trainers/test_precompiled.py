@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from tests.conftest import make_cfg
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.trainers import compiled, precompiled
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -24,7 +24,7 @@ RUN = ["population=3", "seed=1", "dtype=float64", "trials=3", "env.start=fixed",
 CHILD = """
 import sys, torch
 from tests.conftest import make_cfg
-from torch_ctrl.experiments.pendulum import build_run
+from torch_ctrl.experiments.ct import build_run
 trainer, _ = build_run(make_cfg(*sys.argv[2:]))
 trainer.run()
 torch.save({"params": [p.detach() for p in trainer._params],

@@ -1,4 +1,4 @@
-"""Gymnasium environments of the thesis pendulum swing-up (chapter 5), on ``PendulumTrials``.
+"""Gymnasium environments of the thesis pendulum swing-up (chapter 5), on ``ODETrials``.
 
 The physics, the reward and the trial rules are the library's own (``systems.pendulum``: eq. 5.2
 integrated by Runge-Kutta 4, ``r = cos(theta)`` (eq. 5.6), 20 s trials from ``(pi, 0)``, and the
@@ -16,7 +16,7 @@ these classes only translate them to Gymnasium's API:
   trial end ``duration`` (s) and ``return`` (``integral r dt``).
 
 ``PendulumSwingUpVectorEnv`` steps a population of ``num_envs`` trials as one tensor batch
-(DESIGN 2.1) with ``AutoresetMode.SAME_STEP``: a sub-environment whose trial ends starts its next
+(docs/architecture.md: the population contract) with ``AutoresetMode.SAME_STEP``: a sub-environment whose trial ends starts its next
 trial in the same ``step``; the returned observation is the new start, the last observation of the
 finished trial is in ``info["final_obs"]`` and its info in ``info["final_info"]`` (masks
 ``info["_final_obs"]``, ``info["_final_info"]``), as in ``SyncVectorEnv``. Sub-environment ``i``
@@ -25,7 +25,7 @@ of ``reset(seed=s)`` equals the single environment reset with seed ``s + i``.
 
 from __future__ import annotations
 
-import math
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -35,13 +35,14 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
+from torch_ctrl.systems.pendulum import Pendulum
+from torch_ctrl.systems.plant import ODETrials
 
 OMEGA_BOX = 50.0   # rad/s: observation bound of omega (assumption, far above any trial)
 
 
-class _Trials(PendulumTrials):
-    """``PendulumTrials`` that keeps each learner's last state of a finished trial: ``step``
+class _Trials(ODETrials):
+    """``ODETrials`` that keeps each learner's last state of a finished trial: ``step``
     auto-resets, and Gymnasium needs the final observation."""
 
     def reset(self, mask: torch.Tensor) -> None:
@@ -63,17 +64,17 @@ def observation_space() -> spaces.Box:
 
 class _Population:
     """The shared core of both environments: a ``_Trials`` batch, its generators, and the
-    translation of one ``PendulumTrials.step`` into Gymnasium's outputs."""
+    translation of one ``ODETrials.step`` into Gymnasium's outputs."""
 
-    def __init__(self, system: Pendulum, spec: TrialSpec, population: int) -> None:
-        self.system, self.spec, self.P = system, spec, population
+    def __init__(self, system: Pendulum, population: int) -> None:
+        self.system, self.P = system, population
         self.trials: _Trials | None = None
 
     def start(self, seed: int) -> None:
         """Fresh trials; learner ``i`` draws its random starts from a generator seeded
         ``seed + i``."""
         gens = [torch.Generator().manual_seed(seed + i) for i in range(self.P)]
-        self.trials = _Trials(self.system, self.spec, self.P, gens, torch.float64)
+        self.trials = _Trials(self.system, self.P, gens, torch.float64)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, ...]:
         """Apply ``action`` (P, 1) in ``[-1, 1]``; returns reward, terminated, truncated, the
@@ -86,7 +87,7 @@ class _Population:
         reward, done, record = step.reward, step.ended, dict(step.metrics)
         record["success"] = record["success"].bool()
         final_x = tr.final_x if bool(done.any()) else tr.x
-        over = final_x[:, 0].abs() > self.spec.over_rotation
+        over = final_x[:, 0].abs() > self.system.over_rotation
         terminated = done & (penalty_before | over)
         truncated = done & ~terminated
         return (reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy(),
@@ -94,15 +95,14 @@ class _Population:
 
     def running(self) -> dict[str, np.ndarray]:
         """``t_up`` and ``success`` of the trials in progress."""
-        t_up = self.trials.t_up.numpy().copy()
-        return {"t_up": t_up, "success": t_up > self.spec.success_time}
+        t_up = self.trials.t_goal.numpy().copy()
+        return {"t_up": t_up, "success": t_up > self.system.success_time}
 
 
-def _spec(start: str, spec: TrialSpec | None) -> TrialSpec:
-    spec = spec or TrialSpec()
+def _system(start: str, system: Pendulum | None) -> Pendulum:
     if start not in ("fixed", "random"):
         raise ValueError(f"start={start!r}: must be 'fixed' or 'random'")
-    return TrialSpec(**{**spec.__dict__, "start": start})
+    return replace(system or Pendulum(), start=start)
 
 
 class PendulumSwingUpEnv(gym.Env):
@@ -110,20 +110,18 @@ class PendulumSwingUpEnv(gym.Env):
 
     Args:
         start: ``"fixed"`` (thesis: from ``(pi, 0)``) or ``"random"`` (``theta ~ U[-pi, pi)``).
-        system: physical parameters (default: thesis section 5.1).
-        spec: trial rules (default: thesis section 5.1; ``spec.start`` is replaced by ``start``).
+        system: physical parameters and trial rules (default: thesis section 5.1;
+            ``system.start`` is replaced by ``start``).
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, start: str = "fixed", system: Pendulum | None = None,
-                 spec: TrialSpec | None = None) -> None:
-        self.system = system or Pendulum()
-        self.spec = _spec(start, spec)
-        self.dt = self.spec.dt
+    def __init__(self, start: str = "fixed", system: Pendulum | None = None) -> None:
+        self.system = _system(start, system)
+        self.dt = self.system.dt
         self.observation_space = observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self._pop = _Population(self.system, self.spec, 1)
+        self._pop = _Population(self.system, 1)
         self._fresh = False      # the last step ended a trial: the next one is already set up
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -168,19 +166,18 @@ class PendulumSwingUpVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int, start: str = "fixed", system: Pendulum | None = None,
-                 spec: TrialSpec | None = None) -> None:
+    def __init__(self, num_envs: int, start: str = "fixed", system: Pendulum | None = None
+                 ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be a positive integer")
         self.num_envs = num_envs
-        self.system = system or Pendulum()
-        self.spec = _spec(start, spec)
-        self.dt = self.spec.dt
+        self.system = _system(start, system)
+        self.dt = self.system.dt
         self.single_observation_space = observation_space()
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._pop = _Population(self.system, self.spec, num_envs)
+        self._pop = _Population(self.system, num_envs)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict]:

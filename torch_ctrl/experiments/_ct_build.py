@@ -1,7 +1,7 @@
 """Build the continuous-time learner's parts from a config (shared by the CT experiments).
 
-Sizes the system decides (input and output dimensions, state ranges, periodic dimensions) are
-filled in here from the system, not typed twice in the config (DESIGN 4).
+Sizes the plant decides (input and output dimensions, state ranges, periodic dimensions) are
+filled in here from the plant (``torch_ctrl.systems.plant``), not typed twice in the config.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.som import placement
+from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 APPROXIMATORS = ("torch_ctrl.approximators.NRBF", "torch_ctrl.approximators.MLP",
                  "torch_ctrl.approximators.scattered_nrbf.ScatteredNRBF")
@@ -166,6 +167,17 @@ def build_model(cfg: DictConfig, system, population: int, gens: Sequence[torch.G
 def build_policy(cfg: DictConfig, system, model) -> ValueGradientPolicy:
     return ValueGradientPolicy(model, u_max=system.u_max, c=cfg.policy.c,
                                squash=cfg.policy.squash)
+
+
+def build_trainer(cfg: DictConfig, env, learner: ValueLearner | None, policy,
+                  noise: FilteredNoise | None, **run) -> CTTrainer:
+    """The trainer of any continuous-time run (the ``ct`` task, the docking): ``run`` gives its
+    bound (``trials`` or ``max_steps``) and hooks; divergence handling and compiling come from
+    ``learner.on_divergence`` (``freeze`` for a run without a learner) and ``trainer.*``."""
+    learner_cfg = cfg.get("learner")
+    on_divergence = learner_cfg.on_divergence if learner_cfg is not None else "freeze"
+    return CTTrainer(env, learner, policy, noise, on_divergence=on_divergence,
+                     compile=cfg.trainer.compile, precompile=cfg.trainer.precompile, **run)
 
 
 def build_noise(cfg: DictConfig, population: int, action_dim: int, dt: float,

@@ -251,7 +251,7 @@ def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials
                                         system.periodic, 1, gens, dtype, device)
     fit_error = apply_init(cfg, p, system, value, gens)
     learner = ct_build.build_value_learner(cfg, value, p.controller_dt)
-    policy = ValueGradientPolicy(model, u_max=1.0, c=cfg.policy.c, squash=cfg.policy.squash)
+    policy = ct_build.build_policy(cfg, system, model)     # u_max = 1: normalised thrust
     noise = _build_noise(cfg, p, n, system.action_dim, gens, dtype, device)
     design = p.loops["lateral"]
     fallback = lateral_pd(p, design.bandwidth, design.damping, 2 * cfg.population, dtype, device)

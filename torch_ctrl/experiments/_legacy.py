@@ -1,6 +1,9 @@
 """Configs written by older versions: how checkpoints and saved run configs from before a key
 existed are still read (the experiment layer).
 
+Pendulum runs from before the plant protocol (``task: pendulum``, ``env.name: pendulum``) read
+as the ``ct`` task on the ``Pendulum`` plant they ran (``RENAMED_TASKS``).
+
 ``START_ONLY``: keys added after checkpoints were written that shape only the start a resume
 replaces with the checkpoint's state, so a resume does not compare them (the older start keys,
 ``init.grid_points`` and the like, stay compared as they always were). ``LEGACY``: keys newer
@@ -20,6 +23,7 @@ ONLY_WHEN = {"init.iterations": ("init.kind", "pd"),   # keys of a config that h
              "init.model_gain": ("init.kind", "pd")}   # where another key has this value
 _LEGACY_FLAT = {k: "null" if v is None else v for k, v in LEGACY.items()}   # as ``flatten``
 _MISSING = object()
+RENAMED_TASKS = {"pendulum": ("ct", "torch_ctrl.systems.pendulum.Pendulum")}  # old: (task, plant)
 
 
 def checkpoint_config(cfg: DictConfig, resumable: tuple[str, ...]) -> dict:
@@ -31,6 +35,10 @@ def checkpoint_config(cfg: DictConfig, resumable: tuple[str, ...]) -> dict:
 def comparable(config: dict) -> dict:
     """A flat checkpoint config as resumes compare it, whichever version wrote it: without the
     ``START_ONLY`` keys and without a ``LEGACY`` key at its legacy value."""
+    renamed = RENAMED_TASKS.get(config.get("task"))
+    if renamed is not None:
+        config = {**{k: v for k, v in config.items() if k != "env.name"}, "task": renamed[0],
+                  "env._target_": renamed[1]}
     return {k: v for k, v in config.items()
             if k not in START_ONLY and not (k in LEGACY and v == _LEGACY_FLAT[k])}
 
@@ -38,6 +46,12 @@ def comparable(config: dict) -> dict:
 def with_legacy_defaults(cfg: DictConfig) -> DictConfig:
     """A run's saved config with the ``LEGACY`` keys it predates set to the value it ran with."""
     cfg = cfg.copy()
+    renamed = RENAMED_TASKS.get(OmegaConf.select(cfg, "task"))
+    if renamed is not None:
+        cfg.task = renamed[0]
+        env = OmegaConf.to_container(cfg.env)
+        env.pop("name", None)
+        cfg.env = {"_target_": renamed[1], **env}
     for key, value in LEGACY.items():
         parent = key.rsplit(".", 1)[0]
         absent = OmegaConf.select(cfg, key, default=_MISSING) is _MISSING

@@ -195,12 +195,10 @@ def build_run(cfg: DictConfig, logger: RunLogger | None = None, run_dir: Path | 
                                     info.get("generators", []))
         if cfg.logger.checkpoint_every:
             intervals.append((steps_per_window * int(cfg.logger.checkpoint_every), checkpointer))
-    on_div = cfg.learner.on_divergence if cfg.get("learner") is not None else "freeze"
-    trainer = CTTrainer(env, learner, policy, noise, trials=None,
-                        max_steps=round(p.duration / p.controller_dt),
-                        step_callbacks=[recorder], interval_callbacks=intervals,
-                        on_divergence=on_div, fallback=info.get("fallback"),
-                        compile=cfg.trainer.compile, precompile=cfg.trainer.precompile)
+    trainer = _ct_build.build_trainer(cfg, env, learner, policy, noise, trials=None,
+                                      max_steps=round(p.duration / p.controller_dt),
+                                      step_callbacks=[recorder], interval_callbacks=intervals,
+                                      fallback=info.get("fallback"))
     if logger is not None:
         trainer.learner_callbacks.append(TrialLogger(logger))
     return trainer, recorder, checkpointer, info

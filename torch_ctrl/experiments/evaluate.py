@@ -22,12 +22,14 @@ the last 400 s per seed, and ``replay.gif`` animates the port-to-port errors and
 last 400 s of the simulation of learner ``evaluate.learner`` (``evaluate.learner // 2`` per axis,
 ``evaluate.learner`` itself with ``controller=mimo``).
 
-One function per task of the checkpoint (``EVALUATORS``): the pendulum and the docking.
+One function per task of the checkpoint (``EVALUATORS``): ``ct`` (any plant; the GIF replay is the
+pendulum's) and the docking.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib
@@ -43,20 +45,21 @@ from torch_ctrl import experiments  # noqa: E402
 from torch_ctrl.config import require, require_bool, require_positive_int, select  # noqa: E402
 from torch_ctrl.errors import CheckpointError, ConfigError  # noqa: E402
 from torch_ctrl.experiments._legacy import with_legacy_defaults  # noqa: E402
-from torch_ctrl.experiments.pendulum import build_run, system_from  # noqa: E402
+from torch_ctrl.experiments.ct import build_run  # noqa: E402
 from torch_ctrl.io import load_checkpoint, write_json  # noqa: E402
 from torch_ctrl.logging import RunLogger  # noqa: E402
-from torch_ctrl.systems.pendulum import PendulumTrials, TrialSpec  # noqa: E402
+from torch_ctrl.systems.pendulum import Pendulum  # noqa: E402
+from torch_ctrl.systems.plant import ODETrials  # noqa: E402
 from torch_ctrl.trainers.ct_trainer import CTTrainer  # noqa: E402
-from torch_ctrl.viz import pendulum as viz  # noqa: E402
+from torch_ctrl.viz import plant as viz  # noqa: E402
 
-TASKS = ("pendulum", "docking")
+TASKS = ("ct", "docking")
 USES = ("evaluate",)
 
 
 # ---------------------------------------------------------------------------------- config
 def _is_state_list(v) -> bool:
-    return (len(v) >= 1 and all(len(s) == 2 for s in v)
+    return (len(v) >= 1 and all(len(s) >= 1 for s in v)
             and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
                     for s in v for c in s))
 
@@ -73,10 +76,10 @@ def validate(cfg: DictConfig) -> None:
     start = select(cfg, "evaluate.start")
     if isinstance(start, str):
         require(cfg, "evaluate.start", lambda v: v in ("fixed", "random"),
-                "'fixed', 'random' or a list of [theta, omega] start states")
+                "'fixed', 'random' or a list of start states (the pendulum's [theta, omega])")
     else:
         require(cfg, "evaluate.start", _is_state_list,
-                "'fixed', 'random' or a list of [theta, omega] start states")
+                "'fixed', 'random' or a list of start states (the pendulum's [theta, omega])")
     require(cfg, "evaluate.seeds", lambda v: len(v) >= 1 and all(
         isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v),
         "a list of integers >= 0")
@@ -106,43 +109,45 @@ def run_config(checkpoint: Path) -> DictConfig:
     return cfg
 
 
-# ---------------------------------------------------------------------------------- pendulum
-class _StartTrials(PendulumTrials):
-    """Pendulum trials whose start state is given (the same for every learner)."""
+# ---------------------------------------------------------------------------------- ct
+class _StartTrials(ODETrials):
+    """Trials whose start state is given (the same for every learner)."""
 
     def __init__(self, start: torch.Tensor, *args, **kwargs) -> None:
         self.start = start
         super().__init__(*args, **kwargs)
 
     def start_states(self, idx: torch.Tensor) -> torch.Tensor:
-        return self.start.to(self.x).expand(len(idx), 2).clone()
+        return self.start.to(self.x).expand(len(idx), -1).clone()
 
 
-def pendulum_test_trials(run_cfg: DictConfig, trainer: CTTrainer, cfg: DictConfig
-                         ) -> list[dict]:
+def ct_test_trials(plant, trainer: CTTrainer, cfg: DictConfig) -> list[dict]:
     """Greedy test trials of every learner of ``trainer``: one per start state (``fixed``: from
-    ``(pi, 0)``, the run's test trial; a list of states), or ``evaluate.trials`` random starts per
-    seed (``random``: learner ``i`` of seed ``s`` draws from a generator seeded ``s + i``)."""
-    system, spec = system_from(run_cfg)
-    P, dtype, device = trainer.P, trainer.env.dtype, trainer.env.x.device
+    the plant's nominal start, the run's test trial; a list of states), or ``evaluate.trials``
+    random starts per seed (``random``: learner ``i`` of seed ``s`` draws from a generator
+    seeded ``s + i``)."""
+    P, dtype, device = trainer.P, trainer.env.x.dtype, trainer.env.x.device
     ev = cfg.evaluate
-    plans: list[tuple[dict, PendulumTrials]] = []
-    if ev.start == "fixed" or not isinstance(ev.start, str):
-        fixed = TrialSpec(**{**spec.__dict__, "start": "fixed"})
-        starts = [[math.pi, 0.0]] if ev.start == "fixed" else [list(map(float, s))
-                                                              for s in ev.start]
-        for s in starts:
-            env = (PendulumTrials(system, fixed, P, [], dtype, device) if ev.start == "fixed"
-                   else _StartTrials(torch.tensor(s, dtype=dtype), system, fixed, P, [], dtype,
-                                     device))
-            plans.append(({"start": "fixed" if ev.start == "fixed" else s}, env))
-    else:
-        random = TrialSpec(**{**spec.__dict__, "start": "random"})
+    plans: list[tuple[dict, object]] = []
+    if ev.start == "fixed":
+        plans.append(({"start": "fixed"}, plant.trials(P, [], dtype, device, fixed_start=True)))
+    elif ev.start == "random":
+        if not getattr(plant, "random_start", False):
+            plant = replace(plant, start="random") if hasattr(plant, "start") else plant
         for seed in ev.seeds:
             gens = [torch.Generator().manual_seed(int(seed) + i) for i in range(P)]
-            env = PendulumTrials(system, random, P, gens, dtype, device)
+            env = plant.trials(P, gens, dtype, device)
             for k in range(ev.trials):
                 plans.append(({"start": "random", "seed": int(seed), "trial": k}, env))
+    else:
+        for s in ev.start:
+            if len(s) != plant.state_dim:
+                raise ConfigError(f"evaluate.start={[list(v) for v in ev.start]}: each start "
+                                  f"state needs {plant.state_dim} numbers for this plant")
+            env = _StartTrials(torch.tensor(list(map(float, s)), dtype=dtype), plant, P, [],
+                               dtype, device, fixed_start=True)
+            plans.append(({"start": list(map(float, s))}, env))
+    goal = plant.goal_name
     results = []
     for meta, env in plans:
         x0 = env.x.detach().double().cpu().tolist()
@@ -151,45 +156,47 @@ def pendulum_test_trials(run_cfg: DictConfig, trainer: CTTrainer, cfg: DictConfi
         test.run()
         h = test.history
         results.append({**meta, "start_state": x0,
-                        **{k: h[k][:, 0].tolist() for k in ("t_up", "success", "return",
+                        **{k: h[k][:, 0].tolist() for k in (goal, "success", "return",
                                                             "duration")},
                         "_trajectory": test.trajectory})
     return results
 
 
-def evaluate_pendulum(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
-    """Rebuild the pendulum run, load its trained state, run the test trials, draw, replay."""
+def evaluate_ct(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
+    """Rebuild the run, load its trained state, run the test trials, draw, replay (the
+    pendulum's GIF)."""
     trainer, gens = build_run(run_cfg)
+    plant = trainer.plant
     state = load_checkpoint(Path(cfg.evaluate.checkpoint))["state"]
     try:
         trainer.load_state_dict(state["trainer"])
     except (KeyError, RuntimeError) as exc:
         raise CheckpointError(f"checkpoint {cfg.evaluate.checkpoint} does not fit the run "
                               f"config beside it: {exc}") from exc
-    trials = pendulum_test_trials(run_cfg, trainer, cfg)
     learner = cfg.evaluate.learner
     if learner >= trainer.P:
         raise ConfigError(f"evaluate.learner={learner} is invalid: the checkpoint has "
                           f"population {trainer.P}")
+    trials = ct_test_trials(plant, trainer, cfg)
     traj = trials[0]["_trajectory"]
     states = torch.stack([x[learner] for x, _ in traj]).double().cpu()
     actions = torch.stack([u[learner] for _, u in traj]).double().cpu()
-    dt, env = float(run_cfg.env.dt), run_cfg.env
     logger = RunLogger(run_dir, tensorboard=False, save_png=True)
     logger.figure("figures/value_function",
-                  viz.value_function(trainer.learner.value, learner, env.omega_max, states))
-    logger.figure("figures/test_trial", viz.test_trial(states, dt))
-    logger.figure("figures/test_torque", viz.torque(actions, dt, env.u_max))
+                  viz.value_function(trainer.learner.value, learner, plant, states))
+    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant))
+    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max))
     logger.close()
     gif = None
-    if cfg.evaluate.gif:
+    if cfg.evaluate.gif and isinstance(plant, Pendulum):
         gif = run_dir / "replay.gif"
-        pendulum_gif(states.numpy(), actions[:, 0].numpy(), dt, float(env.u_max),
-                     float(env.up_angle), gif, fps=cfg.evaluate.gif_fps)
+        pendulum_gif(states.numpy(), actions[:, 0].numpy(), plant.dt, float(plant.u_max),
+                     float(plant.up_angle), gif, fps=cfg.evaluate.gif_fps)
+    goal = plant.goal_name
     success = [s for t in trials for s in t["success"]]
     return {"trials": [{k: v for k, v in t.items() if not k.startswith("_")} for t in trials],
             "success_rate": float(np.mean(success)),
-            "t_up_mean": float(np.mean([v for t in trials for v in t["t_up"]])),
+            f"{goal}_mean": float(np.mean([v for t in trials for v in t[goal]])),
             "trials_trained": int(trainer.completed.min()),
             "gif": None if gif is None else str(gif)}
 
@@ -238,7 +245,7 @@ def evaluate_docking(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dic
             "gif": None if gif is None else str(gif)}
 
 
-EVALUATORS = {"pendulum": evaluate_pendulum, "docking": evaluate_docking}
+EVALUATORS = {"ct": evaluate_ct, "docking": evaluate_docking}
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:

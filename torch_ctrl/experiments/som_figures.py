@@ -17,7 +17,7 @@ from omegaconf import DictConfig
 
 from torch_ctrl.config import (is_integer, require, require_bool, require_choice,
                                require_positive_int)
-from torch_ctrl.experiments import pendulum
+from torch_ctrl.experiments import ct as pendulum
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings

@@ -11,7 +11,8 @@ header: |
 
 footer: |
   == More ==
-  Every key: docs/config.md; the command line: docs/cli.md; per task: docs/pendulum.md,
+  Every key: docs/config.md; the command line: docs/cli.md; your own plant:
+  docs/plants.md; per task: docs/pendulum.md,
   docs/docking.md, docs/tabular.md, docs/som.md, docs/mlp.md.
   The composed config of a command:   python train.py <overrides> --cfg job --resolve
   A key the task does not read, or a bad value, stops before the run (exit 2, the key named).
@@ -37,12 +38,14 @@ template: |
     docking_lqg           ATV-ISS docking, LQG lateral control (the best linear controller)
     docking_mimo          ATV-ISS docking, one continuous-time learner for both lateral axes (thesis 8.2)
     pendulum_tuned        pendulum swing-up with learning parameters tuned by a population search
+    cartpole_swingup      cart-pole swing-up (Doya 2000), 4-D NRBF, 16 learners (docs/plants.md)
     evaluate              greedy test trials, figures and a GIF of a checkpoint (evaluate.checkpoint=)
     som_figures           self-organising maps and projections of thesis figures 4.1-4.5
 
   == Groups (group=option; group=null drops one a task does not use) ==
     experiment     a preset of groups and keys reproducing one experiment (the list above)
-    env            the system: pendulum, random_walk, docking
+    env            the plant: pendulum, cartpole, custom (env._target_=your_module.YourPlant,
+                   docs/plants.md), random_walk, docking
     approximator   value function: nrbf (grid, appendix B), nrbf_4d (9^4 grid), mlp (appendix C), nrbf_som (SOM-placed)
     model          dynamics model for the policy gain: known, nrbf, affine, mlp (learned, 3.3.2)
     policy         controller: value_gradient (eq. 3.20), pd, lqg, neurofuzzy (docking)

@@ -25,15 +25,24 @@ falls under the chaser's acceleration: ``d(de/dt)/dt = -(y_dd)``; the guidance p
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import torch
 
-from torch_ctrl.classic.pd import PD
 from torch_ctrl.systems.docking import geometry
 from torch_ctrl.systems.docking.simulator import DockingSim, Step
 from torch_ctrl.systems.docking.trials import METRICS, IntervalStats
 from torch_ctrl.systems.transition import Transition
 
 TRIAL_METRICS = METRICS + ("success",)
+
+
+class Loops(Protocol):
+    """The control law of the six loops (``geometry.LOOPS``), built above this layer (the
+    R-control PD array, ``torch_ctrl.classic.pd.PD``)."""
+
+    def act(self, e: torch.Tensor, e_d: torch.Tensor) -> torch.Tensor:
+        """Commands (P, 6) for the loops' errors and rates (P, 6)."""
 
 
 def axis_onehots(population: int, dtype: torch.dtype, device: torch.device
@@ -47,7 +56,10 @@ def axis_onehots(population: int, dtype: torch.dtype, device: torch.device
 
 
 class LateralErrorModel:
-    """Known dynamics of the learners' normalised lateral errors, through the design ``f``."""
+    """Known dynamics of the learners' normalised lateral errors, through the design ``f``: the
+    plant protocol's physics (``torch_ctrl.systems.plant.Plant``) of a per-axis learner, whose
+    trials are ``LateralTrials`` (the reward comes from the simulator's port-to-port error, not
+    from the learner's state)."""
 
     action_dim = 1
     u_max = 1.0
@@ -61,6 +73,11 @@ class LateralErrorModel:
         p = sim.p
         self.error_bound, self.rate_bound, self.thrust = p.error_bound, p.rate_bound, p.thrust_max
         self._pos, self._vel, self._force = axis_onehots(sim.population, sim.dtype, sim.device)
+
+    @property
+    def dt(self) -> float:
+        """The learner's step: the controller's, s."""
+        return self.sim.p.controller_dt
 
     def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``dx/dt`` (2P, n) of the normalised errors ``x`` (2P, n) under thrust ``u`` (2P, 1)."""
@@ -82,7 +99,7 @@ class LateralTrials:
 
     Args:
         sim: the docking simulator (``P`` simulations).
-        loops: the PD array of all six loops; its lateral commands are replaced by the learners'.
+        loops: the control law of all six loops; its lateral commands are replaced by the learners'.
         input_dim: 2 (thesis 7.2) or 4 (eq. 7.1).
     """
 
@@ -90,7 +107,7 @@ class LateralTrials:
     learners_per_simulation = 2
     host_clock = True   # the step decides on Python ticks: torch.compile does not trace it
 
-    def __init__(self, sim: DockingSim, loops: PD, input_dim: int = 2) -> None:
+    def __init__(self, sim: DockingSim, loops: Loops, input_dim: int = 2) -> None:
         if input_dim not in (2, 4):
             raise ValueError(f"input_dim must be 2 or 4, got {input_dim}")
         self.sim, self.loops, self.input_dim = sim, loops, input_dim

@@ -23,17 +23,19 @@ per-simulation records.
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import torch
 
-from torch_ctrl.classic.pd import PD, NormalisedPD
-from torch_ctrl.systems.docking.lateral import LateralErrorModel, LateralTrials
+from torch_ctrl.systems.docking.lateral import LateralErrorModel, LateralTrials, Loops
 from torch_ctrl.systems.docking.simulator import DockingSim
 from torch_ctrl.systems.docking.trials import IntervalStats
 from torch_ctrl.systems.transition import Transition
 
 
 class MimoErrorModel:
-    """Known dynamics of the joint normalised lateral errors ``(P, 2 n)`` under ``(P, 2)``."""
+    """Known dynamics of the joint normalised lateral errors ``(P, 2 n)`` under ``(P, 2)``: the
+    plant protocol's physics of a MIMO learner, whose trials are ``MimoTrials``."""
 
     action_dim = 2
     u_max = 1.0
@@ -45,10 +47,24 @@ class MimoErrorModel:
         self.periodic = (False,) * self.state_dim
         self.state_low, self.state_high = [-1.0] * self.state_dim, [1.0] * self.state_dim
 
+    @property
+    def dt(self) -> float:
+        """The learner's step: the controller's, s."""
+        return self.axis.sim.p.controller_dt
+
     def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``dx/dt`` (P, 2n) of the joint errors ``x`` (P, 2n) under thrusts ``u`` (P, 2)."""
         rows = self.axis.f(x.reshape(-1, self.block), u.reshape(-1, 1))
         return rows.reshape(x.shape[0], self.state_dim)
+
+
+class AxisLaw(Protocol):
+    """A law on per-axis learner rows (the lateral PD law,
+    ``torch_ctrl.classic.pd.NormalisedPD``)."""
+
+    def act(self, x: torch.Tensor, grad_x: torch.Tensor | None = None,
+            noise: torch.Tensor | None = None) -> torch.Tensor:
+        """Commands (N, 1) for axis rows ``x`` (N, n); ``noise`` (N, 1) added if given."""
 
 
 class JointAxes:
@@ -58,7 +74,7 @@ class JointAxes:
     action_dim = 2
     model = None
 
-    def __init__(self, per_axis: NormalisedPD, block: int) -> None:
+    def __init__(self, per_axis: AxisLaw, block: int) -> None:
         self.per_axis, self.block = per_axis, block
 
     def act(self, x: torch.Tensor, grad_x: torch.Tensor | None = None,
@@ -74,13 +90,13 @@ class MimoTrials(LateralTrials):
 
     Args:
         sim: the docking simulator (``P`` simulations, ``P`` learners).
-        loops: the PD array of all six loops; its lateral commands are replaced by the learners'.
+        loops: the control law of all six loops; its lateral commands are replaced by the learners'.
         input_dim: the per-axis block, 2 (thesis 7.2) or 4 (eq. 7.1); the state is twice that.
     """
 
     learners_per_simulation = 1
 
-    def __init__(self, sim: DockingSim, loops: PD, input_dim: int = 2) -> None:
+    def __init__(self, sim: DockingSim, loops: Loops, input_dim: int = 2) -> None:
         super().__init__(sim, loops, input_dim)
         self.block, self.state_dim = input_dim, 2 * input_dim
         self.P = sim.population

@@ -1,4 +1,10 @@
-"""Pendulum swing-up experiment (thesis chapter 5): build, train a population, test, report.
+"""Task ``ct``: the continuous-time learner (thesis chapter 3, Algorithm 3.1) on any plant.
+
+The plant is ``env`` (``env=pendulum``, ``env=cartpole``, or a class of your own through
+``env._target_``; docs/plants.md): the task builds the value, model, policy, exploration and
+trainer from the plant's sizes and region, the same way for every plant, trains a population,
+runs a greedy test trial (figure 5.4) and reports. ``python train.py`` is the thesis pendulum
+(chapter 5).
 
 Outputs in the run directory: ``summary.json``, TensorBoard events in ``tb/`` (tags in
 docs/pendulum.md), figures in ``figures/``, checkpoints ``checkpoint.pt`` (every
@@ -15,42 +21,36 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.config import (flatten, require_bool, require_choice, require_int,
-                               require_nonnegative, require_number, require_positive,
                                require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
+from torch_ctrl.experiments import _plant
 from torch_ctrl.experiments import _som_build as som_build
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
 from torch_ctrl.som.monitor import SOMMonitor
-from torch_ctrl.systems.pendulum import Pendulum, PendulumTrials, TrialSpec
 from torch_ctrl.trainers.ct_trainer import CTTrainer
-from torch_ctrl.viz import pendulum as viz
+from torch_ctrl.viz import plant as viz
 
 # the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
 USES = ("env", "approximator", "model", "policy", "learner", "init", "logger", "monitor", "resume")
 # config keys that may differ between a checkpoint and the run that resumes it
 RESUMABLE = ("trials", "resume", "logger.", "trainer.")
+NOISE_BLOCK_S = 20.0     # s of exploration draws a block, for a plant without a longest trial
 
 
 def validate(cfg: DictConfig) -> None:
-    """Range checks of every pendulum key; each failure names its key."""
-    require_choice(cfg, "env.name", ("pendulum",))
-    for key in ("mass", "length", "gravity", "u_max", "omega_max", "dt", "trial_time",
-                "over_rotation", "up_angle", "success_time"):
-        require_positive(cfg, f"env.{key}")
-    require_nonnegative(cfg, "env.friction")
-    require_nonnegative(cfg, "env.penalty_time")
-    require_number(cfg, "env.penalty_reward")
-    require_positive_int(cfg, "env.substeps")
-    require_choice(cfg, "env.start", ("fixed", "random"))
-    build.validate_approximator(cfg, "approximator", in_dim=2)
-    build.validate_model(cfg, state_dim=2, action_dim=1)
+    """The plant's own key checks and protocol probe, then every learner key; each failure
+    names its key (or the plant and its member)."""
+    plant = _plant.build_plant(cfg)
+    build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
+    build.validate_model(cfg, state_dim=plant.state_dim, action_dim=plant.action_dim)
+    _plant.require_known_model(cfg, plant)
     require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
-    build.validate_noise_filter(cfg, float(cfg.env.dt))
+    build.validate_noise_filter(cfg, float(plant.dt))
     for key in ("checkpoint_every", "progress_every"):
         require_int(cfg, f"logger.{key}", ge=0)
     for key in ("tensorboard", "figures"):
@@ -73,51 +73,34 @@ def validate_monitor(cfg: DictConfig) -> None:
                 what="a learner index of the population")
 
 
-def build_monitor(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer) -> SOMMonitor:
-    """The SOM monitor callback of ``monitor=som`` (thesis section 4.3-4.4)."""
-    return som_build.build_monitor(cfg, logger, trainer, Pendulum.periodic)
-
-
-def system_from(cfg: DictConfig) -> tuple[Pendulum, TrialSpec]:
-    e = cfg.env
-    system = Pendulum(mass=e.mass, length=e.length, gravity=e.gravity, friction=e.friction,
-                      u_max=e.u_max, omega_max=e.omega_max)
-    spec = TrialSpec(dt=e.dt, substeps=e.substeps, trial_time=e.trial_time, start=e.start,
-                     over_rotation=e.over_rotation, penalty_time=e.penalty_time,
-                     penalty_reward=e.penalty_reward, up_angle=e.up_angle,
-                     success_time=e.success_time)
-    return system, spec
-
-
 def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
               ) -> tuple[CTTrainer, list[torch.Generator]]:
     """Every object of a training run, wired into a trainer (nothing runs yet)."""
     dtype, device = torch_dtype(cfg), torch.device(cfg.device)
     P = cfg.population
-    system, spec = system_from(cfg)
+    plant = _plant.build_plant(cfg)
     gens = build.generators(cfg.seed, P)
-    model = build.build_model(cfg, system, P, gens, dtype, device)
-    value = build.build_approximator(cfg.approximator, P, system.state_low, system.state_high,
-                                     system.periodic, 1, gens, dtype, device)
-    learner = build.build_value_learner(cfg, value, spec.dt)
-    policy = build.build_policy(cfg, system, model)
-    env = PendulumTrials(system, spec, P, gens, dtype, device)
-    noise = build.build_noise(cfg, P, system.action_dim, spec.dt,
-                              spec.trial_steps + spec.penalty_steps, gens, dtype, device)
-    trainer = CTTrainer(env, learner, policy, noise, cfg.trials,
-                        early_stop=cfg.learner.early_stop, callbacks=callbacks,
-                        record_trajectory=record_trajectory,
-                        on_divergence=cfg.learner.on_divergence, compile=cfg.trainer.compile,
-                        precompile=cfg.trainer.precompile)
+    model = build.build_model(cfg, plant, P, gens, dtype, device)
+    value = build.build_approximator(cfg.approximator, P, plant.state_low, plant.state_high,
+                                     plant.periodic, 1, gens, dtype, device)
+    learner = build.build_value_learner(cfg, value, plant.dt)
+    policy = build.build_policy(cfg, plant, model)
+    env = plant.trials(P, gens, dtype, device)
+    block = getattr(plant, "longest_trial_steps", round(NOISE_BLOCK_S / plant.dt))
+    noise = build.build_noise(cfg, P, plant.action_dim, plant.dt, block, gens, dtype, device)
+    trainer = build.build_trainer(cfg, env, learner, policy, noise, trials=cfg.trials,
+                                  early_stop=cfg.learner.early_stop, callbacks=callbacks,
+                                  record_trajectory=record_trajectory)
+    trainer.plant = plant
     trainer.learner_callbacks += som_build.placement_callbacks(cfg, trainer)   # nrbf_som
     return trainer, gens
 
 
-def run_test_trial(cfg: DictConfig, trainer: CTTrainer) -> CTTrainer:
-    """One trial per learner from ``(pi, 0)`` with learning and exploration off (figure 5.4)."""
-    system, spec = system_from(cfg)
-    spec = TrialSpec(**{**spec.__dict__, "start": "fixed"})
-    env = PendulumTrials(system, spec, trainer.P, [], trainer.env.dtype, trainer.env.x.device)
+def run_test_trial(trainer: CTTrainer) -> CTTrainer:
+    """One trial per learner from the plant's nominal start (the pendulum's ``(pi, 0)``) with
+    learning and exploration off (figure 5.4)."""
+    env = trainer.plant.trials(trainer.P, [], trainer.env.x.dtype, trainer.env.x.device,
+                               fixed_start=True)
     test = CTTrainer(env, trainer.learner, trainer.policy, None, trials=1, learn=False,
                      record_trajectory=True)
     test.run()
@@ -151,8 +134,8 @@ def _save(path: Path, trainer: CTTrainer, gens: list[torch.Generator], cfg: Dict
 class TrialReporter:
     """Trainer callback: per-trial TensorBoard scalars, progress lines and checkpoints."""
 
-    def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path) -> None:
-        self.cfg, self.logger, self.run_dir = cfg, logger, run_dir
+    def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path, goal: str) -> None:
+        self.cfg, self.logger, self.run_dir, self.goal = cfg, logger, run_dir, goal
         self.gens: list[torch.Generator] = []
 
     def __call__(self, trainer: CTTrainer, k: int) -> None:
@@ -162,7 +145,7 @@ class TrialReporter:
         rate = trainer.learner_steps / max(trainer.elapsed, 1e-9)
         step = k + 1
         self.logger.scalars({
-            "charts/t_up": col["t_up"].nanmean().item(),
+            f"charts/{self.goal}": col[self.goal].nanmean().item(),
             "charts/duration": col["duration"].nanmean().item(),
             "charts/success_rate": col["success"].nanmean().item(),
             "charts/ever_success_rate": ever,
@@ -176,21 +159,30 @@ class TrialReporter:
         every = self.cfg.logger.progress_every
         if every and (step % every == 0 or step == trainer.trials):
             print(f"trial {step:4d}/{trainer.trials} | success {col['success'].nanmean():.2f} "
-                  f"(ever {ever:.2f}) | t_up {col['t_up'].nanmean():5.2f} s | TD rms "
+                  f"(ever {ever:.2f}) | {self.goal} {col[self.goal].nanmean():5.2f} s | TD rms "
                   f"{col['td_rms'].nanmean():.3f} | {rate:,.0f} learner-steps/s", flush=True)
         ck = self.cfg.logger.checkpoint_every
         if ck and step % ck == 0:
             _save(self.run_dir / "checkpoint.pt", trainer, self.gens, self.cfg)
 
 
+def plant_name(cfg: DictConfig) -> str:
+    """The plant's class name, for messages (``Pendulum``, ``CartPole``, ...)."""
+    return str(cfg.env._target_).rsplit(".", 1)[-1]
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     logger = RunLogger(run_dir, tensorboard=cfg.logger.tensorboard, save_png=cfg.logger.figures)
-    reporter = TrialReporter(cfg, logger, run_dir)
     monitored = cfg.get("monitor") is not None
-    trainer, gens = build_run(cfg, callbacks=[reporter], record_trajectory=monitored)
+    trainer, gens = build_run(cfg, record_trajectory=monitored)
+    plant = trainer.plant
+    goal = plant.goal_name
+    reporter = TrialReporter(cfg, logger, run_dir, goal)
     reporter.gens = gens
+    trainer.callbacks.append(reporter)
     if monitored:
-        trainer.learner_callbacks.append(build_monitor(cfg, logger, trainer))
+        trainer.learner_callbacks.append(som_build.build_monitor(cfg, logger, trainer,
+                                                                 plant.periodic))
     if cfg.get("resume"):
         state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg),
                                 normalise=comparable)["state"]
@@ -199,7 +191,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             g.set_state(s)
         print(f"resumed from {cfg.resume} at trial {trainer.reported}", flush=True)
     P = cfg.population
-    print(f"pendulum swing-up: population {P}, {cfg.trials} trials, "
+    print(f"{plant_name(cfg)}: population {P}, {cfg.trials} trials, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)       # a good state to fall back on
     try:
@@ -211,28 +203,29 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     h = trainer.history
     first = first_success(h["success"])
     summary = {
-        "task": "pendulum",
+        "task": "ct",
+        "plant": str(cfg.env._target_),
         "population": P,
         "trials": cfg.trials,
         "trials_run": int(trainer.completed.max()),
         "success_rate": sum(f is not None for f in first) / P,
         "first_success_trial": first,
         "first_success_trial_median": median_first_success(first),
-        "t_up": [[None if math.isnan(v) else round(v, 4) for v in row] for row in
-                 h["t_up"].tolist()],
+        goal: [[None if math.isnan(v) else round(v, 4) for v in row] for row in
+               h[goal].tolist()],
         "learner_steps_per_s": trainer.learner_steps / max(trainer.wall_s, 1e-9),
         "wall_s": trainer.wall_s,
         "status": "diverged" if trainer.diverged else "ok",
         "diverged": trainer.diverged,
     }
     if cfg.learner.test_trial:
-        test = run_test_trial(cfg, trainer)
-        summary["test_t_up"] = test.history["t_up"][:, 0].tolist()
+        test = run_test_trial(trainer)
+        summary[f"test_{goal}"] = test.history[goal][:, 0].tolist()
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
-        logger.scalar("eval/test_t_up", float(test.history["t_up"][:, 0].mean()), cfg.trials)
+        logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), cfg.trials)
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
         if cfg.logger.figures:
-            _figures(cfg, logger, trainer, test)
+            figures(logger, trainer, test, cfg.trials)
     summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
     summary["objective_direction"] = "maximize"
     logger.hparams(flatten(cfg), {"success_rate": summary["success_rate"]})
@@ -245,23 +238,27 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     return summary
 
 
-def _figures(cfg: DictConfig, logger: RunLogger, trainer: CTTrainer, test: CTTrainer) -> None:
-    states = torch.stack([x[0] for x, _ in test.trajectory])
-    actions = torch.stack([u[0] for _, u in test.trajectory])
-    step = cfg.trials
+def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
+            learner: int = 0) -> None:
+    """Figures 5.2-5.5 of learner ``learner``: its value over the plant's value plane with its
+    test trial, the time in the goal per trial, the test trial's states and actions, and a
+    learned model's gain against the plant's own."""
+    plant = trainer.plant
+    states = torch.stack([x[learner] for x, _ in test.trajectory])
+    actions = torch.stack([u[learner] for _, u in test.trajectory])
+    goal = plant.goal_name
     logger.figure("figures/value_function",
-                  viz.value_function(trainer.learner.value, 0, cfg.env.omega_max, states), step)
-    logger.figure("figures/t_up", viz.time_up(trainer.history["t_up"], cfg.env.success_time),
-                  step)
-    logger.figure("figures/test_trial", viz.test_trial(states, cfg.env.dt), step)
-    logger.figure("figures/test_torque", viz.torque(actions, cfg.env.dt, cfg.env.u_max), step)
+                  viz.value_function(trainer.learner.value, learner, plant, states), step)
+    logger.figure(f"figures/{goal}", viz.time_in_goal(trainer.history[goal], plant.success_time,
+                                                      goal), step)
+    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant), step)
+    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max), step)
     model = trainer.model
-    if model.learns:
-        def gain(states: torch.Tensor) -> torch.Tensor:               # learner 0's gain
+    if model.learns and hasattr(plant, "f"):
+        row = plant.gain_row
+
+        def gain(states: torch.Tensor) -> torch.Tensor:               # this learner's gain
             x = states.to(trainer.env.x)[None].expand(trainer.P, -1, -1)
-            return model.gain(x)[0, :, 1, 0]
-        true = 1.0 / (cfg.env.mass * cfg.env.length ** 2)
-        logger.figure("figures/model_gain", viz.model_gain(gain, cfg.env.omega_max, true), step)
-
-
-
+            return model.gain(x)[learner, :, row, 0]
+        logger.figure("figures/model_gain", viz.model_gain(gain, viz.true_gain(plant, row),
+                                                           plant, row), step)

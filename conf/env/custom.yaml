@@ -1,0 +1,3 @@
+# A plant of your own: env=custom env._target_=my_module.MyPlant, its keys appended with
+# +env.KEY=VALUE (or write conf/env/NAME.yaml beside your module; docs/plants.md).
+_target_: ???

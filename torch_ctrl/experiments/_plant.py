@@ -1,0 +1,136 @@
+"""The plant of a ``ct`` run: chosen by ``env._target_``, its keys checked by its own ``RULES``,
+built, and probed against the plant protocol (``torch_ctrl.systems.plant``, docs/plants.md)
+before anything trains. Every failure is a ``ConfigError`` naming the plant and the member."""
+
+from __future__ import annotations
+
+from dataclasses import fields, is_dataclass
+
+import torch
+from hydra.utils import get_class, instantiate
+from omegaconf import DictConfig
+
+from torch_ctrl.config import (is_finite_number, require, require_choice, require_nonnegative,
+                               require_number, require_positive, require_positive_int, select)
+from torch_ctrl.errors import ConfigError
+
+RULE_CHECKS = {"positive": require_positive, "nonnegative": require_nonnegative,
+               "number": require_number, "positive_int": require_positive_int}
+
+
+def plant_class(cfg: DictConfig) -> type:
+    """The class named by ``env._target_`` (a module on the path: the package's or the user's)."""
+    target = require(cfg, "env._target_", lambda v: isinstance(v, str) and "." in v,
+                     "the plant's class, as module.Class")
+    try:
+        return get_class(target)
+    except Exception as exc:   # hydra wraps import failures of every kind
+        raise ConfigError(f"env._target_={target!r}: cannot import the plant ({exc}); a plant "
+                          f"of your own must be on the Python path (docs/plants.md)") from exc
+
+
+def validate_keys(cfg: DictConfig, cls: type) -> None:
+    """Check every ``env`` key the plant's ``RULES`` name (``positive``, ``nonnegative``,
+    ``number``, ``positive_int`` or a tuple of choices); keys it does not name are refused as
+    unread by the task."""
+    rules = getattr(cls, "RULES", None)
+    if not isinstance(rules, dict):
+        raise ConfigError(f"env._target_={cfg.env._target_}: the plant declares no RULES (a "
+                          f"dict from each of its config keys to its check; docs/plants.md)")
+    for key, rule in rules.items():
+        if key not in cfg.env:
+            continue                               # the plant's default applies
+        if isinstance(rule, tuple):
+            require_choice(cfg, f"env.{key}", rule)
+        elif rule in RULE_CHECKS:
+            RULE_CHECKS[rule](cfg, f"env.{key}")
+        else:
+            raise ConfigError(f"env._target_={cfg.env._target_}: RULES[{key!r}]={rule!r} is "
+                              f"not a rule: one of {sorted(RULE_CHECKS)} or a tuple of choices")
+    extra = [key for key in cfg.env if key != "_target_" and key not in rules]
+    if extra:
+        raise ConfigError("keys the run would ignore:\n  " + "\n  ".join(
+            f"env.{key}={cfg.env[key]!r}: task {cfg.task} does not read this key (misspelt, or "
+            f"appended with +? env keys it reads: {', '.join(rules)})" for key in extra))
+    if is_dataclass(cls):
+        missing = {f.name for f in fields(cls) if f.init} - set(rules)
+        if missing:
+            raise ConfigError(f"env._target_={cfg.env._target_}: RULES lacks a check for the "
+                              f"field(s) {sorted(missing)}")
+
+
+def build_plant(cfg: DictConfig):
+    """The plant of ``cfg.env``, instantiated and probed (``check``)."""
+    cls = plant_class(cfg)
+    validate_keys(cfg, cls)
+    try:
+        plant = instantiate(cfg.env)
+    except Exception as exc:
+        raise ConfigError(f"env._target_={cfg.env._target_}: the plant refused its keys "
+                          f"({exc})") from exc
+    check(plant, cfg.env._target_)
+    return plant
+
+
+def _finite_list(v, n: int) -> bool:
+    return (isinstance(v, (list, tuple)) and len(v) == n
+            and all(is_finite_number(float(e)) for e in v))
+
+
+def check(plant, name: str) -> None:
+    """Probe ``plant`` against the protocol: sizes, region, bound, step, ``f`` and ``reward``
+    shapes on a batch of two states, the trial time a whole number of steps."""
+    def bad(member: str, why: str) -> ConfigError:
+        return ConfigError(f"plant {name}: {member} {why} (docs/plants.md, the protocol)")
+
+    for member in ("state_dim", "action_dim", "periodic", "state_low", "state_high", "u_max",
+                   "dt", "reward", "trials"):
+        if not hasattr(plant, member):
+            raise bad(member, "is missing")
+    n, m = plant.state_dim, plant.action_dim
+    for member, v in (("state_dim", n), ("action_dim", m)):
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise bad(member, f"={v!r} must be an integer >= 1")
+    periodic = tuple(plant.periodic)
+    if len(periodic) != n or not all(isinstance(p, bool) for p in periodic):
+        raise bad("periodic", f"={periodic!r} must give one true/false per state dimension "
+                              f"(state_dim={n})")
+    low, high = list(plant.state_low), list(plant.state_high)
+    for member, v in (("state_low", low), ("state_high", high)):
+        if not _finite_list([float(e) for e in v], n):
+            raise bad(member, f"={v!r} must be {n} finite numbers")
+    if not all(a < b for a, b in zip(low, high)):
+        raise bad("state_high", f"={high!r} must exceed state_low={low!r} in every dimension")
+    for member in ("u_max", "dt"):
+        v = getattr(plant, member)
+        if not (is_finite_number(v) and v > 0):
+            raise bad(member, f"={v!r} must be a finite number > 0")
+    trial_time = getattr(plant, "trial_time", None)
+    if trial_time is not None and abs(trial_time / plant.dt - round(trial_time / plant.dt)) > 1e-9:
+        raise bad("dt", f"={plant.dt} does not divide trial_time={trial_time}")
+    x = torch.tensor([low, high], dtype=torch.float64) * 0.5
+    u = torch.full((2, m), 0.5 * plant.u_max, dtype=torch.float64)
+    if hasattr(plant, "f"):
+        _probe(bad, "f", lambda: plant.f(x, u), (2, n))
+    _probe(bad, "reward", lambda: plant.reward(x, u), (2,))
+
+
+def _probe(bad, member: str, call, shape: tuple[int, ...]) -> None:
+    """Call ``member`` on the probe batch: a tensor of ``shape``, finite."""
+    try:
+        out = call()
+    except Exception as exc:
+        raise bad(member, f"fails on a batch of 2 states ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape:
+        got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
+        raise bad(member, f"returned {got} for a batch of 2 states: expected shape {shape}")
+    if not torch.isfinite(out).all():
+        raise bad(member, "returned a non-finite value on the probe batch")
+
+
+def require_known_model(cfg: DictConfig, plant) -> None:
+    """``model=known`` needs the plant's ``f``."""
+    if select(cfg, "model.kind") == "known" and not hasattr(plant, "f"):
+        raise ConfigError(f"model.kind=known: plant {cfg.env._target_} has no dynamics f(x, u); "
+                          f"learn a model instead (model=affine | nrbf | mlp)")
+

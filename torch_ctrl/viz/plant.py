@@ -1,0 +1,196 @@
+"""Figures of a continuous-time run on any plant, after thesis figures 5.2-5.5.
+
+The value over a plane of two state dimensions (the others at 0: the pendulum's
+``(theta, omega)``, the cart-pole's ``(theta, omega)`` at ``x = v = 0``), with a test trial on
+top; the time in the goal per trial; a test trial's states and actions; a learned model's gain
+against the true one. State-space plots are limited to the approximators' region (a plant's
+``state_low`` / ``state_high``); periodic dimensions are drawn wrapped into ``[-pi, pi)``; a
+population is drawn as its median with the interquartile and min-max ranges.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+
+from torch_ctrl.approximators import Approximator  # noqa: E402
+
+
+def labels(plant) -> list[str]:
+    """Axis labels of the state dimensions: the plant's ``labels``, else ``x0, x1, ...``."""
+    return list(getattr(plant, "labels", None) or [f"x{i}" for i in range(plant.state_dim)])
+
+
+def value_dims(plant) -> tuple[int, int]:
+    """The two state dimensions of the value figure: the plant's ``value_dims``, else (0, 1)."""
+    return tuple(getattr(plant, "value_dims", (0, 1)))
+
+
+def _wrap(theta: torch.Tensor) -> torch.Tensor:
+    return torch.remainder(theta + math.pi, 2 * math.pi) - math.pi
+
+
+def plane(plant, resolution: int) -> tuple[np.ndarray, np.ndarray, torch.Tensor]:
+    """The grid of the value plane: its two axes and the states ``(N, state_dim)``, float64."""
+    i, j = value_dims(plant)
+    a = torch.linspace(plant.state_low[i], plant.state_high[i], resolution, dtype=torch.float64)
+    b = torch.linspace(plant.state_low[j], plant.state_high[j], resolution, dtype=torch.float64)
+    states = torch.zeros(resolution * resolution, plant.state_dim, dtype=torch.float64)
+    mesh = torch.stack(torch.meshgrid(a, b, indexing="ij"), -1).reshape(-1, 2)
+    states[:, i], states[:, j] = mesh[:, 0], mesh[:, 1]
+    return a.numpy(), b.numpy(), states
+
+
+def _path(a: np.ndarray, b: np.ndarray, periodic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A trajectory with NaN breaks where a wrapped angle jumps across the +-pi edge."""
+    if not periodic:
+        return a, b
+    jumps = np.flatnonzero(np.abs(np.diff(a)) > math.pi) + 1
+    return np.insert(a, jumps, np.nan), np.insert(b, jumps, np.nan)
+
+
+def _axis(x: torch.Tensor, periodic: bool) -> np.ndarray:
+    x = x.double().cpu()
+    return (_wrap(x) if periodic else x).numpy()
+
+
+def value_function(value: Approximator, learner: int, plant,
+                   trajectory: torch.Tensor | None = None, resolution: int = 80) -> plt.Figure:
+    """Figure 5.2: ``V`` of one learner over the value plane, with a test trial ``(T, n)`` on top
+    from its start (circle) to its end (cross); the part of it outside the region (where the
+    value is an extrapolation) is counted in the legend, not drawn."""
+    i, j = value_dims(plant)
+    a, b, grid = plane(plant, resolution)
+    ref = next(value.parameters())
+    x = torch.zeros(value.population, grid.shape[0], plant.state_dim, dtype=ref.dtype,
+                    device=ref.device)
+    x[learner] = grid.to(ref)
+    with torch.no_grad():
+        v = value(x)[learner, :, 0].reshape(resolution, resolution).double().cpu()
+    fig, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
+    cs = ax.contourf(a, b, v.T.numpy(), levels=30, cmap="viridis")
+    fig.colorbar(cs, ax=ax, label="V (reward x s)")
+    if trajectory is not None:
+        pa = _axis(trajectory[:, i], plant.periodic[i])
+        pb = _axis(trajectory[:, j], plant.periodic[j])
+        outside = (pa < a[0]) | (pa > a[-1]) | (pb < b[0]) | (pb > b[-1])
+        label = "test trial" + (f" ({outside.mean():.0%} of it outside the region)"
+                                if outside.any() else "")
+        ax.plot(*_path(np.where(outside, np.nan, pa), pb, plant.periodic[i]), color="tab:red",
+                lw=1.0, label=label)
+        ax.plot(pa[0], pb[0], "o", ms=8, mfc="white", mec="k", label="start", clip_on=False,
+                zorder=5)
+        ax.plot(np.clip(pa[-1], a[0], a[-1]), np.clip(pb[-1], b[0], b[-1]), "X", ms=9,
+                color="k", label="end", clip_on=False, zorder=5)
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+    names = labels(plant)
+    others = [names[k].split(" ")[0] for k in range(plant.state_dim) if k not in (i, j)]
+    ax.set(xlim=(a[0], a[-1]), ylim=(b[0], b[-1]), xlabel=names[i], ylabel=names[j],
+           title=f"value and test trial (learner {learner}"
+                 + (f"; {', '.join(others)} = 0)" if others else ")"))
+    return fig
+
+
+def time_in_goal(t_goal: torch.Tensor, success_time: float, name: str = "t_up") -> plt.Figure:
+    """Figure 5.3: the time in the goal per trial over the population: median, interquartile
+    range and min-max range (a population of one is its own line)."""
+    t = t_goal.double().cpu()
+    k = np.arange(1, t.shape[1] + 1)
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
+    if t.shape[0] == 1:
+        ax.plot(k, t[0].numpy(), "o-", color="tab:blue", ms=3, label="learner 0")
+    else:
+        q = torch.nanquantile(t, torch.tensor([0.0, 0.25, 0.5, 0.75, 1.0], dtype=t.dtype), dim=0)
+        ax.fill_between(k, q[0].numpy(), q[4].numpy(), color="tab:blue", alpha=0.15, lw=0,
+                        label="min-max")
+        ax.fill_between(k, q[1].numpy(), q[3].numpy(), color="tab:blue", alpha=0.35, lw=0,
+                        label="25-75%")
+        ax.plot(k, q[2].numpy(), "o-", color="tab:blue", ms=3, lw=2,
+                label=f"median of {t.shape[0]} learners")
+    ax.axhline(success_time, color="k", ls="--", lw=1, label=f"success (> {success_time:g} s)")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set(xlim=(0.5, len(k) + 0.5), ylim=(0, None), xlabel="trial", ylabel=f"{name} [s]",
+           title="time in the goal region per trial")
+    ax.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+def test_trial(states: torch.Tensor, dt: float, plant) -> plt.Figure:
+    """Figure 5.4: each state dimension of a test trial (learning and exploration off) against
+    time, periodic ones wrapped into ``[-pi, pi)``."""
+    t = (torch.arange(states.shape[0]) * dt).double().numpy()
+    n = plant.state_dim
+    fig, ax = plt.subplots(n, 1, figsize=(6.4, 1.6 + 1.5 * n), sharex=True, layout="constrained",
+                           squeeze=False)
+    for k, name in enumerate(labels(plant)):
+        periodic = plant.periodic[k]
+        ax[k, 0].plot(*_path(_axis(states[:, k], periodic), t, periodic)[::-1])
+        ax[k, 0].set(ylabel=name)
+        if periodic:
+            ax[k, 0].set(ylim=(-math.pi, math.pi), yticks=[-math.pi, 0, math.pi],
+                         yticklabels=["-pi", "0", "pi"])
+    ax[0, 0].set(title="test trial")
+    ax[-1, 0].set(xlabel="time [s]", xlim=(0, float(t[-1])))
+    return fig
+
+
+def actions(u: torch.Tensor, dt: float, u_max: float) -> plt.Figure:
+    """Figure 5.5: the actions of the test trial, between their bounds ``+-u_max``."""
+    t = torch.arange(u.shape[0]) * dt
+    fig, ax = plt.subplots(figsize=(6.4, 3), layout="constrained")
+    for j in range(u.shape[1]):
+        ax.plot(t.numpy(), u[:, j].double().numpy(), label=f"u{j}" if u.shape[1] > 1 else None)
+    ax.axhline(u_max, color="k", ls=":", lw=1, label="+-u_max")
+    ax.axhline(-u_max, color="k", ls=":", lw=1)
+    ax.set(xlabel="time [s]", ylabel="u", title="action (test trial)",
+           xlim=(0, float(t[-1])), ylim=(-1.1 * u_max, 1.1 * u_max))
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+def model_gain(learned: Callable[[torch.Tensor], torch.Tensor],
+               true: Callable[[torch.Tensor], torch.Tensor], plant, row: int,
+               resolution: int = 40) -> plt.Figure:
+    """The learned model gain ``d f_row / du`` over the value plane beside its error against the
+    true gain (a diverging map centred on 0). ``learned(states (N, n)) -> (N,)`` and
+    ``true(states) -> (N,)`` evaluate one learner's gain at ``u = 0`` and the plant's own."""
+    a, b, grid = plane(plant, resolution)
+    g = learned(grid).double().cpu().reshape(resolution, resolution)
+    ref = true(grid).double().cpu().reshape(resolution, resolution)
+    names = labels(plant)
+    i, j = value_dims(plant)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+    low = min(0.0, float(g.min()), float(ref.min()))
+    high = max(float(g.max()), float(ref.max())) * 1.02 + 1e-12
+    cs = ax[0].contourf(a, b, g.T.numpy(), levels=MaxNLocator(nbins=24).tick_values(low, high),
+                        cmap="viridis")
+    fig.colorbar(cs, ax=ax[0], label=f"learned d f{row}/du")
+    ax[0].set(xlabel=names[i], ylabel=names[j], title="learned model gain")
+    err = (g - ref).T.numpy()
+    span = max(float(np.abs(err).max()), 1e-12)
+    cs = ax[1].contourf(a, b, err, levels=MaxNLocator(nbins=24, symmetric=True)
+                        .tick_values(-span, span), cmap="RdBu_r")
+    fig.colorbar(cs, ax=ax[1], label="learned - true")
+    ax[1].set(xlabel=names[i], title="error against the true gain")
+    for x in ax:
+        x.set(xlim=(a[0], a[-1]), ylim=(b[0], b[-1]))
+    return fig
+
+
+def true_gain(plant, row: int) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``states -> d f_row / du_0`` at ``u = 0`` of a plant with ``f``, by autograd."""
+    def gain(states: torch.Tensor) -> torch.Tensor:
+        u = torch.zeros(states.shape[0], plant.action_dim, dtype=states.dtype,
+                        requires_grad=True)
+        (g,) = torch.autograd.grad(plant.f(states, u)[:, row].sum(), u)
+        return g[:, 0]
+    return gain
+
