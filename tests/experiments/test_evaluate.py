@@ -49,7 +49,7 @@ def test_evaluate_reproduces_the_runs_test_trial_exactly(trained_run, tmp_path):
     assert summary["trials_trained"] == 6
     assert json.loads((tmp_path / "summary.json").read_text())["trials"][0]["t_up"] == \
         run["test_t_up"]
-    for name in ("value_function", "test_trial", "test_torque"):
+    for name in ("value_function", "test_trial", "test_action"):
         assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 1000
     gif = Image.open(tmp_path / "replay.gif")
     assert gif.n_frames == 20                                   # 10 s at 2 frames per second

@@ -20,7 +20,7 @@ TINY = ["population=2", "trials=2", "env.trial_time=1.0", "logger.progress_every
 SCALARS = {"charts/t_up", "charts/duration", "charts/success_rate", "charts/ever_success_rate",
            "charts/return", "losses/td_rms", "values/v_mean", "perf/learner_steps_per_s",
            "eval/test_t_up", "eval/test_success_rate"}
-FIGURES = {"figures/value_function", "figures/t_up", "figures/test_trial", "figures/test_torque"}
+FIGURES = {"figures/value_function", "figures/t_up", "figures/test_trial", "figures/test_action"}
 
 
 def test_run_writes_summary_tensorboard_figures_and_checkpoint(tmp_path):

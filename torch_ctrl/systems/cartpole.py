@@ -41,6 +41,7 @@ class CartPole(ODEPlant):
     omega_max: float = 8.0
     start: str = "fixed"            # "fixed": hanging at rest; "random": theta ~ U[-pi, pi)
     up_angle: float = math.pi / 4
+    track_cost: float = 0.0         # r = cos(theta) - track_cost (x / track)^2
 
     state_dim: ClassVar[int] = 4
     action_dim: ClassVar[int] = 1
@@ -53,7 +54,8 @@ class CartPole(ODEPlant):
         **ODEPlant.RULES, "cart_mass": "positive", "pole_mass": "positive",
         "half_length": "positive", "gravity": "positive", "u_max": "positive",
         "track": "positive", "v_max": "positive", "omega_max": "positive",
-        "start": ("fixed", "random"), "up_angle": "positive"}
+        "start": ("fixed", "random"), "up_angle": "positive",
+        "track_cost": "nonnegative"}
 
     @property
     def state_low(self) -> list[float]:
@@ -78,8 +80,9 @@ class CartPole(ODEPlant):
         return torch.stack([v, x_dd, omega, theta_dd], dim=-1)
 
     def reward(self, x: torch.Tensor, u: torch.Tensor | None = None) -> torch.Tensor:
-        """``r = cos(theta)`` (Doya 2000's swing-up reward)."""
-        return torch.cos(x[..., 2])
+        """``r = cos(theta) - track_cost (x / track)^2``: Doya 2000's swing-up reward, less a
+        cost of the cart's distance from the middle (0 by default)."""
+        return torch.cos(x[..., 2]) - self.track_cost * (x[..., 0] / self.track) ** 2
 
     @property
     def random_start(self) -> bool:

@@ -32,6 +32,9 @@ template: |
     random_walk_q         one-step Q-learning on the random walk (thesis 2.6)
     random_walk_watkins   Watkins' Q(lambda) against Q-learning (thesis 2.6)
     random_walk_control   every tabular control learner on the same seeds
+    random_walk_mc        first-visit Monte Carlo prediction on the random walk (thesis 2.2.2)
+    random_walk_dyna_q    Dyna-Q planning against Q-learning and Watkins (thesis 2.4)
+    random_walk_q_kohen   SOM-based Q-learning (Q-KOHEN, thesis 2.5) against Q-learning
     docking_pd            ATV-ISS docking, lateral PD control (thesis chapter 7)
     docking_neurofuzzy    ATV-ISS docking, neuro-fuzzy n-step TD controllers (thesis 7.1)
     docking_ctrl          ATV-ISS docking, continuous-time RL on each lateral axis (thesis 7.2-7.3)

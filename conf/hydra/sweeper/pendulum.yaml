@@ -1,4 +1,4 @@
-# Optuna search for task pendulum: maximize its objective, the success rate (docs/cli.md).
+# Optuna search for task ct (the pendulum, the cart-pole, any plant): maximize its objective, the success rate (docs/cli.md).
 #   python train.py -m hydra/sweeper=pendulum <experiment=...> <key>='interval(lo,hi)' ...
 defaults:
   - optuna

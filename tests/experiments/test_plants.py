@@ -1,0 +1,252 @@
+"""The plant protocol (docs/plants.md): the tutorial's commands as written, a plant outside the
+package through ``env._target_``, clear errors for bad plants, the one-off terminal penalty, and
+the population and kill-and-resume contracts on the cart-pole."""
+
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests.conftest import make_cfg
+from torch_ctrl import experiments
+from torch_ctrl.errors import CheckpointError, ConfigError
+from torch_ctrl.experiments.ct import build_run
+from torch_ctrl.io import load_checkpoint
+from torch_ctrl.systems.cartpole import CartPole
+from torch_ctrl.systems.pendulum import Pendulum
+from torch_ctrl.systems.plant import Plant, Trials
+from train import train
+
+ROOT = Path(__file__).resolve().parents[2]
+DOC = ROOT / "docs" / "plants.md"
+FENCE = re.compile(r"^```(\w+)(?: (\S+))?\n(.*?)^```", re.S | re.M)
+# the cart-pole, small and short: a coarse grid, trials that end at the track and at 1 s
+CARTPOLE = ["env=cartpole", "approximator.counts=[3,3,5,5]", "dtype=float64", "env.trial_time=1.0",
+            "env.start=random", "env.track=0.3", "env.penalty_time=0.1", "policy.c=0.03"]
+
+
+def tutorial(workdir: Path) -> list[str]:
+    """Write the tutorial's files into ``workdir``; return its shell commands."""
+    commands = []
+    for lang, path, body in FENCE.findall(DOC.read_text()):
+        if path:
+            (workdir / path).parent.mkdir(parents=True, exist_ok=True)
+            (workdir / path).write_text(body)
+        elif lang == "bash" and "PYTHONPATH=my_plants" in body:
+            commands += [line for line in body.splitlines() if line.strip()]
+    return commands
+
+
+def shell(command: str, cwd: Path, timeout: int = 120) -> subprocess.CompletedProcess:
+    """A documented ``python train.py ...`` line run as written, from ``cwd``."""
+    words = shlex.split(command)
+    env = dict(w.split("=", 1) for w in words if re.match(r"^[A-Z_]+=", w))
+    args = [w for w in words if not re.match(r"^[A-Z_]+=", w)]
+    assert args[:2] == ["python", "train.py"], command
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), *args[2:]], cwd=cwd,
+                          env={**__import__("os").environ, **env, "MPLBACKEND": "Agg"},
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_the_tutorial_plant_trains_from_the_docs_commands(tmp_path):
+    commands = tutorial(tmp_path)
+    assert len(commands) == 2 and len((tmp_path / "my_plants" / "my_plant.py").read_text()
+                                      .splitlines()) < 60
+    for command in commands:
+        out = shell(command, tmp_path)
+        assert out.returncode == 0, out.stderr
+        assert "success_rate 1.00 | median first success trial 4" in out.stdout, out.stdout
+    runs = sorted(tmp_path.glob("outputs/*/*/summary.json"))
+    assert len(runs) == 2                              # outside the package, in the user's dir
+    for run in runs:
+        assert {p.name for p in (run.parent / "figures").glob("*.png")} >= {
+            "value_function.png", "t_goal.png", "test_trial.png", "test_action.png"}
+
+
+BAD = '''
+import math
+import torch
+from dataclasses import dataclass
+from typing import ClassVar
+from torch_ctrl.systems.plant import ODEPlant
+
+
+@dataclass(frozen=True)
+class Good(ODEPlant):
+    u_max: float = 1.0
+    trial_time: float = 1.0
+    state_dim: ClassVar[int] = 2
+    action_dim: ClassVar[int] = 1
+    periodic: ClassVar[tuple] = (False, False)
+    RULES: ClassVar[dict] = {**ODEPlant.RULES, "u_max": "positive"}
+    state_low = (-1.0, -1.0)
+    state_high = (1.0, 1.0)
+
+    def f(self, x, u):
+        return torch.stack([x[..., 1], u[..., 0]], -1)
+
+    def reward(self, x, u):
+        return -x[..., 0] ** 2
+
+    def initial_state(self, generator):
+        return torch.tensor([0.5, 0.0], dtype=torch.float64)
+
+    def goal(self, x):
+        return x[..., 0].abs() < 0.1
+
+
+class WrongF(Good):
+    def f(self, x, u):
+        return torch.zeros(x.shape[0], 3, dtype=x.dtype)
+
+
+class WrongReward(Good):
+    def reward(self, x, u):
+        return x[..., :1]
+
+
+class Infinite(Good):
+    state_high = (math.inf, 1.0)
+
+
+class ExtraPeriodic(Good):
+    periodic = (False, False, True)
+
+
+class NoF:
+    state_dim, action_dim, periodic, u_max, dt = 1, 1, (False,), 1.0, 0.1
+    state_low, state_high = (-1.0,), (1.0,)
+    RULES = {}
+
+    def trials(self, population, generators, dtype, device, fixed_start=False):
+        raise AssertionError("never built")
+'''
+
+
+@pytest.fixture
+def bad_plants(tmp_path, monkeypatch):
+    (tmp_path / "bad_plants.py").write_text(BAD)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return tmp_path
+
+
+@pytest.mark.parametrize("target, extra, message", [
+    ("WrongF", [], r"plant bad_plants.WrongF: f returned \(2, 3\) for a batch of 2 states: "
+                   r"expected shape \(2, 2\)"),
+    ("WrongReward", [], r"plant bad_plants.WrongReward: reward returned \(2, 1\)"),
+    ("Infinite", [], r"plant bad_plants.Infinite: state_high=\[inf, 1.0\] must be 2 finite"),
+    ("ExtraPeriodic", [], r"plant bad_plants.ExtraPeriodic: periodic=\(False, False, True\) "
+                          r"must give one true/false per state dimension \(state_dim=2\)"),
+    ("Good", ["+env.dt=0.3"], r"plant bad_plants.Good: dt=0.3 does not divide trial_time=1.0"),
+    ("Good", ["+env.u_max=-1"], r"env.u_max=-1 is invalid: must be a finite number > 0"),
+    ("Good", ["+env.umax=1"], r"env.umax=1: task ct does not read this key"),
+    ("NoF", [], r"model.kind=known: plant bad_plants.NoF has no dynamics f"),
+    ("Nope", [], r"env._target_='bad_plants.Nope': cannot import the plant"),
+])
+def test_a_bad_plant_is_refused_naming_the_plant_and_member(bad_plants, target, extra, message):
+    cfg = make_cfg("env=custom", f"env._target_=bad_plants.{target}", *extra)
+    with pytest.raises(ConfigError, match=message):
+        experiments.validate(cfg)
+
+
+def test_a_bad_plant_exits_2_with_one_line(bad_plants):
+    out = subprocess.run([sys.executable, str(ROOT / "train.py"), "env=custom",
+                          "env._target_=bad_plants.WrongF"], cwd=bad_plants,
+                         env={**__import__("os").environ, "PYTHONPATH": str(bad_plants)},
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines()[-1].endswith("expected shape (2, 2) "
+                                                        "(docs/plants.md, the protocol)")
+
+
+def test_the_good_plant_of_another_folder_trains(bad_plants, tmp_path):
+    summary = train(make_cfg("env=custom", "env._target_=bad_plants.Good", "population=2",
+                             "trials=2", "logger=none"), tmp_path / "run")
+    assert summary["plant"] == "bad_plants.Good" and len(summary["t_goal"][0]) == 2
+
+
+def test_plants_satisfy_the_protocol():
+    for plant in (Pendulum(), CartPole()):
+        assert isinstance(plant, Plant)
+        assert isinstance(plant.trials(2, [], torch.float64, "cpu"), Trials)
+    trainer, _ = build_run(make_cfg("experiment=docking_ctrl", "env.duration=10"))
+    assert isinstance(trainer.env, Trials)
+    model = trainer.model.system
+    assert all(hasattr(model, m) for m in ("state_dim", "action_dim", "periodic", "state_low",
+                                           "state_high", "u_max", "dt", "f"))
+
+
+def test_a_zero_penalty_time_terminates_with_the_one_off_reward():
+    plant = CartPole(track=0.05, penalty_time=0.0, penalty_reward=-3.0, trial_time=2.0)
+    trials = plant.trials(2, [], torch.float64, "cpu")
+    push = torch.tensor([[10.0], [0.0]], dtype=torch.float64)     # learner 0 leaves the track
+    for step in range(200):
+        tr = trials.step(push)
+        if bool(tr.ended[0]):
+            break
+    assert bool(tr.terminated[0]) and bool(tr.restarted[0]) and not bool(tr.ended[1])
+    assert float(tr.reward[0]) == -3.0 and float(tr.metrics["duration"][0]) < 2.0
+    assert torch.equal(trials.x[0], plant.initial_state(None).to(trials.x))   # restarted
+
+
+def test_the_cartpole_keeps_the_population_contract():
+    def run(population, seed):
+        trainer, _ = build_run(make_cfg(*CARTPOLE, f"population={population}", f"seed={seed}",
+                                        "trials=3"))
+        trainer.run()
+        return trainer
+    batch = run(3, 7)
+    for i in range(3):
+        single = run(1, 7 + i)
+        for name in ("t_up", "duration", "return", "td_rms"):
+            assert torch.equal(batch.history[name][i].nan_to_num(-1),
+                               single.history[name][0].nan_to_num(-1)), name
+        for pb, ps in zip(batch.learner.value.parameters(), single.learner.value.parameters()):
+            assert torch.equal(pb[i], ps[0])
+    assert (batch.history["duration"] < 1.0).any()                  # some left the track
+    assert not torch.equal(batch.history["return"][0], batch.history["return"][1])
+
+
+def test_a_killed_cartpole_run_resumes_exactly(tmp_path):
+    args = [*CARTPOLE, "population=2", "trials=12", "logger.checkpoint_every=1",
+            "learner.test_trial=false", "logger.tensorboard=false", "logger.figures=false"]
+    train(make_cfg(*args), tmp_path / "full")
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "train.py", *args, "trainer.compile=false",
+                             f"hydra.run.dir={killed}"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    ck, reported, deadline = killed / "checkpoint.pt", 0, time.time() + 60
+    while reported < 3 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+        if ck.is_file():
+            try:
+                reported = load_checkpoint(ck)["state"]["trainer"]["reported"]
+            except CheckpointError:
+                pass                                 # caught between write and rename: retry
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert 3 <= load_checkpoint(ck)["state"]["trainer"]["reported"] < 12
+    train(make_cfg(*args, f"resume={ck}"), tmp_path / "resumed")
+    full, resumed = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
+                     for d in ("full", "resumed"))
+    for name, h in full["history"].items():
+        assert torch.equal(resumed["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
+    for key, w in full["value"].items():
+        assert torch.equal(resumed["value"][key], w), key
+
+
+def test_an_older_pendulum_config_reads_as_the_ct_task():
+    from torch_ctrl.experiments._legacy import comparable, with_legacy_defaults
+    from omegaconf import OmegaConf
+    old = OmegaConf.create({"task": "pendulum", "env": {"name": "pendulum", "mass": 1.0}})
+    new = with_legacy_defaults(old)
+    assert new.task == "ct" and new.env._target_ == "torch_ctrl.systems.pendulum.Pendulum"
+    assert "name" not in new.env
+    assert comparable({"task": "pendulum", "env.name": "pendulum", "env.mass": 1.0}) == {
+        "task": "ct", "env._target_": "torch_ctrl.systems.pendulum.Pendulum", "env.mass": 1.0}
