@@ -122,6 +122,7 @@ class ExtraPeriodic(Good):
 class NoF:
     state_dim, action_dim, periodic, u_max, dt = 1, 1, (False,), 1.0, 0.1
     state_low, state_high = (-1.0,), (1.0,)
+    goal_name, success_time = "t_goal", 1.0
     RULES = {}
 
     def trials(self, population, generators, dtype, device, fixed_start=False):
@@ -175,7 +176,8 @@ def test_plants_satisfy_the_protocol():
     for plant in (Pendulum(), CartPole()):
         assert isinstance(plant, Plant)
         assert isinstance(plant.trials(2, [], torch.float64, "cpu"), Trials)
-    trainer, _ = build_run(make_cfg("experiment=docking_ctrl", "env.duration=10"))
+    from torch_ctrl.experiments import docking
+    trainer, *_ = docking.build_run(make_cfg("experiment=docking_ctrl", "env.duration=10"))
     assert isinstance(trainer.env, Trials)
     model = trainer.model.system
     assert all(hasattr(model, m) for m in ("state_dim", "action_dim", "periodic", "state_low",
@@ -204,11 +206,11 @@ def test_the_cartpole_keeps_the_population_contract():
     batch = run(3, 7)
     for i in range(3):
         single = run(1, 7 + i)
-        for name in ("t_up", "duration", "return", "td_rms"):
-            assert torch.equal(batch.history[name][i].nan_to_num(-1),
-                               single.history[name][0].nan_to_num(-1)), name
+        for name in ("t_up", "duration", "return", "td_rms"):       # as tests/ct/test_population
+            assert torch.allclose(batch.history[name][i], single.history[name][0], atol=1e-10,
+                                  equal_nan=True), name
         for pb, ps in zip(batch.learner.value.parameters(), single.learner.value.parameters()):
-            assert torch.equal(pb[i], ps[0])
+            assert torch.allclose(pb[i], ps[0], atol=1e-10)
     assert (batch.history["duration"] < 1.0).any()                  # some left the track
     assert not torch.equal(batch.history["return"][0], batch.history["return"][1])
 

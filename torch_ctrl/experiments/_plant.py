@@ -79,12 +79,14 @@ def _finite_list(v, n: int) -> bool:
 
 def check(plant, name: str) -> None:
     """Probe ``plant`` against the protocol: sizes, region, bound, step, ``f`` and ``reward``
-    shapes on a batch of two states, the trial time a whole number of steps."""
+    shapes on a batch of two states, the trial time a whole number of steps, and what the ``ct``
+    task reports (``goal_name``, ``success_time``)."""
     def bad(member: str, why: str) -> ConfigError:
-        return ConfigError(f"plant {name}: {member} {why} (docs/plants.md, the protocol)")
+        sep = "" if why.startswith("=") else " "
+        return ConfigError(f"plant {name}: {member}{sep}{why} (docs/plants.md, the protocol)")
 
     for member in ("state_dim", "action_dim", "periodic", "state_low", "state_high", "u_max",
-                   "dt", "reward", "trials"):
+                   "dt", "trials", "goal_name", "success_time"):
         if not hasattr(plant, member):
             raise bad(member, "is missing")
     n, m = plant.state_dim, plant.action_dim
@@ -112,7 +114,8 @@ def check(plant, name: str) -> None:
     u = torch.full((2, m), 0.5 * plant.u_max, dtype=torch.float64)
     if hasattr(plant, "f"):
         _probe(bad, "f", lambda: plant.f(x, u), (2, n))
-    _probe(bad, "reward", lambda: plant.reward(x, u), (2,))
+    if hasattr(plant, "reward"):
+        _probe(bad, "reward", lambda: plant.reward(x, u), (2,))
 
 
 def _probe(bad, member: str, call, shape: tuple[int, ...]) -> None:

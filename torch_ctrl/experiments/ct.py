@@ -45,9 +45,9 @@ def validate(cfg: DictConfig) -> None:
     """The plant's own key checks and protocol probe, then every learner key; each failure
     names its key (or the plant and its member)."""
     plant = _plant.build_plant(cfg)
-    build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
     build.validate_model(cfg, state_dim=plant.state_dim, action_dim=plant.action_dim)
     _plant.require_known_model(cfg, plant)
+    build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
     require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
     build.validate_noise_filter(cfg, float(plant.dt))
