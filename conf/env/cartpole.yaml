@@ -1,5 +1,5 @@
 # Cart-pole swing-up (Doya 2000; Barto, Sutton and Anderson 1983's plant). Every key is
-# documented in docs/plants.md; "assumption" marks a value no source gives.
+# documented in docs/config.md (the plant: docs/plants.md); "assumption" marks a value no source gives.
 _target_: torch_ctrl.systems.cartpole.CartPole
 cart_mass: 1.0        # m_c, kg (Barto et al. 1983)
 pole_mass: 0.1        # m_p, kg (Barto et al. 1983)
@@ -20,3 +20,7 @@ penalty_reward: -3.0  # assumption (measured: docs/plants.md)
 track_cost: 0.0       # r = cos(theta) - track_cost (x / track)^2 (assumption; docs/plants.md)
 up_angle: 0.7853981633974483       # pi / 4: |theta| counted as "up" in t_up (issue 19)
 success_time: 10.0    # a trial succeeds when t_up > success_time (issue 19)
+grids:                # this plant's NRBF centres per dimension (approximator=nrbf, model=nrbf | affine)
+  value: [7, 7, 15, 15]      # (x, v, theta, omega): docs/plants.md, "the grid"
+  full_model: [5, 5, 9, 9, 3]  # (x, v, theta, omega, u)
+  affine_model: [3, 3, 7, 5]   # the drift and gain vary smoothly

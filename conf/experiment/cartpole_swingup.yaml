@@ -12,8 +12,6 @@ defaults:
 task: ct
 population: 16
 trials: 300
-approximator:
-  counts: [7, 7, 15, 15]
 learner:
   kappa: 0.5
   early_stop: false

@@ -28,7 +28,7 @@ DOC = ROOT / "docs" / "plants.md"
 FENCE = re.compile(r"^```(\w+)(?: (\S+))?\n(.*?)^```", re.S | re.M)
 # the cart-pole, small and short: a coarse grid, trials that end at the track and at 1 s
 CARTPOLE = ["env=cartpole", "approximator.counts=[3,3,5,5]", "dtype=float64", "env.trial_time=1.0",
-            "env.start=random", "env.track=0.3", "env.penalty_time=0.1", "policy.c=0.03"]
+            "env.start=random", "env.track=0.3", "env.penalty_time=0", "policy.c=0.03"]   # terminated
 
 
 def tutorial(workdir: Path) -> list[str]:
@@ -119,6 +119,15 @@ class ExtraPeriodic(Good):
     periodic = (False, False, True)
 
 
+class Degrees(Good):
+    periodic = (True, False)
+    state_low, state_high = (0.0, -1.0), (360.0, 1.0)
+
+
+class NoGoal(Good):
+    goal = ODEPlant.goal
+
+
 class NoF:
     state_dim, action_dim, periodic, u_max, dt = 1, 1, (False,), 1.0, 0.1
     state_low, state_high = (-1.0,), (1.0,)
@@ -145,13 +154,20 @@ def bad_plants(tmp_path, monkeypatch):
     ("ExtraPeriodic", [], r"plant bad_plants.ExtraPeriodic: periodic=\(False, False, True\) "
                           r"must give one true/false per state dimension \(state_dim=2\)"),
     ("Good", ["+env.dt=0.3"], r"plant bad_plants.Good: dt=0.3 does not divide trial_time=1.0"),
+    ("Good", ["+env.penalty_time=0.01"], r"dt=0.02 does not divide penalty_time=0.01"),
+    ("Good", [], None),
     ("Good", ["+env.u_max=-1"], r"env.u_max=-1 is invalid: must be a finite number > 0"),
     ("Good", ["+env.umax=1"], r"env.umax=1: task ct does not read this key"),
+    ("Degrees", [], r"periodic dimension 0 must be -pi, pi \(an angle in radians\), not 0.0, 360"),
+    ("NoGoal", [], r"plant bad_plants.NoGoal: goal fails .*NoGoal must define goal\(x\)"),
     ("NoF", [], r"model.kind=known: plant bad_plants.NoF has no dynamics f"),
     ("Nope", [], r"env._target_='bad_plants.Nope': cannot import the plant"),
 ])
 def test_a_bad_plant_is_refused_naming_the_plant_and_member(bad_plants, target, extra, message):
     cfg = make_cfg("env=custom", f"env._target_=bad_plants.{target}", *extra)
+    if message is None:                                  # the good plant passes every check
+        experiments.validate(cfg)
+        return
     with pytest.raises(ConfigError, match=message):
         experiments.validate(cfg)
 
@@ -188,12 +204,16 @@ def test_a_zero_penalty_time_terminates_with_the_one_off_reward():
     plant = CartPole(track=0.05, penalty_time=0.0, penalty_reward=-3.0, trial_time=2.0)
     trials = plant.trials(2, [], torch.float64, "cpu")
     push = torch.tensor([[10.0], [0.0]], dtype=torch.float64)     # learner 0 leaves the track
+    rewards = []
     for step in range(200):
         tr = trials.step(push)
+        rewards.append(tr.reward[0])
         if bool(tr.ended[0]):
             break
     assert bool(tr.terminated[0]) and bool(tr.restarted[0]) and not bool(tr.ended[1])
     assert float(tr.reward[0]) == -3.0 and float(tr.metrics["duration"][0]) < 2.0
+    assert float(tr.metrics["return"][0]) == pytest.approx(       # the one-off -3 counted once
+        -3.0 + sum(float(r) for r in rewards[:-1]) * plant.dt)
     assert torch.equal(trials.x[0], plant.initial_state(None).to(trials.x))   # restarted
 
 

@@ -6,9 +6,10 @@ from hydra import compose, initialize_config_dir
 
 import train
 from torch_ctrl import experiments
+from torch_ctrl.experiments.som_figures import make_figures
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.som import settings as som_settings
-from torch_ctrl.som.sources import four_clusters
+from torch_ctrl.som.sources import four_clusters, synthetic_swing_up
 
 CONF = str(Path(__file__).resolve().parents[2] / "conf")
 
@@ -33,6 +34,9 @@ def test_presets_compose_and_validate(som):
     ("som_figures.state.rows=0", "som_figures.state.rows=0 is invalid"),
     ("som_figures.source=robot", "som_figures.source='robot' is invalid"),
     ("som_figures.pendulum_trials=0", "som_figures.pendulum_trials=0 is invalid"),
+    ("som_figures.basis=svd", "som_figures.basis='svd' is invalid"),
+    ("som_figures.background=cubic", "som_figures.background='cubic' is invalid"),
+    ("som_figures.spline_smoothing=0", "som_figures.spline_smoothing=0 is invalid"),
 ])
 def test_bad_values_fail_naming_the_key(override, message):
     cfg = config(override)
@@ -68,3 +72,19 @@ def test_run_writes_all_figures_and_summary(tmp_path, capsys):
     assert figures["state"]["variance_kept"] == pytest.approx(1.0)  # data in R^2
     # four nodes on four well separated clusters: each node near a cluster (spread 0.5 in R^10)
     assert max(figures["clusters"]["quantization_error"]) < 2.0
+
+
+def test_pca_of_the_data_and_the_spline_background_reach_the_figures():
+    """Section 4.4's two proposals, ``som_figures.basis=data`` and ``.background=spline``: the
+    background of figures 4.3-4.5 follows the samples' values far more closely than ``V`` at the
+    lifted plane point, and figure 4.3's plane is the data's (two nodes span only a line)."""
+    small = ["som_figures.source=synthetic", "som_figures.resolution=10", "som.epochs=5"]
+    clusters, _ = four_clusters(40)
+    visited = synthetic_swing_up(300)
+    thesis = make_figures(clusters, visited, config(*small), None)
+    both = make_figures(clusters, visited, config(*small, "som_figures.basis=data",
+                                                  "som_figures.background=spline"), None)
+    assert thesis["clusters"]["background_shift"] is None
+    for name in ("state_value", "state_action"):
+        assert both[name]["background_shift"] < 0.2 * thesis[name]["background_shift"]
+    assert thesis["state_value"]["variance_kept"] == 1.0 > both["state_value"]["variance_kept"]

@@ -46,7 +46,7 @@ def assert_close(a, b):
 
 def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population_contract():
     """Random starts, restarting learners of every count: no graph after the first step (the
-    draws are made outside the graph, ``PendulumTrials._random_starts``)."""
+    draws are made outside the graph, ``ODETrials._random_starts``)."""
     extra = ("population=3", "seed=4", "learner.eta_v=[50.0,1e30,50.0]", "env.over_rotation=1.0")
     graphs = []
     trainer, _ = build_run(make_cfg(*SHORT, "dtype=float64", "trainer.compile=true", *extra))

@@ -15,7 +15,7 @@ group the task does not use, ``resume`` for a task that cannot resume, an append
 leaf inside a used group that ``validate`` did not read (``+learner.eta=5``) are a ``ConfigError``
 naming them, so a run's saved config holds only what the run used.
 
-``train.py`` picks the module by ``cfg.task`` (``pendulum``, ``random_walk``, ``docking``,
+``train.py`` picks the module by ``cfg.task`` (``ct``, ``random_walk``, ``docking``,
 ``som_figures`` ...), so adding a task is adding a module here and an ``experiment/`` preset.
 """
 

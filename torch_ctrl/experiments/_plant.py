@@ -4,22 +4,29 @@ before anything trains. Every failure is a ``ConfigError`` naming the plant and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields, is_dataclass
 
 import torch
 from hydra.utils import get_class, instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from torch_ctrl.config import (is_finite_number, require, require_choice, require_nonnegative,
-                               require_number, require_positive, require_positive_int, select)
+                               require_number, require_positive, require_positive_int,
+                               require_positive_list, select)
 from torch_ctrl.errors import ConfigError
 
 RULE_CHECKS = {"positive": require_positive, "nonnegative": require_nonnegative,
                "number": require_number, "positive_int": require_positive_int}
+# env.grids: a plant's default NRBF centres per dimension, not a field of the plant
+GRIDS = ("value", "full_model", "affine_model")
 
 
 def plant_class(cfg: DictConfig) -> type:
     """The class named by ``env._target_`` (a module on the path: the package's or the user's)."""
+    if OmegaConf.is_missing(cfg.env, "_target_"):
+        raise ConfigError("env._target_ is required: env=custom needs the class of your plant, "
+                          "env._target_=my_module.MyPlant (docs/plants.md)")
     target = require(cfg, "env._target_", lambda v: isinstance(v, str) and "." in v,
                      "the plant's class, as module.Class")
     try:
@@ -47,7 +54,11 @@ def validate_keys(cfg: DictConfig, cls: type) -> None:
         else:
             raise ConfigError(f"env._target_={cfg.env._target_}: RULES[{key!r}]={rule!r} is "
                               f"not a rule: one of {sorted(RULE_CHECKS)} or a tuple of choices")
-    extra = [key for key in cfg.env if key != "_target_" and key not in rules]
+    for key in (cfg.env.get("grids") or {}):
+        if key not in GRIDS:
+            raise ConfigError(f"env.grids.{key}: not a grid (one of {list(GRIDS)})")
+        require_positive_list(cfg, f"env.grids.{key}", integer=True)
+    extra = [key for key in cfg.env if key not in ("_target_", "grids") and key not in rules]
     if extra:
         raise ConfigError("keys the run would ignore:\n  " + "\n  ".join(
             f"env.{key}={cfg.env[key]!r}: task {cfg.task} does not read this key (misspelt, or "
@@ -64,7 +75,7 @@ def build_plant(cfg: DictConfig):
     cls = plant_class(cfg)
     validate_keys(cfg, cls)
     try:
-        plant = instantiate(cfg.env)
+        plant = instantiate({k: v for k, v in cfg.env.items() if k != "grids"})
     except Exception as exc:
         raise ConfigError(f"env._target_={cfg.env._target_}: the plant refused its keys "
                           f"({exc})") from exc
@@ -107,19 +118,29 @@ def check(plant, name: str) -> None:
         v = getattr(plant, member)
         if not (is_finite_number(v) and v > 0):
             raise bad(member, f"={v!r} must be a finite number > 0")
-    trial_time = getattr(plant, "trial_time", None)
-    if trial_time is not None and abs(trial_time / plant.dt - round(trial_time / plant.dt)) > 1e-9:
-        raise bad("dt", f"={plant.dt} does not divide trial_time={trial_time}")
+    for span in ("trial_time", "penalty_time"):
+        total = getattr(plant, span, None)
+        if total is not None and abs(total / plant.dt - round(total / plant.dt)) > 1e-9:
+            raise bad("dt", f"={plant.dt} does not divide {span}={total}")
+    for j in (j for j, p in enumerate(periodic) if p):
+        if not (math.isclose(low[j], -math.pi) and math.isclose(high[j], math.pi)):
+            raise bad("state_low", f"/state_high of the periodic dimension {j} must be -pi, pi "
+                                   f"(an angle in radians), not {low[j]}, {high[j]}")
     x = torch.tensor([low, high], dtype=torch.float64) * 0.5
     u = torch.full((2, m), 0.5 * plant.u_max, dtype=torch.float64)
     if hasattr(plant, "f"):
         _probe(bad, "f", lambda: plant.f(x, u), (2, n))
     if hasattr(plant, "reward"):
         _probe(bad, "reward", lambda: plant.reward(x, u), (2,))
+    if hasattr(plant, "initial_state"):                    # an ODEPlant's trial rules
+        _probe(bad, "initial_state", lambda: plant.initial_state(None), (n,))
+        for member in ("failed", "goal"):
+            _probe(bad, member, lambda: getattr(plant, member)(x), (2,), torch.bool)
 
 
-def _probe(bad, member: str, call, shape: tuple[int, ...]) -> None:
-    """Call ``member`` on the probe batch: a tensor of ``shape``, finite."""
+def _probe(bad, member: str, call, shape: tuple[int, ...], dtype: torch.dtype | None = None
+           ) -> None:
+    """Call ``member`` on the probe batch: a tensor of ``shape`` (and ``dtype``), finite."""
     try:
         out = call()
     except Exception as exc:
@@ -127,7 +148,9 @@ def _probe(bad, member: str, call, shape: tuple[int, ...]) -> None:
     if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape:
         got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
         raise bad(member, f"returned {got} for a batch of 2 states: expected shape {shape}")
-    if not torch.isfinite(out).all():
+    if dtype is not None and out.dtype != dtype:
+        raise bad(member, f"returned {out.dtype} for a batch of 2 states: expected {dtype}")
+    if out.dtype != torch.bool and not torch.isfinite(out).all():
         raise bad(member, "returned a non-finite value on the probe batch")
 
 

@@ -86,6 +86,10 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     learner = build.build_value_learner(cfg, value, plant.dt)
     policy = build.build_policy(cfg, plant, model)
     env = plant.trials(P, gens, dtype, device)
+    missing = {plant.goal_name, "success", "duration", "return"} - set(env.metrics)
+    if missing:
+        raise ConfigError(f"plant {cfg.env._target_}: its trials' metrics {list(env.metrics)} "
+                          f"lack {sorted(missing)}, which the ct task reports (docs/plants.md)")
     block = getattr(plant, "longest_trial_steps", round(NOISE_BLOCK_S / plant.dt))
     noise = build.build_noise(cfg, P, plant.action_dim, plant.dt, block, gens, dtype, device)
     trainer = build.build_trainer(cfg, env, learner, policy, noise, trials=cfg.trials,
@@ -224,18 +228,27 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
         logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), cfg.trials)
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
-        if cfg.logger.figures:
-            figures(logger, trainer, test, cfg.trials)
     summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
     summary["objective_direction"] = "maximize"
+    write_json(run_dir / "summary.json", summary)       # before the figures: kept if they fail
+    if cfg.learner.test_trial and cfg.logger.figures:
+        figures(logger, trainer, test, cfg.trials)
     logger.hparams(flatten(cfg), {"success_rate": summary["success_rate"]})
     logger.close()
-    write_json(run_dir / "summary.json", summary)
     med = summary["first_success_trial_median"]
     print(f"success_rate {summary['success_rate']:.2f} | median first success trial "
           f"{'none' if med is None else f'{med:g}'} | {summary['learner_steps_per_s']:,.0f} "
           f"learner-steps/s | {summary['wall_s']:.1f} s", flush=True)
     return summary
+
+
+def gain_row(plant) -> int:
+    """The row of ``df/du`` the learned-gain figure shows: the plant's ``gain_row``, else the
+    state derivative the first action moves most at the nominal start."""
+    if hasattr(plant, "gain_row"):
+        return plant.gain_row
+    x = torch.as_tensor(plant.initial_state(None), dtype=torch.float64)[None]
+    return int(viz.jacobian_u(plant, x).abs().argmax())
 
 
 def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
@@ -255,7 +268,7 @@ def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
     logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max), step)
     model = trainer.model
     if model.learns and hasattr(plant, "f"):
-        row = plant.gain_row
+        row = gain_row(plant)
 
         def gain(states: torch.Tensor) -> torch.Tensor:               # this learner's gain
             x = states.to(trainer.env.x)[None].expand(trainer.P, -1, -1)

@@ -29,7 +29,7 @@ pendulum's) and the docking.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import is_dataclass, replace
 from pathlib import Path
 
 import matplotlib
@@ -133,13 +133,19 @@ def ct_test_trials(plant, trainer: CTTrainer, cfg: DictConfig) -> list[dict]:
         plans.append(({"start": "fixed"}, plant.trials(P, [], dtype, device, fixed_start=True)))
     elif ev.start == "random":
         if not getattr(plant, "random_start", False):
-            plant = replace(plant, start="random") if hasattr(plant, "start") else plant
+            if not (is_dataclass(plant) and getattr(plant, "start", None) == "fixed"):
+                raise ConfigError(f"evaluate.start=random: plant {type(plant).__name__} has no "
+                                  f"random start (a start: fixed | random field)")
+            plant = replace(plant, start="random")
         for seed in ev.seeds:
             gens = [torch.Generator().manual_seed(int(seed) + i) for i in range(P)]
             env = plant.trials(P, gens, dtype, device)
             for k in range(ev.trials):
                 plans.append(({"start": "random", "seed": int(seed), "trial": k}, env))
     else:
+        if not isinstance(trainer.env, ODETrials):
+            raise ConfigError(f"evaluate.start={[list(v) for v in ev.start]}: start states are "
+                              f"given to ODEPlant trials only, not {type(trainer.env).__name__}")
         for s in ev.start:
             if len(s) != plant.state_dim:
                 raise ConfigError(f"evaluate.start={[list(v) for v in ev.start]}: each start "

@@ -2,6 +2,7 @@
 
     python train.py experiment=som_figures
     python train.py experiment=som_figures som=online population=4
+    python train.py experiment=som_figures som_figures.basis=data som_figures.background=spline
 
 Each figure trains ``population`` maps (map ``i`` with seed ``seed + i``) and draws map 0. The
 visited states come from ``som_figures.source`` through ``make_figures``' ``visited`` argument.
@@ -16,7 +17,7 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.config import (is_integer, require, require_bool, require_choice,
-                               require_positive_int)
+                               require_number, require_positive_int)
 from torch_ctrl.experiments import ct as pendulum
 from torch_ctrl.io import write_json
 from torch_ctrl.logging import RunLogger
@@ -24,7 +25,7 @@ from torch_ctrl.som import settings as som_settings
 from torch_ctrl.som.monitor import approximator_value
 from torch_ctrl.som.projection import state_action_vectors
 from torch_ctrl.som.sources import VisitedStates, four_clusters, synthetic_swing_up
-from torch_ctrl.som.views import project_map
+from torch_ctrl.som.views import BACKGROUNDS, BASES, project_map
 from torch_ctrl.viz.som import projection_figure
 
 FIGURES = ("clusters", "state_value", "state", "state_action")
@@ -59,6 +60,9 @@ def validate(cfg: DictConfig) -> None:
     ``som_figures.source=pendulum`` (they are refused, unread, with ``synthetic``)."""
     som_settings.validate(cfg, "som")
     require_choice(cfg, "som_figures.source", SOURCES)
+    require_choice(cfg, "som_figures.basis", BASES)
+    require_choice(cfg, "som_figures.background", BACKGROUNDS)
+    require_number(cfg, "som_figures.spline_smoothing", gt=0)
     for key in ("samples", "cluster_samples", "resolution", "pendulum_trials"):
         require_positive_int(cfg, f"som_figures.{key}")
     for name in FIGURES:
@@ -75,10 +79,18 @@ def validate(cfg: DictConfig) -> None:
 def make_figures(clusters: torch.Tensor, visited: VisitedStates, cfg: DictConfig,
                  logger: RunLogger | None) -> dict:
     """Train the maps of figures 4.1-4.5 on ``clusters (N, 10)`` and ``visited``; draw them into
-    ``logger`` (when given); return per-figure quantization/topographic errors and variance kept."""
+    ``logger`` (when given); return per-figure quantization/topographic errors, variance kept and,
+    for the figures with a value function behind (4.3-4.5), the background's shift from the
+    samples' values (``som_figures.basis``, ``.background``: section 4.4's PCA of the data and
+    spline correction)."""
     settings = som_settings.validate(cfg, "som")
     fc = cfg.som_figures
     states, dim = visited.states, visited.states.shape[1]
+    choice = {"basis": fc.basis, "background": fc.background,
+              "smoothing": float(fc.spline_smoothing), "resolution": fc.resolution}
+    shown = ", ".join(part for part, on in (("PCA of the data", fc.basis == "data"),
+                                            ("spline background", fc.background == "spline"))
+                      if on)
     state_value = state_action_vectors(states, values=visited.values)
     # name: (vectors, view options, title)
     plans = {
@@ -98,21 +110,26 @@ def make_figures(clusters: torch.Tensor, visited: VisitedStates, cfg: DictConfig
         vectors = vectors.to(device=cfg.device, dtype=dtype)
         som = som_settings.fit(vectors, fc[name].rows, fc[name].cols, settings, cfg.seed,
                                cfg.population)
-        view = project_map(som, vectors, resolution=fc.resolution, **options)
+        view = project_map(som, vectors, **choice, **options)
         summary[name] = {
             "quantization_error": som.quantization_error(vectors).tolist(),
             "topographic_error": (som.topographic_error(vectors).tolist()
                                   if som.lattice.size > 1 else None),
             "variance_kept": view.projection.variance_kept,
+            "background_shift": view.background_shift,
         }
+        title = f"{title} ({shown})" if shown else title
+        full = None
+        if name == "state_value":
+            full = project_map(som, vectors, value=visited.value, state_dim=dim,
+                               value_column=dim, point_values=visited.values, **choice)
+            summary[name]["background_shift"] = full.background_shift
         if logger is not None:
             logger.figure(f"figures/som_{name}", projection_figure(view, title))
-            if name == "state_value":
-                full = project_map(som, vectors, value=visited.value, state_dim=dim,
-                                   value_column=dim, point_values=visited.values,
-                                   resolution=fc.resolution)
+            if full is not None:
+                figure_43 = "Fig. 4.3: state-value space in R^3, value function behind"
                 logger.figure("figures/som_state_value_projected", projection_figure(
-                    full, "Fig. 4.3: state-value space in R^3, value function behind"))
+                    full, f"{figure_43} ({shown})" if shown else figure_43))
     return summary
 
 

@@ -4,8 +4,8 @@ A plant is physics without state: its sizes, the region its value function cover
 bound and step, its reward rate, its dynamics ``f(x, u)`` where it knows them, and ``trials``,
 which makes the population runner that steps it through trials (``Trials``); the reward rate
 reaches the learner in each step's ``Transition``. The trainer and the ``ct`` task read nothing
-else, so any object with these members trains (the pendulum, the
-cart-pole, the docking's lateral error model, a user's own class).
+else, so any object with these members trains (the pendulum, the cart-pole, a user's own
+class; the docking's error models are its physics, its trials the docking's own).
 
 ``ODEPlant`` is the shortcut for a plant given by an ordinary differential equation: write
 ``f``, ``reward``, ``initial_state``, ``failed`` and ``goal``, and it runs trials of ``trial_time``
@@ -59,6 +59,8 @@ class Plant(Protocol):
     action_dim: int
     periodic: Sequence[bool]        # per state dimension: an angle on [-pi, pi)
     u_max: float                    # |u_j| <= u_max (the policy's squash, eq. 3.20)
+    goal_name: str                  # the trials' metric of the time in the goal (ct's report)
+    success_time: float             # s in the goal that make a trial a success (ct's figures)
 
     @property
     def state_low(self) -> Sequence[float]:   # the region the approximators cover
@@ -112,21 +114,22 @@ class ODEPlant:
 
     goal_name: ClassVar[str] = "t_goal"      # the per-trial metric of the time in the goal
     value_dims: ClassVar[tuple[int, int]] = (0, 1)   # the value figure's plane, others at 0
-    gain_row: ClassVar[int] = 0              # the learned-gain figure's row of d f / du
     RULES: ClassVar[dict[str, object]] = {
         "dt": "positive", "substeps": "positive_int", "trial_time": "positive",
         "penalty_time": "nonnegative", "penalty_reward": "number", "success_time": "positive"}
 
     def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        raise NotImplementedError
+        """State derivative ``(..., n), (..., m) -> (..., n)``."""
+        raise NotImplementedError(f"{type(self).__name__} must define f(x, u)")
 
     def reward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        raise NotImplementedError
+        """Reward rate ``(..., n), (..., m) -> (...)``."""
+        raise NotImplementedError(f"{type(self).__name__} must define reward(x, u)")
 
     def initial_state(self, generator: torch.Generator | None) -> torch.Tensor:
         """A start state ``(state_dim,)``, float64; ``generator`` is ``None`` for a fixed start
         (``random_start`` false), else the learner's own generator."""
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must define initial_state(generator)")
 
     @property
     def random_start(self) -> bool:
@@ -139,7 +142,7 @@ class ODEPlant:
 
     def goal(self, x: torch.Tensor) -> torch.Tensor:
         """``(P,)`` bool: the state counted in ``goal_time``."""
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must define goal(x)")
 
     def integrate(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Advance ``x`` by ``dt`` under constant ``u``: ``substeps`` Runge-Kutta 4 steps."""

@@ -1,6 +1,6 @@
 """Trial loop of the continuous-time learner (thesis Algorithm 3.1) for a population.
 
-The trainer wires already-built parts: a population environment (``PendulumTrials``, the docking
+The trainer wires already-built parts: a population environment (``ODETrials`` of a plant, the docking
 ``LateralTrials``: ``x``, ``dt``, ``metrics``, ``step(u, active) -> Transition``), a
 ``ValueLearner`` (or ``None`` for a fixed or self-learning controller such as PD or neuro-fuzzy),
 a policy with its dynamics model, and exploration noise. Per step and for all ``P`` learners at

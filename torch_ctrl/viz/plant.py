@@ -185,6 +185,15 @@ def model_gain(learned: Callable[[torch.Tensor], torch.Tensor],
     return fig
 
 
+def jacobian_u(plant, states: torch.Tensor) -> torch.Tensor:
+    """``d f / d u_0`` at ``u = 0``, ``(N, state_dim)``, of a plant with ``f``, by autograd."""
+    u = torch.zeros(states.shape[0], plant.action_dim, dtype=states.dtype, requires_grad=True)
+    f = plant.f(states, u)
+    rows = [torch.autograd.grad(f[:, r].sum(), u, retain_graph=True)[0][:, 0]
+            for r in range(f.shape[1])]
+    return torch.stack(rows, 1)
+
+
 def true_gain(plant, row: int) -> Callable[[torch.Tensor], torch.Tensor]:
     """``states -> d f_row / du_0`` at ``u = 0`` of a plant with ``f``, by autograd."""
     def gain(states: torch.Tensor) -> torch.Tensor:

@@ -11,11 +11,13 @@ from torch_ctrl.som.views import ProjectedView
 def projection_figure(view: ProjectedView, title: str, value_label: str = "V") -> plt.Figure:
     """Samples (dots) and reference vectors (large markers joined along lattice neighbours) on the
     plane of the first two principal components, the value function behind them when the view has
-    one; the title gives the variance kept (eq. 4.12)."""
+    one; the title gives the variance kept (eq. 4.12) and the background's shift from the samples'
+    values (section 4.4)."""
     fig, ax = plt.subplots(figsize=(6.0, 4.8))
     scales = [v for v in (view.point_values, view.unit_values) if v is not None]
     if view.background is not None:
-        scales.append(view.background[2])
+        drawn = view.background[2]
+        scales.append(drawn[~drawn.isnan()])   # a spline background is NaN far from the data
     vmin = min(float(v.min()) for v in scales) if scales else None
     vmax = max(float(v.max()) for v in scales) if scales else None
     mappable = None
@@ -42,7 +44,10 @@ def projection_figure(view: ProjectedView, title: str, value_label: str = "V") -
         fig.colorbar(mappable, ax=ax, label=value_label)
     ax.set_xlabel("principal component 1")
     ax.set_ylabel("principal component 2")
-    ax.set_title(f"{title}\nvariance kept {100 * view.projection.variance_kept:.1f}%")
+    shift = ("" if view.background_shift is None
+             else f", background shift RMS {view.background_shift:.3g}")
+    ax.set_title(f"{title}\nvariance kept {100 * view.projection.variance_kept:.1f}%{shift}",
+                 fontsize=10)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     return fig
