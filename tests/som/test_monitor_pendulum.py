@@ -22,7 +22,7 @@ def test_monitor_on_a_pendulum_run(tmp_path):
     trainer.record_trajectory = True
     monitor = SOMMonitor(logger, SOMSettings(epochs=5), rows=2, cols=4, every=1,
                          value=approximator_value(trainer.learner.value, learner=1),
-                         periodic=trainer.env.system.periodic, learner=1,
+                         periodic=trainer.plant.periodic, learner=1,
                          draw=projection_figure)
     trainer.learner_callbacks.append(monitor)
     trainer.run()
