@@ -71,7 +71,7 @@ class GreedyController(nn.Module):
 
 def one_learner(value: Approximator, learner: int) -> Approximator:
     """A copy of ``value`` holding only learner ``learner``'s parameters (population 1): every
-    parameter of an approximator carries the population as its leading dimension (DESIGN 2.1)."""
+    parameter of an approximator carries the population as its leading dimension (docs/architecture.md#population-contract)."""
     single = copy.deepcopy(value)
     for name, p in list(single.named_parameters()):
         module_name, _, attr = name.rpartition(".")

@@ -1,4 +1,4 @@
-# ATV-ISS docking simulator (thesis chapters 6-7; DESIGN section 5). Units: m, s, kg, N, N m, rad.
+# ATV-ISS docking simulator (thesis chapters 6-7; docs/docking.md). Units: m, s, kg, N, N m, rad.
 # Sources of every number: docs/docking.md ("assumption" where the thesis gives none).
 name: docking
 orbit_rate: 1.1314e-3       # mean motion n of a ~400 km circular orbit, rad/s

@@ -1,2 +1,2 @@
-# The system's own f(x, u); df/du by autograd through it (DESIGN 2.2).
+# The system's own f(x, u); df/du by autograd through it (docs/architecture.md#gradients-by-autograd).
 kind: known

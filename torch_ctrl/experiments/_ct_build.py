@@ -32,7 +32,7 @@ DISCRETISATIONS = ("euler", "unit")
 
 
 def generators(seed: int, population: int) -> list[torch.Generator]:
-    """One generator per learner, seeded ``seed + i`` (DESIGN 2.1)."""
+    """One generator per learner, seeded ``seed + i`` (docs/architecture.md#population-contract)."""
     return [torch.Generator().manual_seed(seed + i) for i in range(population)]
 
 

@@ -68,7 +68,7 @@ def controller_seed(seed: int, *stream: int) -> int:
 def learner_generators(seed: int, population: int, mimo: bool = False
                        ) -> list[torch.Generator]:
     """Generator of learner ``2 i + a`` (axis ``a`` of simulation ``i``), or with ``mimo`` of
-    learner ``i`` (both axes of simulation ``i``), from ``seed + i`` only (DESIGN 2.1)."""
+    learner ``i`` (both axes of simulation ``i``), from ``seed + i`` only (docs/architecture.md#population-contract)."""
     if mimo:
         return [torch.Generator().manual_seed(controller_seed(seed + i, 3))
                 for i in range(population)]

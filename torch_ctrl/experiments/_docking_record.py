@@ -1,4 +1,4 @@
-"""What a docking run records as it goes: a trainer hook (DESIGN 5, thesis 7.1-7.2 figures).
+"""What a docking run records as it goes: a trainer hook (docs/docking.md, thesis 7.1-7.2 figures).
 
 ``DockingRecorder`` is a step hook of ``CTTrainer``: at every plant step it samples the true
 lateral errors, rates and forces of every simulation into the statistics of the current 400 s

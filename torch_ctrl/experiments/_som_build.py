@@ -1,7 +1,7 @@
 """Build the self-organising-map hooks of a continuous-time run from its config: the placement of
 ``approximator=nrbf_som`` (end of thesis section 4.3) and the monitor of ``monitor=som`` (4.3-4.4).
 
-Builders live in the experiment layer (DESIGN 1): ``torch_ctrl.som`` holds the maps and hooks,
+Builders live in the experiment layer (docs/architecture.md#layers): ``torch_ctrl.som`` holds the maps and hooks,
 this module reads the config, wires the drawing function in and switches on what the trainer must
 record for them.
 """

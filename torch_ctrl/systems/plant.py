@@ -100,7 +100,7 @@ class ODEPlant:
     penalty: with ``penalty_time > 0`` the plant runs on for ``penalty_time`` s, each step's
     reward ``penalty_reward`` (the pendulum's terminal second, thesis 5.1), then restarts
     without a terminal update; with ``penalty_time = 0`` the trial is terminated at once with the
-    one-off reward ``penalty_reward`` (the TD error ``(R - V(x)) / dt``, CONVENTIONS' terminal).
+    one-off reward ``penalty_reward`` (the TD error ``(R - V(x)) / dt``, docs/architecture.md#how-a-trial-ends).
     ``goal_time`` counts the time with ``goal(x)`` outside the penalty; a trial succeeds when it
     exceeds ``success_time``.
     """

@@ -5,7 +5,7 @@ from zero, ``delta = (R - V(x)) / dt``, then restarts); ``restarted`` says which
 over, separately from the end kind (a pendulum trial's time limit restarts without a terminal
 update; a docking trial that succeeds at 400 s is only a record boundary: no restart, the state,
 traces and noise go on). ``metrics`` are the environment's own per-trial results, named by it
-(``env.metrics``), valid where ``ended`` (CONVENTIONS: how a trial ends).
+(``env.metrics``), valid where ``ended`` (docs/architecture.md#how-a-trial-ends).
 """
 
 from __future__ import annotations

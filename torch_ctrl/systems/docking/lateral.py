@@ -1,4 +1,4 @@
-"""The two lateral docking loops as a population of learners (thesis 7.2; DESIGN 5.1).
+"""The two lateral docking loops as a population of learners (thesis 7.2; docs/docking.md).
 
 ``LateralTrials`` puts one learner on each lateral axis of each simulation: learner ``j = 2 i + a``
 is axis ``a`` (0: y, 1: z) of simulation ``i`` (the ``2P`` layout). The range and attitude loops
@@ -17,7 +17,7 @@ plant step from the true port-to-port error, its rate and the applied force.
 
 ``LateralErrorModel`` is the known model of a learner: the continuous-time dynamics of its
 normalised errors under its normalised thrust, evaluated through the simulator's design model
-``f`` (so ``df/du`` comes from autograd through the dynamics, DESIGN 2.2): the nominal parameters,
+``f`` (so ``df/du`` comes from autograd through the dynamics, docs/architecture.md#gradients-by-autograd): the nominal parameters,
 never the plant's departures ``p.mismatch``. The error ``e = guidance - chaser``
 falls under the chaser's acceleration: ``d(de/dt)/dt = -(y_dd)``; the guidance point's own motion
 (the disturbance) is not in the model, nor is the attitude's share of ``e_p2p``.
