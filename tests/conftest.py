@@ -35,6 +35,43 @@ def make_cfg(*overrides: str):
         return compose("config", overrides=list(overrides))
 
 
+def assert_killed_run_resumes_exactly(args: list[str], tmp_path: Path) -> None:
+    """``python train.py *args`` killed with SIGKILL mid-run (after its third periodic
+    checkpoint), resumed from its last checkpoint, ends as the uninterrupted run (issue 10)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from torch_ctrl.errors import CheckpointError
+    from torch_ctrl.io import load_checkpoint
+    from train import train
+    train(make_cfg(*args), tmp_path / "full")
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "train.py", *args, "trainer.compile=false",
+                             f"hydra.run.dir={killed}"], cwd=Path(CONF).parent,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ck, reported, deadline = killed / "checkpoint.pt", 0, time.time() + 60
+    while reported < 3 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+        if ck.is_file():
+            try:
+                reported = load_checkpoint(ck)["state"]["trainer"]["reported"]
+            except CheckpointError:
+                pass                                 # caught between write and rename: retry
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    at_kill = load_checkpoint(ck)["state"]["trainer"]["reported"]
+    assert 3 <= at_kill < make_cfg(*args).trials        # killed mid-run, after some checkpoints
+    train(make_cfg(*args, f"resume={ck}"), tmp_path / "resumed")
+    full, resumed = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
+                     for d in ("full", "resumed"))
+    for name, h in full["history"].items():
+        assert torch.equal(resumed["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
+    for key, w in full["value"].items():
+        assert torch.equal(resumed["value"][key], w), key
+
+
 @pytest.fixture
 def cfg_factory():
     return make_cfg

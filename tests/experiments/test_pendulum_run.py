@@ -10,7 +10,7 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from tests.conftest import make_cfg
+from tests.conftest import assert_killed_run_resumes_exactly, make_cfg
 from train import train
 from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.errors import CheckpointError, CheckpointMismatchError, ConfigError
@@ -199,35 +199,9 @@ def test_a_diverged_run_exits_3(tmp_path):
 def test_a_run_killed_with_sigkill_resumes_exactly(tmp_path, extra):
     """Issue 10: a subprocess killed with SIGKILL mid-run, resumed from its last periodic
     checkpoint, ends as the uninterrupted run."""
-    import signal
-    import time
     args = [*RESUME, *extra, "trials=12", "logger.checkpoint_every=1", "learner.test_trial=false",
             "logger.tensorboard=false", "logger.figures=false"]
-    train(make_cfg(*args), tmp_path / "full")
-    killed = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "train.py", *args, f"hydra.run.dir={killed}"],
-                            cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    ck, reported = killed / "checkpoint.pt", 0
-    deadline = time.time() + 60
-    while reported < 3 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-        if ck.is_file():
-            try:
-                reported = load_checkpoint(ck)["state"]["trainer"]["reported"]
-            except CheckpointError:
-                pass                                 # caught between write and rename: retry
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    at_kill = load_checkpoint(ck)["state"]["trainer"]["reported"]
-    assert 3 <= at_kill < 12                        # killed mid-run, after some checkpoints
-    train(make_cfg(*args, f"resume={ck}"), tmp_path / "resumed")
-    full, resumed = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
-                     for d in ("full", "resumed"))
-    for name, h in full["history"].items():
-        assert torch.equal(resumed["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
-    for key, w in full["value"].items():
-        assert torch.equal(resumed["value"][key], w), key
+    assert_killed_run_resumes_exactly(args, tmp_path)
 
 
 def test_som_placement_keeps_only_the_states_it_still_needs():

@@ -4,20 +4,17 @@ the population and kill-and-resume contracts on the cart-pole."""
 
 import re
 import shlex
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import torch
 
-from tests.conftest import make_cfg
+from tests.conftest import assert_killed_run_resumes_exactly, make_cfg
 from torch_ctrl import experiments
-from torch_ctrl.errors import CheckpointError, ConfigError
+from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments.ct import build_run
-from torch_ctrl.io import load_checkpoint
 from torch_ctrl.systems.cartpole import CartPole
 from torch_ctrl.systems.pendulum import Pendulum
 from torch_ctrl.systems.plant import Plant, Trials
@@ -236,31 +233,10 @@ def test_the_cartpole_keeps_the_population_contract():
 
 
 def test_a_killed_cartpole_run_resumes_exactly(tmp_path):
-    args = [*CARTPOLE, "population=2", "trials=12", "logger.checkpoint_every=1",
-            "learner.test_trial=false", "logger.tensorboard=false", "logger.figures=false"]
-    train(make_cfg(*args), tmp_path / "full")
-    killed = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "train.py", *args, "trainer.compile=false",
-                             f"hydra.run.dir={killed}"], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    ck, reported, deadline = killed / "checkpoint.pt", 0, time.time() + 60
-    while reported < 3 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-        if ck.is_file():
-            try:
-                reported = load_checkpoint(ck)["state"]["trainer"]["reported"]
-            except CheckpointError:
-                pass                                 # caught between write and rename: retry
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert 3 <= load_checkpoint(ck)["state"]["trainer"]["reported"] < 12
-    train(make_cfg(*args, f"resume={ck}"), tmp_path / "resumed")
-    full, resumed = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
-                     for d in ("full", "resumed"))
-    for name, h in full["history"].items():
-        assert torch.equal(resumed["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
-    for key, w in full["value"].items():
-        assert torch.equal(resumed["value"][key], w), key
+    assert_killed_run_resumes_exactly(
+        [*CARTPOLE, "population=2", "trials=12", "logger.checkpoint_every=1",
+         "learner.test_trial=false", "logger.tensorboard=false", "logger.figures=false"],
+        tmp_path)
 
 
 def test_an_older_pendulum_config_reads_as_the_ct_task():

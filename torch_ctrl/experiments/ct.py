@@ -30,7 +30,6 @@ from torch_ctrl.experiments._legacy import checkpoint_config, comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
-from torch_ctrl.som.monitor import SOMMonitor
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz import plant as viz
 

@@ -49,6 +49,20 @@ def plane(plant, resolution: int) -> tuple[np.ndarray, np.ndarray, torch.Tensor]
     return a.numpy(), b.numpy(), states
 
 
+def plane_values(value: Approximator, learner: int, plant, resolution: int
+                 ) -> tuple[np.ndarray, np.ndarray, torch.Tensor]:
+    """``V`` of population member ``learner`` over the value plane: its two axes and
+    ``(resolution, resolution)`` float64 values, the first axis along the first index."""
+    a, b, grid = plane(plant, resolution)
+    ref = next(value.parameters())
+    x = torch.zeros(value.population, grid.shape[0], plant.state_dim, dtype=ref.dtype,
+                    device=ref.device)
+    x[learner] = grid.to(ref)
+    with torch.no_grad():
+        v = value(x)[learner, :, 0].reshape(resolution, resolution).double().cpu()
+    return a, b, v
+
+
 def _path(a: np.ndarray, b: np.ndarray, periodic: bool) -> tuple[np.ndarray, np.ndarray]:
     """A trajectory with NaN breaks where a wrapped angle jumps across the +-pi edge."""
     if not periodic:
@@ -68,13 +82,7 @@ def value_function(value: Approximator, learner: int, plant,
     from its start (circle) to its end (cross); the part of it outside the region (where the
     value is an extrapolation) is counted in the legend, not drawn."""
     i, j = value_dims(plant)
-    a, b, grid = plane(plant, resolution)
-    ref = next(value.parameters())
-    x = torch.zeros(value.population, grid.shape[0], plant.state_dim, dtype=ref.dtype,
-                    device=ref.device)
-    x[learner] = grid.to(ref)
-    with torch.no_grad():
-        v = value(x)[learner, :, 0].reshape(resolution, resolution).double().cpu()
+    a, b, v = plane_values(value, learner, plant, resolution)
     fig, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
     cs = ax.contourf(a, b, v.T.numpy(), levels=30, cmap="viridis")
     fig.colorbar(cs, ax=ax, label="V (reward x s)")

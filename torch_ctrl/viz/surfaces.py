@@ -16,7 +16,7 @@ import torch  # noqa: E402
 
 from torch_ctrl.approximators import Approximator  # noqa: E402
 from torch_ctrl.systems.docking.rewards import REWARDS  # noqa: E402
-from torch_ctrl.viz.plant import labels, plane, value_dims  # noqa: E402
+from torch_ctrl.viz.plant import labels, plane_values, value_dims  # noqa: E402
 
 Grid = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
 EQUATIONS = {"linear": "7.4", "saddle": "7.5", "sqrt": "7.6"}
@@ -39,13 +39,7 @@ def value_grid(value: Approximator, learner: int, plant, resolution: int = 61) -
     the other states at 0; the pendulum's ``(theta, omega)`` over ``state_low..state_high``);
     returns the two axes' grids and ``V``, each ``(resolution, resolution)`` float64 with the
     first value dimension along the first index."""
-    a, b, states = plane(plant, resolution)
-    ref = next(value.parameters())
-    x = torch.zeros(value.population, states.shape[0], plant.state_dim, dtype=ref.dtype,
-                    device=ref.device)
-    x[learner] = states.to(ref)
-    with torch.no_grad():
-        v = value(x)[learner, :, 0].reshape(resolution, resolution).double().cpu()
+    a, b, v = plane_values(value, learner, plant, resolution)
     ga, gb = torch.meshgrid(torch.from_numpy(a), torch.from_numpy(b), indexing="ij")
     return ga, gb, v
 
