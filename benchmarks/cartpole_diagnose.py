@@ -1,10 +1,11 @@
 """Why a cart-pole learner swings up but does not balance: a trained run's checkpoint, read.
 
-    python benchmarks/cartpole_diagnose.py outputs/<run>/checkpoint.pt
+    python benchmarks/cartpole_diagnose.py outputs/<run>/checkpoint.pt [--set KEY=VALUE ...]
 
-From the run's history: per block of 10 trials, the share of trials that ended at the track, the
-time up of the trials that ran their 20 s, the success rate. From a greedy test trial of every
-learner (figure 5.4's): at the steps with the pole near upright (``|theta| < 0.3``), the share
+From the run's history: per block of 10 trials, the share of trials that ended by a failure (the
+track, or over-rotation), the time up of the trials that ran their 20 s, the success rate. From a
+greedy test trial of every learner (figure 5.4's): how many learners spin the pole (two turns or
+more: time up collected on every pass, with no balancing), and at the steps with the pole near upright (``|theta| < 0.3``), the share
 where the force pushes the pole further over (the wrong sign: ``d theta_dd/du * u * theta > 0``),
 and the two terms of the policy's argument ``g . dV/dx`` (eq. 3.20): the cart's
 ``g_v dV/dv`` and the pole's ``g_omega dV/domega``. Last line ``wrong_sign_share: <value>``.
@@ -18,6 +19,7 @@ import sys
 from pathlib import Path
 
 import torch
+import yaml
 from omegaconf import OmegaConf
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -30,17 +32,32 @@ from torch_ctrl.viz.plant import jacobian_u  # noqa: E402
 NEAR_UP = 0.3     # rad
 
 
+def _parse(text: str):
+    """A command-line value: YAML, with numbers such as ``1e9`` read as numbers."""
+    value = yaml.safe_load(text)
+    try:
+        return float(value) if isinstance(value, str) else value
+    except ValueError:
+        return value
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", type=Path)
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="config keys to change in the rebuilt run (a run from before a key: "
+                         "env.over_rotation=1e9 rebuilds the cart-pole without the rule)")
     args = ap.parse_args()
     cfg = OmegaConf.load(args.checkpoint.parent / ".hydra" / "config.yaml")
+    for item in args.set:
+        key, value = item.split("=", 1)
+        OmegaConf.update(cfg, key, _parse(value), force_add=True)
     cfg.trainer.compile = False
     trainer, _ = build_run(cfg)
     state = load_checkpoint(args.checkpoint)["state"]["trainer"]
     trainer.load_state_dict(state)
     h, k = trainer.history, trainer.reported
-    print("| trials | ended at the track | t_up of the 20 s trials | success |")
+    print("| trials | ended by a failure | t_up of the 20 s trials | success |")
     print("| --- | --- | --- | --- |")
     for a in range(0, k, 10):
         b = min(a + 10, k)
@@ -52,6 +69,10 @@ def main() -> None:
     test = run_test_trial(trainer)
     x = torch.stack([s for s, _ in test.trajectory]).flatten(0, 1).double()
     u = torch.stack([a for _, a in test.trajectory]).flatten(0, 1)[:, 0].double()
+    turns = torch.stack([s for s, _ in test.trajectory])[..., 2].double()
+    turns = (turns - turns[:1]).abs().amax(0) / (2 * math.pi)            # (P,)
+    print(f"test trials: {int((turns >= 2).sum())} of {trainer.P} learners spin the pole (two "
+          f"turns or more; most turns {float(turns.max()):.1f})")
     theta = wrap(x[:, 2])
     near = theta.abs() < NEAR_UP
     g = jacobian_u(trainer.plant, x)                                  # (N, 4): d f / d u

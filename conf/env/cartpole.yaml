@@ -13,6 +13,8 @@ omega_max: 8.0        # omega range of the approximators, rad/s (assumption: sqr
 dt: 0.02              # learner/controller step, s (Barto et al. 1983)
 substeps: 1           # Runge-Kutta 4 substeps of the plant per controller step
 trial_time: 20.0      # s (Doya 2000)
+over_rotation: 15.707963267948966  # 5 pi: |theta| (unwrapped) that also ends a trial (the
+                      # pendulum's rule, thesis 5.1: without it the learners spin the pole)
 start: fixed          # fixed: hanging at rest, x = 0; random: theta uniform in [-pi, pi)
 penalty_time: 1.0     # s of penalty_reward after leaving the track, then the trial ends
                       # (0: a one-off terminal reward penalty_reward); assumption

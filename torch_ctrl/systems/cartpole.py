@@ -11,7 +11,8 @@ equations, as Gymnasium's ``CartPole``):
 
 The state is ``(x, v, theta, omega)``; ``theta`` is unwrapped and periodic for the
 approximators. A trial lasts 20 s from the pole hanging down at rest in the middle of the track;
-leaving the track (``|x| > track``) ends it with a penalty (``penalty_time``/``penalty_reward``:
+leaving the track (``|x| > track``) or over-rotating (``|theta| > over_rotation``, 5 pi as the
+pendulum's) ends it with a penalty (``penalty_time``/``penalty_reward``:
 a terminal period, or a one-off terminal reward at ``penalty_time = 0``); ``t_up`` counts the time
 with ``|wrap(theta)| < up_angle``; a trial succeeds when ``t_up > success_time``.
 """
@@ -42,6 +43,7 @@ class CartPole(ODEPlant):
     start: str = "fixed"            # "fixed": hanging at rest; "random": theta ~ U[-pi, pi)
     up_angle: float = math.pi / 4
     track_cost: float = 0.0         # r = cos(theta) - track_cost (x / track)^2
+    over_rotation: float = 5 * math.pi   # |theta| (unwrapped) that also ends a trial
 
     state_dim: ClassVar[int] = 4
     action_dim: ClassVar[int] = 1
@@ -55,7 +57,7 @@ class CartPole(ODEPlant):
         "half_length": "positive", "gravity": "positive", "u_max": "positive",
         "track": "positive", "v_max": "positive", "omega_max": "positive",
         "start": ("fixed", "random"), "up_angle": "positive",
-        "track_cost": "nonnegative"}
+        "track_cost": "nonnegative", "over_rotation": "positive"}
 
     @property
     def state_low(self) -> list[float]:
@@ -96,8 +98,9 @@ class CartPole(ODEPlant):
         return x
 
     def failed(self, x: torch.Tensor) -> torch.Tensor:
-        """Off the track: ``|x| > track``."""
-        return x[..., 0].abs() > self.track
+        """Off the track (``|x| > track``), or over-rotated (``|theta| > over_rotation``,
+        unwrapped: the pendulum's rule of thesis 5.1, which rules out spinning the pole)."""
+        return (x[..., 0].abs() > self.track) | (x[..., 2].abs() > self.over_rotation)
 
     def goal(self, x: torch.Tensor) -> torch.Tensor:
         """Up: ``|wrap(theta)| < up_angle``."""
