@@ -93,8 +93,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     noise = build.build_noise(cfg, P, plant.action_dim, plant.dt, block, gens, dtype, device)
     trainer = build.build_trainer(cfg, env, learner, policy, noise, trials=cfg.trials,
                                   early_stop=cfg.learner.early_stop, callbacks=callbacks,
-                                  record_trajectory=record_trajectory)
-    trainer.plant = plant
+                                  record_trajectory=record_trajectory, plant=plant)
     trainer.learner_callbacks += som_build.placement_callbacks(cfg, trainer)   # nrbf_som
     return trainer, gens
 

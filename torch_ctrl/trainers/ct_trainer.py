@@ -138,6 +138,8 @@ class CTTrainer:
             graphs (``torch_ctrl.trainers.compiled``).
         precompile: a compiled whole step saved to, and loaded from, the compile cache
             (``torch_ctrl.trainers.precompiled``).
+        plant: the plant ``env`` runs (``torch_ctrl.systems.plant``), kept for those who draw
+            or test the trained learners (the ``ct`` task's test trial and figures); unused here.
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
@@ -148,13 +150,14 @@ class CTTrainer:
                  step_callbacks: list[StepCallback] | None = None,
                  interval_callbacks: list[tuple[int, IntervalCallback]] | None = None,
                  max_steps: int | None = None, on_divergence: str = "freeze",
-                 fallback=None, compile: str = "false", precompile: bool = True) -> None:
+                 fallback=None, compile: str = "false", precompile: bool = True,
+                 plant=None) -> None:
         if (trials is None) == (max_steps is None):
             raise ValueError("give exactly one of trials and max_steps")
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         self.env, self.learner, self.policy, self.noise = env, learner, policy, noise
-        self.fallback = fallback
+        self.fallback, self.plant = fallback, plant
         self.model = getattr(policy, "model", None)
         self.trials, self.max_steps = trials, max_steps
         self.learn, self.early_stop, self.on_divergence = learn, early_stop, on_divergence
