@@ -30,6 +30,7 @@ CONFIGS = [(f"experiment={p}",) for p in PRESETS] + [
 DOMAIN = {
     "seed": {"0"}, "threads": {"0"},                                   # integers >= 0
     "env.friction": {"0"}, "env.penalty_time": {"0"},                  # >= 0
+    "env.track_cost": {"0"}, "*planning_steps": {"0"},                 # >= 0
     "env.penalty_reward": {"-1", "0"}, "env.left_reward": {"-1", "0"},  # any finite number
     "env.right_reward": {"-1", "0"},
     "*init_scale": {"0"}, "*learning.eta_v": {"0"}, "learner.eta_v": {"0"},   # >= 0
