@@ -240,6 +240,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     return summary
 
 
+def test_steps(test: CTTrainer, learner: int, dt: float) -> int:
+    """The steps of ``learner``'s test trial (it may end early, at a failure; the batch runs on
+    until every learner's has ended)."""
+    return max(1, round(float(test.history["duration"][learner, 0]) / dt))
+
+
 def gain_row(plant) -> int:
     """The row of ``df/du`` the learned-gain figure shows: the plant's ``gain_row``, else the
     state derivative the first action moves most at the nominal start."""
@@ -255,8 +261,9 @@ def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
     test trial, the time in the goal per trial, the test trial's states and actions, and a
     learned model's gain against the plant's own."""
     plant = trainer.plant
-    states = torch.stack([x[learner] for x, _ in test.trajectory])
-    actions = torch.stack([u[learner] for _, u in test.trajectory])
+    steps = test_steps(test, learner, plant.dt)
+    states = torch.stack([x[learner] for x, _ in test.trajectory[:steps]])
+    actions = torch.stack([u[learner] for _, u in test.trajectory[:steps]])
     goal = plant.goal_name
     logger.figure("figures/value_function",
                   viz.value_function(trainer.learner.value, learner, plant, states), step)

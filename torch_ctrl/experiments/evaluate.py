@@ -185,8 +185,9 @@ def evaluate_ct(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
                           f"population {trainer.P}")
     trials = ct_test_trials(plant, trainer, cfg)
     traj = trials[0]["_trajectory"]
-    states = torch.stack([x[learner] for x, _ in traj]).double().cpu()
-    actions = torch.stack([u[learner] for _, u in traj]).double().cpu()
+    steps = max(1, round(trials[0]["duration"][learner] / plant.dt))   # it may end early
+    states = torch.stack([x[learner] for x, _ in traj[:steps]]).double().cpu()
+    actions = torch.stack([u[learner] for _, u in traj[:steps]]).double().cpu()
     logger = RunLogger(run_dir, tensorboard=False, save_png=True)
     logger.figure("figures/value_function",
                   viz.value_function(trainer.learner.value, learner, plant, states))
