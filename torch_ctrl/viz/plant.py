@@ -203,11 +203,6 @@ def jacobian_u(plant, states: torch.Tensor) -> torch.Tensor:
 
 
 def true_gain(plant, row: int) -> Callable[[torch.Tensor], torch.Tensor]:
-    """``states -> d f_row / du_0`` at ``u = 0`` of a plant with ``f``, by autograd."""
-    def gain(states: torch.Tensor) -> torch.Tensor:
-        u = torch.zeros(states.shape[0], plant.action_dim, dtype=states.dtype,
-                        requires_grad=True)
-        (g,) = torch.autograd.grad(plant.f(states, u)[:, row].sum(), u)
-        return g[:, 0]
-    return gain
+    """``states -> d f_row / du_0`` at ``u = 0`` of a plant with ``f`` (``jacobian_u``)."""
+    return lambda states: jacobian_u(plant, states)[:, row]
 
