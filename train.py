@@ -8,24 +8,30 @@
 
 ``train(cfg, run_dir)`` is the plain, testable function behind the ``@hydra.main`` wrapper. Exit
 codes: 0 done, 2 bad input (a ``ConfigError`` naming the key, including a checkpoint written for
-another configuration), 3 a run stopped (divergence, damaged checkpoint).
+another configuration; Hydra's own errors such as an unknown key, in one line), 3 a run stopped
+(divergence, damaged checkpoint), 130 / 143 interrupted by SIGINT / SIGTERM (the run saved its
+checkpoint, summary and figures first; ``torch_ctrl.interrupt``). The console output is kept in
+the run directory's ``train.log``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import io
+import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TextIO
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from torch_ctrl import experiments
+from torch_ctrl import experiments, interrupt
 from torch_ctrl.errors import CheckpointError, ConfigError, DivergenceError
+from torch_ctrl.io import resume_command
 
 
 def train(cfg: DictConfig, run_dir: str | Path) -> dict:
@@ -33,9 +39,10 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     return experiments.run(cfg, run_dir)
 
 
-class JobOutput:
-    """A sweep job's stdout: each line labelled ``[job N]`` (parallel joblib jobs share one
-    terminal) and copied, unlabelled, into the job's own ``<run dir>/stdout.log``."""
+class ConsoleLog:
+    """A stream that also copies its text into the run's ``train.log``; inside a multirun each
+    line on the terminal is labelled ``[job N]`` (parallel joblib jobs share one terminal), the
+    copy unlabelled."""
 
     def __init__(self, stream: TextIO, label: str, log: TextIO) -> None:
         self.stream, self.label, self.log = stream, label, log
@@ -43,6 +50,7 @@ class JobOutput:
 
     def write(self, text: str) -> int:
         self.log.write(text)
+        self.log.flush()                       # a progress line is in the file as it is shown
         for piece in text.splitlines(keepends=True):
             self.stream.write((self.label if self._line_start else "") + piece)
             self._line_start = piece.endswith("\n")
@@ -57,16 +65,88 @@ class JobOutput:
 
 
 @contextlib.contextmanager
-def job_output(run_dir: Path):
-    """Inside a multirun, route stdout through ``JobOutput``; otherwise leave it alone."""
+def console_log(run_dir: Path) -> Iterator[None]:
+    """stdout and stderr copied into ``<run dir>/train.log`` (progress lines, the result line,
+    warnings, errors), for single runs and sweep jobs alike."""
     hc = HydraConfig.get()
-    if hc.mode != RunMode.MULTIRUN:
+    label = f"[job {hc.job.num}] " if hc.mode == RunMode.MULTIRUN else ""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with open(run_dir / "train.log", "a") as log, \
+            contextlib.redirect_stdout(ConsoleLog(sys.stdout, label, log)), \
+            contextlib.redirect_stderr(ConsoleLog(sys.stderr, label, log)):
+        yield
+
+
+class HeldStderr:
+    """stderr held back until the task starts (``release``), so that an error of Hydra's own
+    (an unknown key, bad override syntax) can be told in one line (``one_line``)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream, self.held, self.released = stream, io.StringIO(), False
+
+    def write(self, text: str) -> int:
+        return (self.stream if self.released else self.held).write(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def release(self) -> None:
+        """Write what was held, and pass everything through from now on."""
+        if not self.released:
+            self.released = True
+            self.stream.write(self.held.getvalue())
+
+    def one_line(self) -> str | None:
+        """Hydra's message, held, in one line (its hint kept; the lines about its own stack
+        trace and the offending object's type dropped), or ``None`` where a traceback was held
+        (an error of the program, not of the command line)."""
+        text = self.held.getvalue()
+        if "Traceback" in text:
+            return None
+        lines = [line.strip() for line in text.splitlines() if line.strip()
+                 and not line.strip().startswith(HYDRA_NOISE)]
+        return " ".join(lines) or None
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
+
+
+HYDRA_NOISE = ("Set the environment variable HYDRA_FULL_ERROR", "full_key:", "object_type=",
+               "reference_type=", "Config search path:", "provider=")
+_held: HeldStderr | None = None                 # while the command line is parsed
+
+
+@contextlib.contextmanager
+def hydra_errors_exit_2() -> Iterator[None]:
+    """Hydra's own errors (exit 1 before the task starts, no traceback) become one line on
+    stderr and exit 2, like every other bad input (``HYDRA_FULL_ERROR=1`` keeps Hydra's own
+    report)."""
+    global _held
+    if os.environ.get("HYDRA_FULL_ERROR") == "1":
         yield
         return
-    run_dir.mkdir(parents=True, exist_ok=True)
-    with open(run_dir / "stdout.log", "a") as log:
-        with contextlib.redirect_stdout(JobOutput(sys.stdout, f"[job {hc.job.num}] ", log)):
-            yield
+    real = sys.stderr
+    _held = sys.stderr = HeldStderr(real)
+    try:
+        yield
+    except SystemExit as exc:
+        line = _held.one_line() if exc.code == 1 and not _held.released else None
+        if line is None:
+            raise
+        sys.stderr = real
+        print(f"config error: {line}", file=real)
+        raise SystemExit(2) from None
+    finally:
+        if sys.stderr is _held:
+            _held.release()
+            sys.stderr = real
+        _held = None
+
+
+def release_stderr() -> None:
+    """The task has started: stderr passes through (``HeldStderr``)."""
+    if _held is not None:
+        _held.release()
 
 
 CONF = str(Path(__file__).resolve().parent / "conf")   # absolute: also when imported (tests)
@@ -74,8 +154,9 @@ CONF = str(Path(__file__).resolve().parent / "conf")   # absolute: also when imp
 
 @hydra.main(version_base="1.3", config_path=CONF, config_name="config")
 def main(cfg: DictConfig) -> float | None:
+    release_stderr()
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    with job_output(run_dir):
+    with console_log(run_dir):
         try:
             summary = train(cfg, run_dir)
         except ConfigError as exc:
@@ -86,6 +167,9 @@ def main(cfg: DictConfig) -> float | None:
             sys.exit(3)
         direction = summary.get("objective_direction")
         objective = summary.get("objective")
+        if summary.get("status") == "interrupted":
+            say_interrupted(summary, run_dir)
+            sys.exit(interrupt.exit_code(summary["interrupted_by"]))
         if summary.get("status", "ok") != "ok":
             # a diverged learner or plant: the summary holds what was computed; exit 3 (a sweep
             # gets the worst objective instead, so that it goes on)
@@ -99,5 +183,14 @@ def main(cfg: DictConfig) -> float | None:
     return float(objective)
 
 
+def say_interrupted(summary: dict, run_dir: Path) -> None:
+    """The one line of an interrupted run: where it stopped, what it kept, how to resume it."""
+    checkpoint = run_dir / "checkpoint.pt"
+    print(f"interrupted by {summary['interrupted_by']}: summary {run_dir / 'summary.json'} "
+          f"(status interrupted), checkpoint {checkpoint}; resume with: "
+          f"{resume_command(checkpoint, [])}", file=sys.stderr, flush=True)
+
+
 if __name__ == "__main__":
-    main()
+    with hydra_errors_exit_2(), interrupt.handled():
+        main()

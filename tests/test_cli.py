@@ -119,16 +119,28 @@ def test_mismatching_checkpoint_names_both_values_and_the_command(monkeypatch, c
     code, out, _ = cli(monkeypatch, capsys, first, *TINY_PENDULUM, "learner.tau_v=2.0")
     assert code == 0 and "summary:" in out
     ck = first / "checkpoint.pt"
-    code, _, err = cli(monkeypatch, capsys, tmp_path / "second", *TINY_PENDULUM,
+    code, _, err = cli(monkeypatch, capsys, tmp_path / "second", *TINY_PENDULUM, "trials=4",
                        f"resume={ck}")
     assert code == 2
     assert "learner.tau_v: checkpoint 2.0, this run 1.0" in err
     command = err.split("resume it with:\n")[1].strip()
+    # the writer's overrides, with this command's own trials=4 in place of the writer's trials=2
     saved = yaml.safe_load((first / ".hydra" / "overrides.yaml").read_text())
-    assert command == "python train.py " + " ".join(saved) + f" resume={ck}"
-    code, out, _ = cli(monkeypatch, capsys, tmp_path / "third",
-                       *command.split()[2:], "trials=3")
+    words = command.split()
+    assert words[:2] == ["python", "train.py"] and words[-1] == f"resume={ck}"
+    assert sorted(words[2:-1]) == sorted([o for o in saved if o != "trials=2"] + ["trials=4"])
+    code, out, _ = cli(monkeypatch, capsys, tmp_path / "third", *command.split()[2:])
     assert code == 0 and f"resumed from {ck} at trial 2" in out
+    assert "population 2, 4 trials" in out
+
+
+def test_hydras_own_errors_exit_2_in_one_line_with_its_hint(tmp_path):
+    hint = "To append to your config use +populaton=8"      # bad syntax takes the same path
+    out = subprocess.run([sys.executable, "train.py", "populaton=8", f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 2
+    assert out.stderr.startswith("config error: ") and hint in out.stderr
+    assert out.stderr.count("\n") == 1 and "HYDRA_FULL_ERROR" not in out.stderr
 
 
 def test_help_names_every_group_option_and_the_docs():
@@ -161,5 +173,16 @@ def test_sweep_jobs_are_labelled_and_keep_their_own_output(tmp_path):
     lines = [line for line in out.stdout.splitlines() if "final RMS error" in line]
     assert sorted(line.split("]")[0] for line in lines) == ["[job 0", "[job 1"]
     for job in (0, 1):
-        log = (tmp_path / str(job) / "stdout.log").read_text()
+        log = (tmp_path / str(job) / "train.log").read_text()
         assert "final RMS error" in log and "[job" not in log
+
+
+def test_a_single_run_keeps_its_console_output_in_train_log(monkeypatch, capsys, tmp_path):
+    code, out, _ = cli(monkeypatch, capsys, tmp_path, *TINY_PENDULUM, "logger.progress_every=1",
+                       "+learner.eta=5")
+    assert code == 2
+    assert "learner.eta=5: task ct does not read" in (tmp_path / "train.log").read_text()
+    code, out, _ = cli(monkeypatch, capsys, tmp_path, *TINY_PENDULUM, "logger.progress_every=1")
+    log = (tmp_path / "train.log").read_text()
+    assert code == 0 and "trial    2/2 | success" in log and "success_rate" in log
+    assert f"summary: {tmp_path / 'summary.json'}" in log

@@ -17,7 +17,7 @@ import os
 import shlex
 import tempfile
 from pathlib import Path
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import torch
@@ -105,27 +105,61 @@ def _show(value: Any) -> str:
     return "(absent)" if value is _ABSENT else repr(value)
 
 
-def resume_command(path: Path, differences: list[tuple[str, Any, Any]]) -> str:
-    """The command that resumes the checkpoint at ``path``: the overrides of the run that wrote it
-    (its ``.hydra/overrides.yaml``, when the checkpoint sits in a Hydra run directory), or else
-    the checkpoint's values of the differing keys."""
-    overrides_file = Path(path).parent / ".hydra" / "overrides.yaml"
-    if overrides_file.is_file():
-        overrides = [o for o in yaml.safe_load(overrides_file.read_text()) or []
-                     if not o.lstrip("+~").startswith("resume=")]
-        return shlex.join(["python", "train.py", *overrides, f"resume={path}"])
-    overrides = [f"~{k}" if saved is _ABSENT else
-                 f"{'+' if now is _ABSENT else ''}{k}={_override(saved)}"
-                 for k, saved, now in differences]
-    return ("python train.py <your other overrides> "
-            + shlex.join([*overrides, f"resume={path}"]))
+def _override_key(override: str) -> str:
+    """The key an override sets: ``trials`` of ``trials=4``, ``learner.eta_v`` of
+    ``+learner.eta_v=5``."""
+    return override.lstrip("+~").split("=", 1)[0]
+
+
+def _matches(key: str, prefixes: Sequence[str]) -> bool:
+    """``key`` is one of ``prefixes`` (``trials``), or a group or key under one (``logger``,
+    ``logger.tensorboard`` under ``logger.``)."""
+    return any(key == p.rstrip(".") or (p.endswith(".") and key.startswith(p)) for p in prefixes)
+
+
+def _this_command() -> list[str] | None:
+    """The overrides of the command now running (Hydra's), or ``None`` outside a Hydra run."""
+    from hydra.core.hydra_config import HydraConfig
+    if not HydraConfig.initialized():
+        return None
+    return list(HydraConfig.get().overrides.task)
+
+
+def resume_command(path: Path, differences: list[tuple[str, Any, Any]],
+                   resumable: Sequence[str] = ()) -> str:
+    """The command that resumes the checkpoint at ``path``: the overrides of the run that wrote
+    it (its ``.hydra/overrides.yaml``, when the checkpoint sits in a Hydra run directory) with
+    this command's own overrides of the ``resumable`` keys (``trials=40``, ``logger.*``) in place
+    of the writer's; else this command's overrides (or a placeholder for them) with the
+    checkpoint's values of the differing keys."""
+    mine = _this_command()
+    writer = Path(path).parent / ".hydra" / "overrides.yaml"
+    if writer.is_file():
+        last = {_override_key(o): o for o in mine or []}        # Hydra: the last one wins
+        kept = [o for k, o in last.items() if _matches(k, resumable) and k != "resume"]
+        replaced = set(last) & {_override_key(o) for o in kept}
+        overrides = [o for o in yaml.safe_load(writer.read_text()) or []
+                     if _override_key(o) not in replaced and _override_key(o) != "resume"]
+        return shlex.join(["python", "train.py", *overrides, *kept, f"resume={path}"])
+    fixed = [f"~{k}" if saved is _ABSENT else
+             f"{'+' if now is _ABSENT else ''}{k}={_override(saved)}"
+             for k, saved, now in differences]
+    if mine is None:
+        return ("python train.py <your other overrides> "
+                + shlex.join([*fixed, f"resume={path}"]))
+    differing = [k for k, _, _ in differences]
+    own = [o for o in mine if _override_key(o) != "resume"
+           and not _matches(_override_key(o), [k + "." for k in differing] + differing)]
+    return shlex.join(["python", "train.py", *own, *fixed, f"resume={path}"])
 
 
 def load_checkpoint(path: Path, config: dict | None = None,
-                    normalise: Callable[[dict], dict] | None = None) -> dict[str, Any]:
+                    normalise: Callable[[dict], dict] | None = None,
+                    resumable: Sequence[str] = ()) -> dict[str, Any]:
     """Load and verify a checkpoint; with ``config``, refuse one written for another config
     (with ``normalise``, the checkpoint's saved config passes through it before the comparison:
-    a task's way of reading configs written by older versions).
+    a task's way of reading configs written by older versions; ``resumable``: the keys that may
+    differ, kept from this command in the suggested resume command).
 
     Raises ``CheckpointError`` naming the problem (missing, damaged, digest mismatch), and
     ``CheckpointMismatchError`` for a config mismatch: it names each differing key with both
@@ -152,5 +186,5 @@ def load_checkpoint(path: Path, config: dict | None = None,
                  for k, saved, now in diff]
         raise CheckpointMismatchError(
             f"resume={path} was written for another configuration; {len(diff)} key(s) differ:\n"
-            + "\n".join(lines) + f"\nresume it with:\n  {resume_command(path, diff)}")
+            + "\n".join(lines) + f"\nresume it with:\n  {resume_command(path, diff, resumable)}")
     return inner

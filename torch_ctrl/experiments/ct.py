@@ -27,6 +27,7 @@ from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant
 from torch_ctrl.experiments import _som_build as som_build
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
+from torch_ctrl import interrupt
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
@@ -133,18 +134,37 @@ def _save(path: Path, trainer: CTTrainer, gens: list[torch.Generator], cfg: Dict
     save_checkpoint(path, state, _checkpoint_config(cfg))
 
 
+def _compile_s(trainer: CTTrainer) -> float:
+    """Seconds the trainer's step has spent compiling so far (0 eager)."""
+    return trainer.compiled.compile_s or 0.0
+
+
 class TrialReporter:
-    """Trainer callback: per-trial TensorBoard scalars, progress lines and checkpoints."""
+    """Trainer callback: per-trial TensorBoard scalars, progress lines and checkpoints. The
+    learner-steps/s of a trial are its own steps over its own wall time, compile time left out
+    (``compiled.Plan`` reports that once)."""
 
     def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path, goal: str) -> None:
         self.cfg, self.logger, self.run_dir, self.goal = cfg, logger, run_dir, goal
         self.gens: list[torch.Generator] = []
+        self._mark = (0, 0.0)             # (learner steps, wall s less compile) at the last report
+
+    def start(self, trainer: CTTrainer) -> None:
+        """Count the first trial's rate from here (a run's start, or its resume)."""
+        self._mark = (trainer.learner_steps, trainer.elapsed - _compile_s(trainer))
+
+    def _trial_rate(self, trainer: CTTrainer) -> float:
+        """Learner-steps/s since the last report, compile time left out."""
+        steps, wall = trainer.learner_steps, trainer.elapsed - _compile_s(trainer)
+        rate = (steps - self._mark[0]) / max(wall - self._mark[1], 1e-9)
+        self._mark = (steps, wall)
+        return rate
 
     def __call__(self, trainer: CTTrainer, k: int) -> None:
         h = trainer.history
         col = {name: h[name][:, k] for name in h.data}
         ever = (h["success"][:, : k + 1] == 1).any(1).double().mean().item()
-        rate = trainer.learner_steps / max(trainer.elapsed, 1e-9)
+        rate = self._trial_rate(trainer)
         step = k + 1
         self.logger.scalars({
             f"charts/{self.goal}": col[self.goal].nanmean().item(),
@@ -187,7 +207,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                                                                  plant.periodic))
     if cfg.get("resume"):
         state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg),
-                                normalise=comparable)["state"]
+                                normalise=comparable, resumable=RESUMABLE)["state"]
         trainer.load_state_dict(state["trainer"])
         for g, s in zip(gens, state["generators"]):
             g.set_state(s)
@@ -196,8 +216,10 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     print(f"{plant_name(cfg)}: population {P}, {cfg.trials} trials, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)       # a good state to fall back on
+    reporter.start(trainer)
     try:
-        trainer.run()
+        with interrupt.stopping(trainer) as stop:
+            trainer.run()
     finally:
         logger.flush()
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)
@@ -217,9 +239,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                h[goal].tolist()],
         "learner_steps_per_s": trainer.learner_steps / max(trainer.wall_s, 1e-9),
         "wall_s": trainer.wall_s,
-        "status": "diverged" if trainer.diverged else "ok",
+        "status": ("interrupted" if stop.signal else "diverged" if trainer.diverged
+                   else "ok"),
         "diverged": trainer.diverged,
     }
+    if stop.signal:
+        summary["interrupted_by"] = stop.signal
     if cfg.learner.test_trial:
         test = run_test_trial(trainer)
         summary[f"test_{goal}"] = test.history[goal][:, 0].tolist()

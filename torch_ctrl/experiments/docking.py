@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from torch_ctrl import interrupt
 from torch_ctrl.config import (flatten, is_finite_number, require, require_bool,
                                require_choice, require_positive, require_positive_int, select)
 from torch_ctrl.classic.lqg import MEASUREMENTS, STATE_WEIGHTS
@@ -228,7 +229,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         trainer, recorder, checkpointer, info = build_run(cfg, logger, run_dir)
         if cfg.get("resume"):
             state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg),
-                                    normalise=comparable)["state"]
+                                    normalise=comparable, resumable=RESUMABLE)["state"]
             trainer.load_state_dict(state["trainer"])
             for g, s in zip(checkpointer.gens, state["generators"]):
                 g.set_state(s)
@@ -244,17 +245,19 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         checkpointer(trainer)                       # a good state to fall back on
         error = None
         try:
-            trainer.run()
+            with interrupt.stopping(trainer) as stop:
+                trainer.run()
         except DivergenceError as exc:             # a non-finite plant: keep what was computed
             error = str(exc)
             print(f"run stopped: {exc}", flush=True)
         else:
             checkpointer(trainer)
-        summary = summarise(cfg, trainer, recorder, error, info)
+        summary = summarise(cfg, trainer, recorder, error, info, interrupted=stop.signal)
         if cfg.logger.figures and error is None:
             _figures(cfg, logger, trainer, recorder)
         logger.scalar("perf/steps_per_second", summary["steps_per_second"], 0)
-        logger.hparams(flatten(cfg), {"objective": summary["objective"]})
+        if summary["objective"] is not None:
+            logger.hparams(flatten(cfg), {"objective": summary["objective"]})
     finally:
         logger.close()
     write_json(Path(run_dir) / "summary.json", summary)
@@ -290,9 +293,18 @@ def _mean(values: list[float]) -> float | None:
     return float(np.mean(finite)) if finite else None
 
 
+def _status(trainer: CTTrainer, error: str | None, interrupted: str | None) -> str:
+    """``interrupted`` (by a signal), ``diverged`` (a learner or the plant) or ``ok``."""
+    if interrupted is not None:
+        return "interrupted"
+    return "diverged" if (error is not None or trainer.diverged) else "ok"
+
+
 def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
-              error: str | None = None, info: dict | None = None) -> dict:
-    """The ``summary.json`` dict of a (finished or stopped) run."""
+              error: str | None = None, info: dict | None = None,
+              interrupted: str | None = None) -> dict:
+    """The ``summary.json`` dict of a (finished, stopped or interrupted: ``interrupted`` names
+    the signal) run."""
     h, completed = trainer.history, trainer.completed
     per_sim = trainer.env.learners_per_simulation
     trials = [[simulation_trial(h, i, k, per_sim) for k in range(int(completed[per_sim * i]))]
@@ -304,7 +316,7 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
     tail = max(0, windows_done - round(2000.0 / cfg.env.success_time))
     last = {k: [v if math.isfinite(v) else None for v in vs]
             for k, vs in recorder.values("last").items()}
-    status = "diverged" if (error is not None or trainer.diverged) else "ok"
+    status = _status(trainer, error, interrupted)
     summary = {
         "task": "docking", "policy": cfg.policy.name, "seed": cfg.seed,
         "population": cfg.population, "learners": trainer.P, "duration_s": float(cfg.env.duration),
@@ -337,9 +349,12 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
     }
     if info and info.get("pd_fit_error") is not None:
         summary["pd_fit_error"] = info["pd_fit_error"]
+    if interrupted is not None:
+        summary["interrupted_by"] = interrupted
     if summary["last_400s"]["rms_e_p2p"] is None:
         summary["last_400s"] = {k: None for k in summary["last_400s"]}
-    summary["objective"] = summary["last_400s"]["rms_e_p2p"] if status == "ok" else None
+    summary["objective"] = (summary["last_400s"]["rms_e_p2p"] if status != "diverged"
+                            else None)
     summary["objective_direction"] = "minimize"
     if status == "ok" and not all(v is not None and math.isfinite(v)
                                   for v in summary["last_400s"].values()):
