@@ -27,4 +27,8 @@ trainer:
 hydra:
   job:
     chdir: false
+  job_logging:
+    loggers:          # third-party INFO lines (matplotlib.animation's "Animation.save using ...")
+      matplotlib:
+        level: WARNING
 resume: null          # path of a checkpoint.pt to continue from

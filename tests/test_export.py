@@ -11,11 +11,13 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
+from tests.conftest import make_cfg
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import evaluate
 from torch_ctrl.experiments.ct import build_run
-from torch_ctrl.export import export_pendulum
+from torch_ctrl.export import GreedyController, export_pendulum, main
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ["population=2", "trials=2", "env.trial_time=2.0", "dtype=float64", "logger=none",
@@ -163,3 +165,51 @@ def test_exported_mimo_controller_commands_both_axes_and_refuses_a_missing_learn
                                atol=1e-12)
     with pytest.raises(ConfigError, match="learner=1"):
         export_docking(checkpoint, 1)
+
+
+class _Quadratic(torch.nn.Module):
+    """A one-learner value ``V(x) = |x|^2`` with the approximators' shapes (1, B, n) -> (1, B, 1)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x ** 2).sum(-1, keepdim=True)
+
+
+def test_controller_answers_in_the_inputs_dtype_and_takes_one_state():
+    value = torch.jit.trace(_Quadratic(), torch.zeros(1, 4, 2))
+    gain = torch.tensor([[0.0], [1.0]])                              # a float32 run
+    controller = torch.jit.script(GreedyController(value, gain, u_max=2.0, c=0.5))
+    x = torch.tensor([[1.0, 0.5], [0.2, -0.3]], dtype=torch.float64)
+    u = controller(x)
+    assert u.dtype == torch.float64 and u.shape == (2, 1)
+    one = controller(x[1])
+    assert one.shape == (1,) and one.dtype == torch.float64 and torch.equal(one, u[1])
+    v, dv = controller.value(x[0])
+    assert v.shape == () and dv.shape == (2,) and dv.dtype == torch.float64
+    assert torch.allclose(dv, 2 * x[0])
+
+
+def _run_dir(tmp_path: Path, *overrides: str) -> Path:
+    """A run directory holding the composed config of ``overrides`` and a stand-in checkpoint
+    (refused before it is read)."""
+    (tmp_path / ".hydra").mkdir(parents=True)
+    OmegaConf.save(make_cfg(*overrides), tmp_path / ".hydra" / "config.yaml")
+    (tmp_path / "checkpoint.pt").write_bytes(b"never read")
+    return tmp_path / "checkpoint.pt"
+
+
+@pytest.mark.parametrize("case", ["missing", "neurofuzzy", "damaged"])
+def test_export_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
+    if case == "missing":
+        checkpoint, named = tmp_path / "nothing.pt", "no such file"
+    elif case == "neurofuzzy":
+        checkpoint = _run_dir(tmp_path, "experiment=docking_neurofuzzy")
+        named = "the export supports docking CT-RL runs"
+    else:
+        checkpoint = _run_dir(tmp_path, *RUN)
+        named = "damaged"
+    with pytest.raises(SystemExit) as exc:
+        main([str(checkpoint), str(tmp_path / "out.pt")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.startswith("export error: ") and named in err and err.count("\n") == 1
+    assert not (tmp_path / "out.pt").exists()

@@ -14,7 +14,8 @@ program (no exploration; call it with grad mode on, the default). It loads with 
     u = controller(torch.tensor([[3.14, 0.0]], dtype=torch.float64))   # (B, n) -> (B, m)
     v, dv_dx = controller.value(x)                                     # V (B,) and dV/dx (B, n)
 
-Inputs are converted to the run's dtype. The model gain ``df/du`` at ``u = 0`` is stored as a
+Inputs are computed in the run's dtype and the outputs returned in the input's floating dtype;
+one state ``(n,)`` gives one command ``(m,)``. The model gain ``df/du`` at ``u = 0`` is stored as a
 constant: exported runs use the known model (``model=known``) of a system whose gain does not
 depend on the state, which the export checks on a grid of states (the pendulum's gain is
 ``(0, 1/(m l^2))``; the docking's lateral error model has ``(0, -thrust_max / (m r_max))``).
@@ -27,6 +28,7 @@ from __future__ import annotations
 import argparse
 import copy
 import math
+import sys
 import warnings
 from pathlib import Path
 
@@ -34,7 +36,7 @@ import torch
 from torch import nn
 
 from torch_ctrl.approximators import Approximator
-from torch_ctrl.errors import ConfigError
+from torch_ctrl.errors import CheckpointError, ConfigError
 
 
 class GreedyController(nn.Module):
@@ -48,9 +50,8 @@ class GreedyController(nn.Module):
         self.register_buffer("gain", gain)
         self.u_max, self.c, self.clip = float(u_max), float(c), bool(clip)
 
-    @torch.jit.export
-    def value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``V(x)`` (B,) and ``dV/dx`` (B, n) for states ``x`` (B, n) (autograd)."""
+    def _value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``V`` (B,) and ``dV/dx`` (B, n) in the run's dtype for states ``x`` (B, n)."""
         if not torch.is_grad_enabled():      # TorchScript has no enable_grad() to turn it on
             raise RuntimeError("the controller takes dV/dx by autograd: call it with grad mode "
                                "on (not inside torch.no_grad() or torch.inference_mode())")
@@ -60,13 +61,28 @@ class GreedyController(nn.Module):
         assert g is not None
         return v.detach(), g
 
+    @torch.jit.export
+    def value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``V(x)`` (B,) and ``dV/dx`` (B, n) for states ``x`` (B, n), or ``()`` and ``(n,)``
+        for one state ``(n,)``, in ``x``'s floating dtype (autograd)."""
+        one = x.dim() == 1
+        v, g = self._value(x.unsqueeze(0) if one else x)
+        dtype = x.dtype if x.is_floating_point() else self.gain.dtype
+        v, g = v.to(dtype), g.to(dtype)
+        return (v[0], g[0]) if one else (v, g)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Greedy command (B, m) for states (B, n) (eq. 3.20)."""
-        _, dv_dx = self.value(x)
+        """Greedy command (B, m) for states (B, n), or (m,) for one state (n,) (eq. 3.20), in
+        ``x``'s floating dtype (computed in the run's)."""
+        one = x.dim() == 1
+        _, dv_dx = self._value(x.unsqueeze(0) if one else x)
         z = (dv_dx @ self.gain) / self.c
         if self.clip:                            # policy.squash=clip (the PD-shaped start)
-            return self.u_max * z.clamp(-1.0, 1.0)
-        return self.u_max * (2.0 / math.pi) * torch.atan((math.pi / 2.0) * z)
+            u = self.u_max * z.clamp(-1.0, 1.0)
+        else:
+            u = self.u_max * (2.0 / math.pi) * torch.atan((math.pi / 2.0) * z)
+        u = u.to(x.dtype) if x.is_floating_point() else u
+        return u[0] if one else u
 
 
 def one_learner(value: Approximator, learner: int) -> Approximator:
@@ -162,16 +178,33 @@ def export_docking(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule
                                                  clip=cfg.policy.squash == "clip"))
 
 
-def main() -> None:
+def export(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
+    """The greedy controller of learner ``learner`` of ``checkpoint`` (a pendulum or docking
+    CT-RL run), scripted; ``ConfigError`` naming the problem for anything else."""
+    from torch_ctrl.experiments import evaluate
+    checkpoint = Path(checkpoint)
+    if not checkpoint.is_file():
+        raise ConfigError(f"checkpoint {str(checkpoint)!r}: no such file")
+    if not (checkpoint.parent / ".hydra" / "config.yaml").is_file():
+        raise ConfigError(f"checkpoint {str(checkpoint)!r}: its run directory has no "
+                          f".hydra/config.yaml to rebuild the run from")
+    task = evaluate.run_config(checkpoint).task
+    return (export_docking if task == "docking" else export_pendulum)(checkpoint, learner)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m torch_ctrl.export CHECKPOINT OUT [--learner N]``; bad input: one line on
+    stderr naming the problem, exit 2 (as ``train.py``)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", type=Path)
     ap.add_argument("out", type=Path)
     ap.add_argument("--learner", type=int, default=0)
-    args = ap.parse_args()
-    from torch_ctrl.experiments import evaluate
-    task = evaluate.run_config(args.checkpoint).task
-    program = (export_docking if task == "docking" else export_pendulum)(args.checkpoint,
-                                                                        args.learner)
+    args = ap.parse_args(argv)
+    try:
+        program = export(args.checkpoint, args.learner)
+    except (ConfigError, CheckpointError) as exc:
+        print(f"export error: {exc}", file=sys.stderr)
+        sys.exit(2)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     program.save(str(args.out))
     print(f"exported learner {args.learner} of {args.checkpoint} to {args.out}")

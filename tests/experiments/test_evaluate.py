@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 from PIL import Image
 
 from tests.conftest import make_cfg
@@ -104,3 +105,56 @@ def test_evaluate_a_docking_checkpoint_runs_greedy_and_writes_the_replay(tmp_pat
     assert all(0 <= t["windows_inside_bounds"] <= 1 for t in summary["trials"])
     assert summary["trials"][0]["last_400s"] != summary["trials"][1]["last_400s"]   # two seeds
     assert Image.open(tmp_path / "eval" / "replay.gif").n_frames > 10
+
+
+def _in_process_run(run_dir: Path, *overrides: str) -> dict:
+    """``train`` of ``overrides`` into ``run_dir``, with the ``.hydra/config.yaml`` that
+    ``python train.py`` writes beside the checkpoint."""
+    summary = train(make_cfg(*overrides), run_dir)
+    (run_dir / ".hydra").mkdir()
+    OmegaConf.save(make_cfg(*overrides), run_dir / ".hydra" / "config.yaml")
+    return summary
+
+
+def test_a_docking_evaluation_reports_the_training_runs_own_metrics(tmp_path, capsys):
+    """A PD run learns nothing: evaluated on its own seed for its own duration, the test run is
+    the training run, so every metric of the evaluation is the run's own."""
+    run = tmp_path / "run"
+    trained = _in_process_run(run, "experiment=docking_pd", "population=1", "env.duration=80",
+                              "env.success_time=40", "logger.tensorboard=false",
+                              "logger.figures=false", "logger.progress_every=0")
+    ev = train(make_cfg("experiment=evaluate", f"evaluate.checkpoint={run / 'checkpoint.pt'}",
+                        "evaluate.seeds=[0]", "evaluate.trials=2", "evaluate.gif=false"),
+               tmp_path / "eval")
+    assert ev["rms_e_p2p"] == trained["last_400s"]["rms_e_p2p"] == ev["objective"]
+    assert ev["fuel_per_400s"] == trained["last_400s"]["fuel_per_400s"]
+    assert ev["windows_inside_bounds"] == trained["windows_inside_bounds"] == ev["success_rate"]
+    assert ev["failures_per_simulation"] == trained["failures_per_simulation"]
+    assert ev["objective_direction"] == "minimize"
+    assert {p.stem for p in (tmp_path / "eval" / "figures").glob("*.png")} == {
+        "errors", "rates", "forces"}
+    line = capsys.readouterr().out.splitlines()[-1]
+    assert f"RMS e_p2p {1e3 * trained['last_400s']['rms_e_p2p']:.2f} mm" in line
+    assert f"fuel {trained['last_400s']['fuel_per_400s']:.0f} N s" in line
+    assert "failures per simulation 0.00" in line
+
+
+def test_a_pendulum_evaluation_prints_t_up_per_start(trained_run, tmp_path, capsys):
+    ev = train(make_cfg("experiment=evaluate",
+                        f"evaluate.checkpoint={trained_run / 'checkpoint.pt'}",
+                        "evaluate.gif=false"), tmp_path)
+    assert ev["objective"] == ev["success_rate"] and ev["objective_direction"] == "maximize"
+    line = capsys.readouterr().out.splitlines()[-1]
+    t_up = ", ".join(f"{v:.2f}" for v in ev["trials"][0]["t_up"])
+    assert f"t_up [s] per learner, per start: fixed: {t_up}" in line
+
+
+def test_evaluate_a_damaged_checkpoint_is_bad_input_in_one_line(tmp_path):
+    checkpoint = tmp_path / "checkpoint.pt"
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(make_cfg(*RUN), tmp_path / ".hydra" / "config.yaml")
+    checkpoint.write_bytes(b"not a checkpoint")
+    with pytest.raises(ConfigError, match="evaluate.checkpoint=.*damaged") as exc:
+        train(make_cfg("experiment=evaluate", f"evaluate.checkpoint={checkpoint}"),
+              tmp_path / "eval")
+    assert "\n" not in str(exc.value)

@@ -17,10 +17,14 @@ A docking checkpoint (``experiment=docking_*``): each seed of ``evaluate.seeds``
 docking simulation population of the run's size from perfect alignment for ``evaluate.trials`` x
 ``env.success_time`` seconds, with the checkpoint's trained lateral controllers, learning and
 exploration off (the value, model and neuro-fuzzy qualities are loaded; a PD or LQG run has
-nothing trained); the summary gives windows inside the bounds, failures, RMS ``e_p2p`` and fuel of
-the last 400 s per seed, and ``replay.gif`` animates the port-to-port errors and forces of the
-last 400 s of the simulation of learner ``evaluate.learner`` (``evaluate.learner // 2`` per axis,
-``evaluate.learner`` itself with ``controller=mimo``).
+nothing trained); the summary gives windows inside the bounds (its ``success_rate``), failures,
+RMS ``e_p2p`` and fuel of the last 400 s per seed and their means (``objective``: the RMS, to
+minimise; a ``ct`` evaluation's is the success rate, to maximise), figures 7.9-7.11 (errors,
+rates, forces of the last 400 s) of the first seed's test run, and ``replay.gif`` animates the
+port-to-port errors and forces of the last 400 s of the simulation of learner
+``evaluate.learner`` (``evaluate.learner // 2`` per axis, ``evaluate.learner`` itself with
+``controller=mimo``). The result line gives these metrics (the pendulum's: ``t_up`` of every
+learner per start).
 
 One function per task of the checkpoint (``EVALUATORS``): ``ct`` (any plant; the GIF replay is the
 pendulum's) and the docking.
@@ -55,6 +59,9 @@ from torch_ctrl.viz import plant as viz  # noqa: E402
 
 TASKS = ("ct", "docking")
 USES = ("evaluate",)
+# what a docking evaluation keeps of each seed's test run (docking.summarise)
+DOCKING_METRICS = ("windows_inside_bounds", "failures_per_simulation", "trial_success_rate",
+                   "failures", "last_400s")
 
 
 # ---------------------------------------------------------------------------------- config
@@ -93,7 +100,13 @@ def validate(cfg: DictConfig) -> None:
 def run_config(checkpoint: Path) -> DictConfig:
     """The config of the run that wrote ``checkpoint`` (its ``.hydra/config.yaml``), checked by
     its task's ``validate``."""
-    cfg = OmegaConf.load(Path(checkpoint).parent / ".hydra" / "config.yaml")
+    path = Path(checkpoint).parent / ".hydra" / "config.yaml"
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as exc:        # noqa: BLE001 (yaml and omegaconf raise several kinds)
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ConfigError(f"checkpoint {str(checkpoint)!r}: its run's {path} cannot be read: "
+                          f"{first}") from exc
     cfg = with_legacy_defaults(cfg)
     ex, dt = OmegaConf.select(cfg, "policy.exploration"), OmegaConf.select(cfg, "env.controller_dt")
     if ex is not None and dt is not None and ex.get("discretisation") == "euler" \
@@ -202,10 +215,29 @@ def evaluate_ct(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
     goal = plant.goal_name
     success = [s for t in trials for s in t["success"]]
     return {"trials": [{k: v for k, v in t.items() if not k.startswith("_")} for t in trials],
+            "goal": goal,
             "success_rate": float(np.mean(success)),
             f"{goal}_mean": float(np.mean([v for t in trials for v in t[goal]])),
             "trials_trained": int(trainer.completed.min()),
+            "objective": float(np.mean(success)), "objective_direction": "maximize",
             "gif": None if gif is None else str(gif)}
+
+
+def _start_name(trial: dict) -> str:
+    """A test trial's start, in words: ``fixed``, ``seed 0 trial 1``, ``[1.0, -2.0]``."""
+    if trial["start"] == "random":
+        return f"seed {trial['seed']} trial {trial['trial']}"
+    return str(trial["start"])
+
+
+def report_ct(summary: dict) -> str:
+    """The result line of a ``ct`` evaluation: the success rate and ``t_up`` (the plant's goal
+    time) of every learner, per start."""
+    goal = summary["goal"]
+    starts = "; ".join(f"{_start_name(t)}: " + ", ".join(f"{v:.2f}" for v in t[goal])
+                       for t in summary["trials"])
+    return (f"success rate {summary['success_rate']:.2f} | {goal} [s] per learner, per start: "
+            f"{starts}")
 
 
 # ---------------------------------------------------------------------------------- docking
@@ -236,34 +268,85 @@ def evaluate_docking(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dic
             trainer.policy.controller.epsilon = 0.0          # greedy neuro-fuzzy
         trainer.run()
         summary = docking.summarise(test_cfg, trainer, recorder)
-        per_seed.append({"seed": seed, "windows_inside_bounds": summary["windows_inside_bounds"],
-                         "failures_per_simulation": summary["failures_per_simulation"],
-                         "last_400s": summary["last_400s"]})
-        if gif is None and cfg.evaluate.gif:
-            t, traces = recorder.trace_arrays()
+        per_seed.append({"seed": seed, **{k: summary[k] for k in DOCKING_METRICS}})
+        if len(per_seed) == 1:                   # the first seed's test run is drawn
             sim = min(cfg.evaluate.learner // trainer.env.learners_per_simulation,
                       int(run_cfg.population) - 1)
-            gif = docking_gif(t, traces["e_real"][:, sim], traces["force"][:, sim],
-                              float(run_cfg.env.bounds.error), float(run_cfg.env.thrust_max),
-                              run_dir / "replay.gif", fps=cfg.evaluate.gif_fps)
-    inside = [r["windows_inside_bounds"] for r in per_seed]
-    return {"trials": per_seed, "success_rate": float(np.mean(inside)),
-            "rms_e_p2p_mean": float(np.mean([r["last_400s"]["rms_e_p2p"] for r in per_seed])),
+            gif = _docking_outputs(cfg, run_cfg, recorder, sim, run_dir)
+    return {"trials": per_seed, **docking_means(per_seed),
             "gif": None if gif is None else str(gif)}
 
 
-EVALUATORS = {"ct": evaluate_ct, "docking": evaluate_docking}
+def docking_means(per_seed: list[dict]) -> dict:
+    """The docking evaluation's metrics, means over seeds: windows inside the bounds (its
+    ``success_rate``), failures per simulation, the last 400 s RMS ``e_p2p`` (m, the
+    ``objective``, to minimise) and fuel (N s)."""
+    def mean(values: list) -> float | None:
+        return None if any(v is None for v in values) else float(np.mean(values))
+    inside = mean([r["windows_inside_bounds"] for r in per_seed])
+    rms = mean([r["last_400s"]["rms_e_p2p"] for r in per_seed])
+    return {"success_rate": inside, "windows_inside_bounds": inside,
+            "failures_per_simulation": mean([r["failures_per_simulation"] for r in per_seed]),
+            "trial_success_rate": mean([r["trial_success_rate"] for r in per_seed]),
+            "rms_e_p2p": rms,
+            "fuel_per_400s": mean([r["last_400s"]["fuel_per_400s"] for r in per_seed]),
+            "objective": rms, "objective_direction": "minimize"}
+
+
+def _docking_outputs(cfg: DictConfig, run_cfg: DictConfig, recorder, sim: int,
+                     run_dir: Path) -> Path | None:
+    """Figures 7.9-7.11 (errors, rates, forces of the last 400 s) of simulation ``sim``'s test
+    run, and its replay (``None`` without ``evaluate.gif``)."""
+    from torch_ctrl.viz import docking as viz_docking
+    t, traces = recorder.trace_arrays()
+    if not len(t):
+        return None
+    logger = RunLogger(run_dir, tensorboard=False, save_png=True)
+    for tag, fig in viz_docking.last_window_figures(t, traces, float(run_cfg.env.bounds.error),
+                                                    float(run_cfg.env.bounds.rate),
+                                                    learner=sim).items():
+        logger.figure(f"figures/{tag}", fig)
+    logger.close()
+    if not cfg.evaluate.gif:
+        return None
+    return docking_gif(t, traces["e_real"][:, sim], traces["force"][:, sim],
+                       float(run_cfg.env.bounds.error), float(run_cfg.env.thrust_max),
+                       run_dir / "replay.gif", fps=cfg.evaluate.gif_fps)
+
+
+def _mm(value: float | None) -> str:
+    return "not reached" if value is None else f"{1e3 * value:.2f} mm"
+
+
+def report_docking(summary: dict) -> str:
+    """The result line of a docking evaluation: windows inside, failures, last 400 s RMS and
+    fuel (means over seeds)."""
+    fuel = summary["fuel_per_400s"]
+    return (f"windows inside bounds {summary['windows_inside_bounds']:.3f} | failures per "
+            f"simulation {summary['failures_per_simulation']:.2f} | last 400 s: RMS e_p2p "
+            f"{_mm(summary['rms_e_p2p'])}, fuel "
+            f"{'not reached' if fuel is None else f'{fuel:.0f} N s'} (mean over "
+            f"{len(summary['trials'])} seed(s))")
+
+
+EVALUATORS = {"ct": (evaluate_ct, report_ct), "docking": (evaluate_docking, report_docking)}
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
+    """Evaluate ``evaluate.checkpoint`` into ``run_dir``: summary, figures, replay, one result
+    line. A checkpoint that cannot be read or does not fit its run's config is bad input
+    (``ConfigError`` naming ``evaluate.checkpoint``)."""
     checkpoint = Path(cfg.evaluate.checkpoint)
     run_cfg = run_config(checkpoint)
+    evaluator, report = EVALUATORS[run_cfg.task]
+    try:
+        results = evaluator(cfg, run_cfg, Path(run_dir))
+    except CheckpointError as exc:
+        raise ConfigError(f"evaluate.checkpoint={str(checkpoint)!r}: {exc}") from exc
     summary = {"task": "evaluate", "of": run_cfg.task, "checkpoint": str(checkpoint.resolve()),
-               **EVALUATORS[run_cfg.task](cfg, run_cfg, Path(run_dir))}
-    summary["objective"] = summary["success_rate"]
+               **results}
     write_json(Path(run_dir) / "summary.json", summary)
-    print(f"evaluated {checkpoint}: success rate {summary['success_rate']:.2f} over "
-          f"{len(summary['trials'])} start(s); replay {summary['gif']}", flush=True)
+    print(f"evaluated {checkpoint}: {report(summary)}; replay {summary['gif']}", flush=True)
     return summary
 
 
@@ -323,6 +406,7 @@ def docking_gif(t: np.ndarray, e_p2p: np.ndarray, force: np.ndarray, error_bound
         lines += [ax.plot([], [], lw=1, label=axis)[0] for axis in ("y", "z")]
         ax.legend(loc="upper right", fontsize=7)
     ax_f.set(xlabel="time [s]")
+    fig.tight_layout()                       # the y-labels inside the frame
     series = [e_p2p[:, 0] * 1000, e_p2p[:, 1] * 1000, force[:, 0], force[:, 1]]
 
     def draw(n: int):

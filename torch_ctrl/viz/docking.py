@@ -64,8 +64,9 @@ def trial_durations_figure(durations: list[list[float]], success_time: float = 4
     ax.set_ylabel("duration (s)")
     ax.set_title("Time until trial termination")
     ax.grid(alpha=0.3)
-    if 0 < len(durations) <= 8:
-        ax.legend(fontsize=7, loc="lower right")
+    if 0 < len(durations) <= 8:              # beside the axes: failed trials lie low, and
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),   # successes high
+                  borderaxespad=0.0)
     fig.tight_layout()
     return fig
 
