@@ -105,6 +105,18 @@ def test_booleans_nan_and_infinities_exit_2_naming_the_key(monkeypatch, capsys, 
     assert code == 2 and f"{key}=" in err and "is invalid" in err
 
 
+@pytest.mark.parametrize("override, key", [
+    ("seed=99999999999999999999999", "seed"), ("seed=9223372036854775807", "seed"),
+    ("env.u_max=18446744073709551616", "env.u_max"), ("learner.eta_v=1.7e308", "learner.eta_v"),
+    ("env.dt=5e-324", "env.dt"), ("policy.c=-1.7e308", "policy.c"),
+])
+def test_numeric_extremes_exit_2_in_one_line_naming_the_key(monkeypatch, capsys, tmp_path,
+                                                           override, key):
+    code, _, err = cli(monkeypatch, capsys, tmp_path, *TINY_PENDULUM, override)
+    assert code == 2 and err.startswith(f"config error: {key}=") and "is invalid" in err
+    assert err.count("\n") == 1
+
+
 @pytest.mark.parametrize("model, override", [("nrbf", "model.nlms_step=true"),
                                              ("nrbf", "model.eta_m=inf"),
                                              ("affine", "model.network.init_scale=inf")])

@@ -79,15 +79,41 @@ def _refused(value: Any, booleans: bool) -> bool:
     return False
 
 
+INT64 = 2 ** 63               # integers must lie in [-INT64, INT64): torch's and numpy's int64
+MAGNITUDE = 1e100             # |x| of a nonzero number in [1 / MAGNITUDE, MAGNITUDE]: products
+                              # and squares of config values stay finite and normal in float64
+
+
+def _extreme(value: Any) -> str | None:
+    """Why ``value`` (at any depth) is a numeric extreme no run can use, or ``None``: an
+    integer past 64 bits, a float near the largest double or a denormal one."""
+    if isinstance(value, (list, tuple, ListConfig)):
+        return next((w for w in map(_extreme, value) if w is not None), None)
+    if isinstance(value, (Mapping, DictConfig)):
+        return next((w for w in map(_extreme, value.values()) if w is not None), None)
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int) and not -INT64 <= value < INT64:
+        return "integers must fit in 64 bits"
+    if isinstance(value, float) and math.isfinite(value) and value != 0 and not (
+            1 / MAGNITUDE <= abs(value) <= MAGNITUDE):
+        return "a nonzero number's magnitude must lie in [1e-100, 1e100]"
+    return None
+
+
 def require(cfg: DictConfig, key: str, test: Callable[[Any], bool], what: str) -> Any:
     """Return ``cfg.key`` after checking ``test(value)``; raise ``ConfigError`` naming the key.
 
     ``what`` is the key's documented domain, used in the message. NaN and infinities always fail;
-    booleans fail unless ``what`` starts with ``true or false`` (``BOOLEAN``).
+    booleans fail unless ``what`` starts with ``true or false`` (``BOOLEAN``); numeric extremes
+    (``_extreme``: past 64 bits, beyond 1e100 or below 1e-100) fail with their own reason.
     """
     value = select(cfg, key)
     if value is None:
         raise ConfigError(f"{key} is required ({what})")
+    extreme = _extreme(value)
+    if extreme is not None:
+        raise ConfigError(f"{key}={_show(value)} is invalid: {extreme}")
     try:
         ok = not _refused(value, what.startswith(BOOLEAN)) and bool(test(value))
     except (TypeError, ValueError):
@@ -197,8 +223,11 @@ def require_number_or_list(cfg: DictConfig, key: str, length: int, gt: float | N
 def check_common(cfg: DictConfig) -> None:
     """Top-level keys every experiment shares: ``seed``, ``population``, ``trials``, ``device``,
     ``dtype``, ``threads``."""
-    require_int(cfg, "seed", ge=0)
-    require_positive_int(cfg, "population")
+    seed = require_int(cfg, "seed", ge=0)
+    population = require_positive_int(cfg, "population")
+    if seed + population > INT64:
+        raise ConfigError(f"seed={seed} is invalid: learner i's seed + i must fit in 64 bits "
+                          f"(seed + population <= 2**63 with population={population})")
     require_positive_int(cfg, "trials")
     require_choice(cfg, "dtype", ("float32", "float64"))
     require_int(cfg, "threads", ge=0, what="0: torch's default")
