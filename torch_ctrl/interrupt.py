@@ -39,6 +39,15 @@ def exit_code(name: str) -> int:
     return 128 + signal.Signals[name].value
 
 
+def _say(text: str) -> None:
+    """One line on stderr from the handler; dropped where the signal came while stderr was
+    being written (a buffered stream refuses a reentrant write)."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except RuntimeError:
+        pass
+
+
 def _handler(signum: int, frame: object) -> None:
     """First signal inside ``stopping``: ask the trainer to stop after its step. Otherwise
     (outside, or a second signal): exit at once, without a traceback."""
@@ -47,11 +56,10 @@ def _handler(signum: int, frame: object) -> None:
         trainer, stop = _target
         stop.signal = name
         trainer.request_stop(f"interrupted by {name}")
-        print(f"{name}: stopping after this step, then saving the checkpoint, summary and "
-              f"figures ({name} again exits at once)", file=sys.stderr, flush=True)
+        _say(f"{name}: stopping after this step, then saving the checkpoint, summary and "
+             f"figures ({name} again exits at once)")
         return
-    print(f"{name}: exiting now (the last complete checkpoint is kept)", file=sys.stderr,
-          flush=True)
+    _say(f"{name}: exiting now (the last complete checkpoint is kept)")
     raise SystemExit(128 + signum)
 
 
