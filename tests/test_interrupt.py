@@ -93,14 +93,17 @@ def test_a_signal_keeps_the_run_and_its_resume_equals_the_uninterrupted_run(tmp_
         assert torch.equal(ends[1]["history"][name].nan_to_num(-1), h.nan_to_num(-1)), name
 
 
+@pytest.mark.slow
 def test_a_second_signal_exits_at_once_without_a_traceback(tmp_path):
     run = tmp_path / "run"
     proc = start([*PENDULUM, "trials=200"], run)
     wait_for_line(proc, run / "train.log", "trial    1/200")
     proc.send_signal(signal.SIGINT)
+    wait_for_line(proc, run / "train.log", "SIGINT: stopping after this step")  # the first seen
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
+    assert "SIGINT: exiting now" in err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     load_checkpoint(run / "checkpoint.pt")                  # complete (written atomically)
 
