@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import shutil
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -149,6 +150,19 @@ def release_stderr() -> None:
         _held.release()
 
 
+SLURM_LAUNCHERS = ("hydra/launcher=slurm", "hydra/launcher=submitit_slurm")
+
+
+def require_scheduler(argv: list[str]) -> None:
+    """A SLURM launcher on a machine without SLURM (no ``srun`` on the PATH, which submitit
+    needs) is one line and exit 2, before anything is composed."""
+    if any(a in SLURM_LAUNCHERS for a in argv) and shutil.which("srun") is None:
+        print("config error: hydra/launcher=slurm: no SLURM scheduler on this machine (srun is "
+              "not on the PATH); submit from the cluster, or drop hydra/launcher=slurm to run "
+              "the sweep here", file=sys.stderr)
+        sys.exit(2)
+
+
 CONF = str(Path(__file__).resolve().parent / "conf")   # absolute: also when imported (tests)
 
 
@@ -192,5 +206,6 @@ def say_interrupted(summary: dict, run_dir: Path) -> None:
 
 
 if __name__ == "__main__":
+    require_scheduler(sys.argv[1:])
     with hydra_errors_exit_2(), interrupt.handled():
         main()

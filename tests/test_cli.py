@@ -155,6 +155,16 @@ def test_hydras_own_errors_exit_2_in_one_line_with_its_hint(tmp_path):
     assert out.stderr.count("\n") == 1 and "HYDRA_FULL_ERROR" not in out.stderr
 
 
+def test_a_slurm_sweep_without_a_scheduler_exits_2_in_one_line(monkeypatch, capsys):
+    monkeypatch.setattr(train.shutil, "which", lambda name: None)
+    with pytest.raises(SystemExit) as exc:
+        train.require_scheduler(["-m", "hydra/launcher=slurm", "seed=0,256"])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "no SLURM scheduler on this machine" in err
+    assert err.count("\n") == 1
+    train.require_scheduler(["-m", "hydra/launcher=joblib", "seed=0,256"])   # others go on
+
+
 def test_help_names_every_group_option_and_the_docs():
     out = subprocess.run([sys.executable, "train.py", "--help"], capture_output=True, text=True,
                          cwd=ROOT, timeout=120)
