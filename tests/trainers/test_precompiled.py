@@ -88,9 +88,9 @@ def the_file(cache: Path) -> Path:
 def test_a_fresh_process_loads_the_saved_step_and_gets_the_traced_and_eager_results(
         saved, tmp_path):
     cache, first_log, first = saved
-    assert "traced the step as one graph and saved it (none saved)" in first_log
+    assert "compiled, traced again: none saved yet; saved" in first_log
     log = child_run(cache, tmp_path / "loaded.pt")
-    assert "loaded the precompiled step" in log and "traced" not in log
+    assert "compiled, saved step reused" in log and "traced" not in log
     loaded, eager = torch.load(tmp_path / "loaded.pt"), eager_result()
     duration = eager["history"]["duration"]
     assert duration.min() < 1.0 and duration[:, 1].unique().numel() > 1   # trials end apart
@@ -140,7 +140,7 @@ def test_a_corrupt_file_is_replaced_by_a_new_trace(saved, tmp_path, monkeypatch,
     path.write_bytes(path.read_bytes()[:-100])
     trainer, _ = build_run(make_cfg(*RUN, "trainer.compile=true"))
     trainer.run()
-    assert "traced the step as one graph and saved it (its payload is corrupt" in \
+    assert "compiled, traced again: its payload is corrupt" in \
         capsys.readouterr().out
     assert_close(result_of(trainer), first)
     assert whole_step_in(path, compiled._signature(trainer))    # a whole file again
@@ -181,8 +181,8 @@ def test_a_step_that_is_not_one_graph_is_traced_and_marked(tmp_path, monkeypatch
                                         "trainer.compile=true"))
         trainer.run()
         logs.append(capsys.readouterr().out)
-    assert "no precompiled step (not one graph" in logs[0]
-    assert "no precompiled step (not one graph" in logs[1]
+    assert "compiled, traced (no saved step: not one graph" in logs[0]
+    assert "compiled, traced (no saved step: not one graph" in logs[1]
     assert len(traces) == 1
     key = compiled._signature(trainer)
     header = json.loads(path.read_bytes().partition(b"\n")[0])
@@ -210,8 +210,8 @@ def test_centres_moved_at_trial_ends_under_a_saved_and_a_loaded_step(tmp_path, m
         return result_of(trainer), capsys.readouterr().out
 
     (saved, log_saved), (loaded, log_loaded) = moved_centres("true"), moved_centres("true")
-    assert "traced the step as one graph and saved it" in log_saved
-    assert "loaded the precompiled step" in log_loaded
+    assert "compiled, traced again" in log_saved
+    assert "compiled, saved step reused" in log_loaded
     eager, _ = moved_centres("false")
     assert_close(saved, eager)
     assert_close(loaded, eager)
@@ -227,7 +227,7 @@ def test_a_step_saved_for_another_vector_isa_is_refused_and_traced_again(saved, 
     header["isa"] = "another_isa -mfoo"
     path.write_bytes(json.dumps(header).encode() + b"\n" + payload)
     log = child_run(cache, tmp_path / "out.pt")
-    assert "saved for the vector ISA 'another_isa'" in log and "traced the step" in log
+    assert "saved for the vector ISA 'another_isa'" in log and "compiled, traced again" in log
     assert_close(torch.load(tmp_path / "out.pt"), eager_result())
 
 
@@ -239,14 +239,15 @@ def test_a_guarded_constant_keeps_its_own_slot_and_a_function_attribute_is_not_s
     cache = tmp_path / "cache"
     shutil.copytree(saved[0], cache)
     log = child_run(cache, tmp_path / "other.pt", "env.trial_time=0.9")
-    assert "its guards fail for this trainer" in log and "traced the step" in log
+    assert "its guards fail for this trainer: saved for another " in log
+    assert "compiled, traced again" in log and "L['" not in log and "==" not in log
     assert len(list((cache / precompiled.DIRECTORY).iterdir())) == 2      # the first kept
-    assert "loaded the precompiled step" in child_run(cache, tmp_path / "a.pt")
-    assert "loaded the precompiled step" in child_run(cache, tmp_path / "b.pt",
+    assert "compiled, saved step reused" in child_run(cache, tmp_path / "a.pt")
+    assert "compiled, saved step reused" in child_run(cache, tmp_path / "b.pt",
                                                       "env.trial_time=0.9")
     assert_close(torch.load(tmp_path / "b.pt"), eager_result("env.trial_time=0.9"))
     log = child_run(cache, tmp_path / "clip.pt", "policy.squash=clip")
-    assert "loaded the precompiled step" not in log
+    assert "compiled, saved step reused" not in log
     assert_close(torch.load(tmp_path / "clip.pt"), eager_result("policy.squash=clip"))
     seen: list[str] = []
     keep = precompiled._saved_guards(seen)
@@ -259,7 +260,7 @@ def test_a_learned_model_step_is_saved_and_loaded(tmp_path):
     """The affine model's networks hold their model (not a bound method, whose identity guard
     torch would not save): its step saves, and a fresh process loads it, equal to eager."""
     cache = tmp_path / "cache"
-    assert "traced the step as one graph and saved it" in child_run(
+    assert "compiled, traced again" in child_run(
         cache, tmp_path / "a.pt", "model=affine")
-    assert "loaded the precompiled step" in child_run(cache, tmp_path / "b.pt", "model=affine")
+    assert "compiled, saved step reused" in child_run(cache, tmp_path / "b.pt", "model=affine")
     assert_close(torch.load(tmp_path / "b.pt"), eager_result("model=affine"))

@@ -161,7 +161,7 @@ def _frames_after(last) -> list[tuple[str, str]]:
     out = []
     for m in new:
         reason = (getattr(m, "recompile_reason", None) or "").strip().splitlines()
-        guard = reason[0].split(": ", 1)[-1].split("#")[0].strip() if reason else ""
+        guard = precompiled.guard_in_words(reason[0]) if reason else ""
         out.append((f"{m.co_name} ({Path(m.co_filename or '?').name}:{m.co_firstlineno})",
                     guard))
     return out
@@ -269,7 +269,7 @@ class Plan:
             self.whole, self.plant = None, self.trainer._plant
             frames = ", ".join(dict.fromkeys(frame for frame, _ in self._recompiled))
             guard = next((g for _, g in reversed(self._recompiled) if g), "")
-            guard = f", the last on the guard {guard}" if guard else ""
+            guard = f", the last as its graph was {guard}" if guard else ""
             self._say(f"trainer.compile: the plant step recompiles at every step "
                       f"({type(self.trainer.env).__name__}; recompiled: {frames}{guard}); "
                       f"it runs eager")
@@ -346,11 +346,11 @@ class Plan:
                     fn, path, refused = precompiled.load_any(
                         precompiled.path_for(_cache_file().parent, key), key, args)
                 start -= looked_s
-                how = "loaded the precompiled step"
+                how = "compiled, saved step reused"
                 if fn is None:
                     fn = precompiled.save(path, key, args, OPTIONS)
-                    why = "; ".join(refused) if refused else "none saved"
-                    how = f"traced the step as one graph and saved it ({why})"
+                    why = "; ".join(refused) if refused else "none saved yet"
+                    how = f"compiled, traced again: {why}; saved"
             except precompiled.NotOneGraph as exc:
                 return self._trace_instead(traced, str(exc), args)
             except Exception as exc:             # noqa: BLE001 (torch's precompile API)
@@ -360,15 +360,17 @@ class Plan:
             if self.whole is not first:                # its guards failed: traced from now on
                 return out
             self.compile_s = time.perf_counter() - start
-            print(f"trainer.compile: {how} in {self.compile_s:.1f} s ({path})", flush=True)
-            if not how.startswith("loaded"):
+            print(f"trainer.compile={self.mode}: {how} ({self.compile_s:.1f} s; {path})",
+                  flush=True)
+            if not how.endswith("reused"):
                 self._remember(self.compile_s)
             self.whole = lambda x, active: self._run_precompiled(fn, traced, (t, x, active))
             return out
         return first
 
     def _trace_instead(self, traced, why: str, args: tuple):
-        print(f"trainer.compile: no precompiled step ({why}); tracing it", flush=True)
+        print(f"trainer.compile={self.mode}: compiled, traced (no saved step: {why})",
+              flush=True)
         self.whole = traced
         return traced(*args[1:])
 
@@ -378,7 +380,8 @@ class Plan:
         why = precompiled.check(fn, args)
         if why is None:
             return fn(*args)
-        self._say(f"trainer.compile: the precompiled step's guards fail ({why}); tracing it")
+        self._say(f"trainer.compile={self.mode}: the saved step does not fit ({why}); "
+                  f"traced again")
         self.whole, self.compile_s = traced, 0.0    # the trace's time is the compile time
         return traced(*args[1:])
 

@@ -31,6 +31,7 @@ import inspect
 import io
 import json
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -255,7 +256,7 @@ def load(path: Path, signature: str, args: tuple) -> AOTCompiledFunction:
     fn.disable_guard_check()                # checked by ``check`` (once per call)
     why = check(fn, args)
     if why is not None:
-        raise GuardsFail(f"its guards fail for this trainer ({why})")
+        raise GuardsFail(f"its guards fail for this trainer: {why}")
     return fn
 
 
@@ -300,15 +301,30 @@ def _mtime(path: Path) -> float:
 
 
 def check(fn: AOTCompiledFunction, args: tuple) -> str | None:
-    """Why the guards of ``fn`` fail for ``args`` (``None``: they pass)."""
+    """Why the guards of ``fn`` fail for ``args``, in words (``None``: they pass)."""
     if fn.guard_check(*args):
         return None
     try:   # dynamo's own account of the failed guard (internal: best effort)
         manager = fn._artifacts.guard_manager
         parts = manager.check_verbose(fn.prepare_f_locals(*args)).verbose_code_parts
-        return _first_line(parts[0]) if parts else "a guard failed"
+        return guard_in_words(parts[0] if parts else "")
     except Exception:                       # noqa: BLE001
-        return "a guard failed"
+        return guard_in_words("")
+
+
+_GUARDED = re.compile(r"L\['(\w+)'\]((?:\.\w+|\[\d+\])*)")
+
+
+def guard_in_words(code: str) -> str:
+    """A failed guard told as what it checks: ``saved for another learner.discount`` (the
+    attribute of the trainer, or the argument, its expression reads first), else ``saved for
+    other settings``; never the expression itself."""
+    found = _GUARDED.search(code)
+    if found is None:
+        return "saved for other settings"
+    name = found.group(1) + found.group(2)
+    name = name.removeprefix("trainer.")
+    return f"saved for another {name}"
 
 
 def save(path: Path, signature: str, args: tuple, options: dict[str, Any]
