@@ -114,7 +114,6 @@ class HeldStderr:
 
 HYDRA_NOISE = ("Set the environment variable HYDRA_FULL_ERROR", "full_key:", "object_type=",
                "reference_type=", "Config search path:", "provider=")
-_held: HeldStderr | None = None                 # while the command line is parsed
 
 
 @contextlib.contextmanager
@@ -122,32 +121,32 @@ def hydra_errors_exit_2() -> Iterator[None]:
     """Hydra's own errors (exit 1 before the task starts, no traceback) become one line on
     stderr and exit 2, like every other bad input (``HYDRA_FULL_ERROR=1`` keeps Hydra's own
     report)."""
-    global _held
     if os.environ.get("HYDRA_FULL_ERROR") == "1":
         yield
         return
     real = sys.stderr
-    _held = sys.stderr = HeldStderr(real)
+    held = sys.stderr = HeldStderr(real)
     try:
         yield
     except SystemExit as exc:
-        line = _held.one_line() if exc.code == 1 and not _held.released else None
+        line = held.one_line() if exc.code == 1 and not held.released else None
         if line is None:
             raise
         sys.stderr = real
         print(f"config error: {line}", file=real)
         raise SystemExit(2) from None
     finally:
-        if sys.stderr is _held:
-            _held.release()
+        if sys.stderr is held:
+            held.release()
             sys.stderr = real
-        _held = None
 
 
 def release_stderr() -> None:
-    """The task has started: stderr passes through (``HeldStderr``)."""
-    if _held is not None:
-        _held.release()
+    """The task has started: stderr passes through (``HeldStderr``). Found on ``sys.stderr``,
+    not kept in a global: a sweep launcher that pickles ``main`` by value (submitit, cloudpickle)
+    would otherwise pickle the held terminal stream with it."""
+    if isinstance(sys.stderr, HeldStderr):
+        sys.stderr.release()
 
 
 SLURM_LAUNCHERS = ("hydra/launcher=slurm", "hydra/launcher=submitit_slurm")

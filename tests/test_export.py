@@ -21,7 +21,7 @@ from torch_ctrl.export import GreedyController, export_pendulum, main
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ["population=2", "trials=2", "env.trial_time=2.0", "dtype=float64", "logger=none",
-       "learner.test_trial=false"]
+       "learner.test_trial=false", "trainer.compile=false"]
 
 
 def _train(run_dir: Path, *extra: str) -> Path:
@@ -136,6 +136,7 @@ def test_exported_docking_controller_equals_the_library_policy(tmp_path):
         torch.testing.assert_close(program(states), expected, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_exported_mimo_controller_commands_both_axes_and_refuses_a_missing_learner(tmp_path):
     """A MIMO checkpoint (one learner per simulation): the exported learner takes the 4-D joint
     state and commands ``(u_y, u_z)`` as the library does; learner 1 of a population of 1 does

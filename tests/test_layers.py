@@ -17,7 +17,7 @@ PACKAGE = ROOT / "torch_ctrl"
 # layer or above (docs/architecture.md#layers says what each layer is)
 LAYERS = (
     ("errors",),
-    ("config", "io", "logging"),
+    ("config", "io", "logging", "interrupt"),
     ("systems",),
     ("approximators",),
     ("som",),

@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from hydra import compose, initialize_config_dir
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,6 +38,7 @@ def test_submitit_local_sweep_runs_two_jobs(tmp_path):
     assert len(logs) == 2                       # each job ran in its own submitit process
 
 
+@pytest.mark.slow
 def test_optuna_sweep_runs_three_trials_and_reports_the_best(tmp_path):
     _multirun(tmp_path, "hydra/sweeper=optuna", "hydra.sweeper.direction=maximize",
               "hydra.sweeper.n_trials=3", "hydra.sweeper.n_jobs=1",

@@ -23,8 +23,13 @@ PROBES = (-1, 0, math.nan, math.inf, True, "x", [])
 PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml") if p.stem != "evaluate")
 OPTIONS = ("approximator=mlp", "approximator=nrbf_som", "model=nrbf", "model=affine",
            "model=mlp", "monitor=som")
-CONFIGS = [(f"experiment={p}",) for p in PRESETS] + [
-    ("experiment=pendulum_thesis", o) for o in OPTIONS]
+# 5-13 s each on 2 cores, their keys mostly shared with a config of the fast set: -m slow
+SLOW = {("experiment=docking_mimo",), ("experiment=pendulum_tuned",), ("experiment=som_figures",),
+        *(("experiment=pendulum_thesis", o) for o in ("approximator=nrbf_som", "model=nrbf",
+                                                     "model=affine", "model=mlp", "monitor=som"))}
+CONFIGS = [pytest.param(c, marks=[pytest.mark.slow] if c in SLOW else []) for c in
+           [(f"experiment={p}",) for p in PRESETS] + [
+               ("experiment=pendulum_thesis", o) for o in OPTIONS]]
 
 # key pattern -> the probe values (by repr) inside its documented domain
 DOMAIN = {

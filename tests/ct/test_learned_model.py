@@ -30,6 +30,7 @@ def fit_on_samples(kind_overrides, n=3000, seed=0, dt=0.02):
     return model
 
 
+@pytest.mark.slow
 def test_affine_and_full_models_agree_with_true_dynamics_after_fitting():
     g = torch.Generator().manual_seed(7)
     x = (torch.rand(1, 200, 2, generator=g, dtype=torch.float64) * 2 - 1) * \
@@ -47,6 +48,7 @@ def test_affine_and_full_models_agree_with_true_dynamics_after_fitting():
         assert (fresh.predict(x, u) - truth)[..., 1].abs().mean() > 3 * err
 
 
+@pytest.mark.slow
 def test_learned_gain_converges_to_true_gain_on_visited_states():
     """A short swing-up run with the control-affine model: d omega_dot/du -> 1/(m l^2) = 1 and
     d theta_dot/du -> 0 on the states the learner visited."""
@@ -62,6 +64,7 @@ def test_learned_gain_converges_to_true_gain_on_visited_states():
     assert gain[:, 0, 0].abs().median() < 0.1
 
 
+@pytest.mark.slow
 def test_too_large_model_rate_is_caught_as_divergence(tmp_path):
     summary = train(make_cfg("model=affine", "model.rule=lms", "model.eta_m=1e5",
                              "population=1", "trials=2", "logger.progress_every=0"), tmp_path)

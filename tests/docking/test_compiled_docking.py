@@ -2,6 +2,7 @@
 plant step as compiled kernels under the host's clock; the run equals eager to float64 rounding
 and compiles nothing new once both kernels (plant step, sensor instant) have run."""
 
+import pytest
 import torch
 
 from tests.conftest import auto_compiles_with, make_cfg
@@ -35,6 +36,7 @@ def assert_close(a, b) -> None:
     assert torch.allclose(a.env.sim.x, b.env.sim.x, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_compiled_docking_equals_eager_and_compiles_nothing_new():
     comp, comp_rec, graphs = run("true", "experiment=docking_ctrl")
     eager, eager_rec, _ = run("false", "experiment=docking_ctrl")
@@ -49,6 +51,7 @@ def test_compiled_docking_equals_eager_and_compiles_nothing_new():
     assert_close(comp, eager)
 
 
+@pytest.mark.slow
 def test_compiled_mimo_equals_eager():
     comp, _, _ = run("true", "experiment=docking_mimo", "approximator.counts=[5,5,5,5]")
     eager, _, _ = run("false", "experiment=docking_mimo", "approximator.counts=[5,5,5,5]")
@@ -56,6 +59,7 @@ def test_compiled_mimo_equals_eager():
     assert_close(comp, eager)
 
 
+@pytest.mark.slow
 def test_auto_falls_back_to_eager_where_the_plant_kernel_fails_to_compile(monkeypatch, capsys):
     """The simulator's kernel is one graph: where it fails to compile, nothing of it has run,
     so ``auto`` runs it eager and the rest of the run eager, losing nothing (here the learning

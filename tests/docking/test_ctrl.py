@@ -142,6 +142,7 @@ def test_success_closes_a_trial_without_restarting_state_traces_or_noise():
         assert trainer.history["success"][0, k] == 1
 
 
+@pytest.mark.slow
 def test_docking_resume_equals_the_uninterrupted_run(tmp_path, monkeypatch):
     """A run stopped at an arbitrary step after its second checkpoint (as by a kill) and resumed
     from that checkpoint ends exactly as the uninterrupted run (float64, CPU)."""

@@ -50,7 +50,7 @@ def test_sum_of_blocks_is_the_sum_of_the_block_values():
     assert torch.allclose(joint(x), want, atol=1e-12)
 
 
-@pytest.mark.parametrize("approximator", ["nrbf", "mlp"])
+@pytest.mark.parametrize("approximator", ["nrbf", pytest.param("mlp", marks=pytest.mark.slow)])
 def test_mimo_pd_start_commands_the_pd_law_on_both_axes(approximator):
     extra = ("approximator=mlp", "approximator.hidden=[16,16]", "init.grid_points=4",
              "init.iterations=100") \

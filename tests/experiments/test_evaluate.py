@@ -23,7 +23,7 @@ from torch_ctrl.experiments.evaluate import docking_gif
 ROOT = Path(__file__).resolve().parents[2]
 # the default run (thesis preset, trials from the bottom), shortened to 6 trials of 10 s: enough
 # for a test trial that comes up, so that t_up depends on the trained weights
-RUN = ["population=2", "trials=6", "env.trial_time=10.0", "dtype=float64",
+RUN = ["population=2", "trials=6", "env.trial_time=10.0", "dtype=float64", "trainer.compile=false",
        "logger.tensorboard=false",
        "logger.figures=false", "logger.progress_every=0"]
 
@@ -56,6 +56,7 @@ def test_evaluate_reproduces_the_runs_test_trial_exactly(trained_run, tmp_path):
     assert gif.n_frames == 20                                   # 10 s at 2 frames per second
 
 
+@pytest.mark.slow
 def test_evaluate_random_and_listed_starts(trained_run, tmp_path):
     ck = f"evaluate.checkpoint={trained_run / 'checkpoint.pt'}"
     rand = train(make_cfg("experiment=evaluate", ck, "evaluate.start=random",
@@ -87,6 +88,7 @@ def test_docking_gif_draws_errors_and_forces(tmp_path):
     assert Image.open(tmp_path / "docking.gif").n_frames == 10
 
 
+@pytest.mark.slow
 def test_evaluate_a_docking_checkpoint_runs_greedy_and_writes_the_replay(tmp_path):
     """A docking_ctrl checkpoint: its trained value flies fresh simulations greedily."""
     run_dir = tmp_path / "run"

@@ -22,6 +22,7 @@ def test_thesis_nrbf_known_model_learns_the_swing_up():
     assert (test.history["t_up"][:, 0] > 10).sum() >= 3
 
 
+@pytest.mark.slow
 @pytest.mark.learning
 def test_control_affine_learned_model_learns_the_swing_up():
     _, _, first = learn("model=affine", "population=4", "trials=14", "seed=0",

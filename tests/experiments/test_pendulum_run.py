@@ -65,7 +65,7 @@ NRBF_SOM = ["approximator=nrbf_som", "approximator.rows=7", "approximator.cols=7
 MONITOR = ["monitor=som", "monitor.every=1", "monitor.rows=2", "monitor.cols=3"]
 
 
-@pytest.mark.parametrize("extra", [[], MLP])
+@pytest.mark.parametrize("extra", [[], pytest.param(MLP, marks=pytest.mark.slow)])
 def test_resume_from_the_command_line_continues_exactly(tmp_path, extra):
     train(make_cfg(*RESUME, *extra, "trials=4"), tmp_path / "full")
     train(make_cfg(*RESUME, *extra, "trials=2"), tmp_path / "half")
@@ -195,7 +195,8 @@ def test_a_diverged_run_exits_3(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "diverged"
 
 
-@pytest.mark.parametrize("extra", [[], MLP, AFFINE, NRBF_SOM, MONITOR])
+@pytest.mark.parametrize("extra", [[], *(pytest.param(e, marks=pytest.mark.slow)   # in-process:
+                                     for e in (MLP, AFFINE, NRBF_SOM, MONITOR))])  # mid_run test
 def test_a_run_killed_with_sigkill_resumes_exactly(tmp_path, extra):
     """Issue 10: a subprocess killed with SIGKILL mid-run, resumed from its last periodic
     checkpoint, ends as the uninterrupted run."""

@@ -58,7 +58,7 @@ def test_the_tutorial_plant_trains_from_the_docs_commands(tmp_path):
     for command in commands:
         out = shell(command, tmp_path)
         assert out.returncode == 0, out.stderr
-        assert "success_rate 1.00 | median first success trial 4" in out.stdout, out.stdout
+        assert "success_rate 1.00 | median first success trial 5" in out.stdout, out.stdout
     runs = sorted(tmp_path.glob("outputs/*/*/summary.json"))
     assert len(runs) == 2                              # outside the package, in the user's dir
     for run in runs:

@@ -51,6 +51,7 @@ def test_a_good_width_end_reaches_the_settings():
     assert (settings.width.kind, settings.width.end) == ("exponential", 0.05)
 
 
+@pytest.mark.slow
 def test_run_writes_all_figures_and_summary(tmp_path, capsys):
     cfg = config("som_figures.samples=300", "som_figures.cluster_samples=80",
                  "som_figures.resolution=10", "som.epochs=5", "population=2",

@@ -56,6 +56,7 @@ def test_watkins_learns_q_star_of_the_slippery_grid_world():
     assert record.rms_error[:, -20:].mean() < 0.15 * record.rms_error[:, 0].mean()
 
 
+@pytest.mark.slow
 @pytest.mark.learning
 def test_td_lambda_evaluates_the_grid_world():
     mdp = grid_world_mdp(3, 3)

@@ -41,6 +41,7 @@ def _control(algorithm, alpha, lam):
     return learner.table.mean(0), settled_after(record.greedy_optimal)
 
 
+@pytest.mark.slow
 @pytest.mark.learning
 def test_watkins_reaches_q_star_sooner_than_q_learning():
     q_watkins, settle_watkins = _control("watkins", 0.15, 0.9)

@@ -94,6 +94,7 @@ def test_the_compiled_pendulum_step_is_one_graph_and_equals_eager():
     assert_close(comp, moved_centres("false"))
 
 
+@pytest.mark.slow
 def test_compiled_mlp_with_learned_affine_model_equals_eager():
     extra = ("population=2", "approximator=mlp", "approximator.hidden=[8]", "learner.eta_v=1.0",
              "model=affine")
@@ -154,6 +155,7 @@ def test_auto_raises_where_compiling_fails_after_part_of_the_step_ran(monkeypatc
     torch._dynamo.reset()
 
 
+@pytest.mark.slow
 def test_compile_times_are_remembered_where_the_step_compiled(tmp_path, monkeypatch, capsys):
     """What ``auto`` weighs against the eager run: a compile measured by a run whose graphs
     compiled is kept in the inductor cache directory under the trainer's signature (a file that
@@ -230,6 +232,7 @@ def clock_trainer(mode):
                      trials=None, max_steps=60, compile=mode)
 
 
+@pytest.mark.slow
 def test_a_plant_step_that_recompiles_every_step_runs_eager(capsys):
     comp, eager = clock_trainer("true"), clock_trainer("false")
     comp.run()

@@ -16,6 +16,8 @@ from tests.conftest import make_cfg
 from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.trainers import compiled, precompiled
 
+# every test traces a compiled step (30-150 s each on 2 cores): run with -m slow
+pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
 # fixed starts (one graph), float64, learners over-rotating at different steps
 RUN = ["population=3", "seed=1", "dtype=float64", "trials=3", "env.start=fixed",
