@@ -105,6 +105,7 @@ def test_export_refuses_a_learned_model_and_a_bad_learner(tmp_path, checkpoint):
         export_pendulum(learned, 0)
 
 
+@pytest.mark.slow
 def test_exported_docking_controller_equals_the_library_policy(tmp_path):
     """A docking CT-RL checkpoint's lateral learner, exported, commands as the library does."""
     from torch_ctrl.experiments import docking

@@ -100,6 +100,7 @@ def test_mlp_presets_compose_to_the_documented_recipe(cfg_factory):
     assert cfg.model.network.skip and cfg.model.eta_m == 0.01
 
 
+@pytest.mark.slow
 @pytest.mark.learning
 def test_mlp_model_preset_learns_the_pendulum_gain_from_transitions(cfg_factory):
     """conf/model/mlp.yaml fitted on random transitions (eq. 3.35): gain -> (0, 1/(m l^2))."""

@@ -1,6 +1,7 @@
 """Population contract (docs/architecture.md#population-contract): learner i of a seed-s
 population equals a single run with seed s + i."""
 
+import pytest
 import torch
 
 from tests.conftest import make_cfg
@@ -34,6 +35,7 @@ def test_population_contract_nrbf():
     check_contract()
 
 
+@pytest.mark.slow
 def test_population_contract_mlp():
     check_contract("approximator=mlp", "approximator.hidden=[8]", "learner.eta_v=1.0")
 

@@ -33,7 +33,7 @@ def grid_inside_bounds(points: int = 25) -> torch.Tensor:
     return torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
 
 
-@pytest.mark.parametrize("approximator", ["nrbf", "mlp"])
+@pytest.mark.parametrize("approximator", ["nrbf", pytest.param("mlp", marks=pytest.mark.slow)])
 def test_pd_start_commands_the_pd_law_within_one_percent(approximator):
     extra = ("approximator.hidden=[32,32]", "init.grid_points=13") if approximator == "mlp" \
         else ()
@@ -178,6 +178,7 @@ def test_docking_resume_equals_the_uninterrupted_run(tmp_path, monkeypatch):
     assert torch.equal(a["env"]["sim"]["x"], b["env"]["sim"]["x"])
 
 
+@pytest.mark.slow
 def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monkeypatch):
     original = DockingSim.advance
 

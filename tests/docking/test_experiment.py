@@ -11,7 +11,7 @@ import train
 from tests.conftest import make_cfg
 
 
-@pytest.mark.parametrize("preset", ["docking_pd", "docking_neurofuzzy"])
+@pytest.mark.parametrize("preset", ["docking_pd", pytest.param("docking_neurofuzzy", marks=pytest.mark.slow)])
 def test_train_writes_summary_tensorboard_and_figures(preset, tmp_path):
     cfg = make_cfg(f"experiment={preset}", "population=2", "env.duration=100",
                    "env.success_time=50", "policy.explore_until=50" if "fuzzy" in preset

@@ -80,6 +80,7 @@ def _same(a: dict, b: dict) -> bool:
                                         for m in a)
 
 
+@pytest.mark.slow
 def test_mimo_learner_i_equals_population_one_with_seed_plus_i():
     """To rounding, not bit for bit: the value's sum over its 625 features is a batched matmul
     (``torch.bmm``) whose reduction order the BLAS picks by batch size, so the weights of a

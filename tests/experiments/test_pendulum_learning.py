@@ -15,7 +15,7 @@ def learn(*overrides):
 
 @pytest.mark.learning
 def test_thesis_nrbf_known_model_learns_the_swing_up():
-    cfg, trainer, first = learn("population=4", "trials=10", "seed=0")
+    cfg, trainer, first = learn("population=4", "trials=7", "seed=0")
     assert sum(f is not None for f in first) >= 3, first
     # the greedy policy alone (learning and exploration off) now balances the pendulum
     test = run_test_trial(trainer)

@@ -65,7 +65,8 @@ NRBF_SOM = ["approximator=nrbf_som", "approximator.rows=7", "approximator.cols=7
 MONITOR = ["monitor=som", "monitor.every=1", "monitor.rows=2", "monitor.cols=3"]
 
 
-@pytest.mark.parametrize("extra", [[], pytest.param(MLP, marks=pytest.mark.slow)])
+@pytest.mark.slow    # the SIGKILL test below resumes from the command line in the fast set
+@pytest.mark.parametrize("extra", [[], MLP])
 def test_resume_from_the_command_line_continues_exactly(tmp_path, extra):
     train(make_cfg(*RESUME, *extra, "trials=4"), tmp_path / "full")
     train(make_cfg(*RESUME, *extra, "trials=2"), tmp_path / "half")
@@ -152,6 +153,7 @@ def test_divergence_stop_ends_the_run_and_writes_its_summary(tmp_path):
     assert all(torch.isfinite(t).all() for t in state["trainer"]["value"].values())
 
 
+@pytest.mark.slow
 def test_command_line_config_error_exits_with_message(tmp_path):
     out = subprocess.run([sys.executable, "train.py", "learner.kappa=5",
                           f"hydra.run.dir={tmp_path}"], capture_output=True, text=True,

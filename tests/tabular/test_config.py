@@ -149,6 +149,7 @@ def test_td0_run_has_values_but_no_q_table(tmp_path):
     assert not (tmp_path / "tb").exists()
 
 
+@pytest.mark.slow
 def test_cli_sweep(tmp_path):
     out = subprocess.run(
         [sys.executable, "train.py", "-m", "experiment=random_walk_q", *TINY, "logger=none",
@@ -160,6 +161,7 @@ def test_cli_sweep(tmp_path):
     assert "Q(2,x)" in out.stdout
 
 
+@pytest.mark.slow
 def test_cli_reports_config_error(tmp_path):
     out = subprocess.run([sys.executable, "train.py", "experiment=random_walk_td0",
                           "learner.gamma=-1", f"hydra.run.dir={tmp_path}"],
