@@ -10,8 +10,9 @@
 codes: 0 done, 2 bad input (a ``ConfigError`` naming the key, including a checkpoint written for
 another configuration; Hydra's own errors such as an unknown key, in one line), 3 a run stopped
 (divergence, damaged checkpoint), 130 / 143 interrupted by SIGINT / SIGTERM (the run saved its
-checkpoint, summary and figures first; ``torch_ctrl.interrupt``). The console output is kept in
-the run directory's ``train.log``.
+checkpoint, summary and figures first; ``torch_ctrl.interrupt``; a sweep's parent waits for
+its jobs to save, then exits so). The console output is kept in the run directory's
+``train.log``.
 """
 
 from __future__ import annotations
@@ -169,7 +170,7 @@ CONF = str(Path(__file__).resolve().parent / "conf")   # absolute: also when imp
 def main(cfg: DictConfig) -> float | None:
     release_stderr()
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    with console_log(run_dir):
+    with console_log(run_dir), interrupt.checkpoint_at(run_dir / "checkpoint.pt"):
         try:
             summary = train(cfg, run_dir)
         except ConfigError as exc:
@@ -182,7 +183,10 @@ def main(cfg: DictConfig) -> float | None:
         objective = summary.get("objective")
         if summary.get("status") == "interrupted":
             say_interrupted(summary, run_dir)
-            sys.exit(interrupt.exit_code(summary["interrupted_by"]))
+            if not in_worker_process():
+                sys.exit(interrupt.exit_code(summary["interrupted_by"]))
+            # a sweep's worker: its result goes back to the parent, which exits 128 + signal
+            return None if objective is None else float(objective)
         if summary.get("status", "ok") != "ok":
             # a diverged learner or plant: the summary holds what was computed; exit 3 (a sweep
             # gets the worst objective instead, so that it goes on)
@@ -196,6 +200,19 @@ def main(cfg: DictConfig) -> float | None:
     return float(objective)
 
 
+def in_worker_process() -> bool:
+    """Whether this job runs in a sweep's worker process (the joblib launcher's), not in the
+    process ``python train.py`` started (``interrupt.handled`` is entered there only)."""
+    return HydraConfig.get().mode == RunMode.MULTIRUN and not interrupt.in_handled_process()
+
+
+def sweeps_in_processes_here(argv: list[str]) -> bool:
+    """Whether the command is a sweep run on this machine (``-m``, no SLURM launcher): its jobs
+    get a terminal's or a process group's signal too, so its parent waits for them to save."""
+    return any(a in ("-m", "--multirun") for a in argv) and not any(
+        a in SLURM_LAUNCHERS for a in argv)
+
+
 def say_interrupted(summary: dict, run_dir: Path) -> None:
     """The one line of an interrupted run: where it stopped, what it kept, how to resume it."""
     checkpoint = run_dir / "checkpoint.pt"
@@ -206,5 +223,5 @@ def say_interrupted(summary: dict, run_dir: Path) -> None:
 
 if __name__ == "__main__":
     require_scheduler(sys.argv[1:])
-    with hydra_errors_exit_2(), interrupt.handled():
+    with hydra_errors_exit_2(), interrupt.handled(wait=sweeps_in_processes_here(sys.argv[1:])):
         main()

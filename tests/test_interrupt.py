@@ -18,18 +18,19 @@ from pathlib import Path
 import pytest
 import torch
 
+import train
+
 from tests.conftest import CONF, make_cfg
 from torch_ctrl import interrupt
 from torch_ctrl.io import load_checkpoint
-from train import train
 
 ROOT = Path(CONF).parent
-PENDULUM = ["population=2", "trials=6", "env.trial_time=2.0", "logger.tensorboard=false",
+PENDULUM = ["population=1", "trials=6", "env.trial_time=1.0", "logger.tensorboard=false",
             "trainer.compile=false"]
 DOCKING = ["experiment=docking_pd", "population=1", "env.duration=1200", "env.success_time=40",
            "logger.tensorboard=false", "logger.checkpoint_every=1", "trainer.compile=false"]
 # per task: the overrides, and a progress line that shows the run is under way, not near its end
-CASES = {"pendulum": (PENDULUM, "trial    2/6"), "docking": (DOCKING, "t=     120 s")}
+CASES = {"pendulum": (PENDULUM, "trial    1/6"), "docking": (DOCKING, "t=     120 s")}
 WALL_CLOCK = {"wall_s", "learner_steps_per_s", "steps_per_second"}
 
 
@@ -57,9 +58,14 @@ def comparable(summary: dict) -> dict:
             if k not in WALL_CLOCK | {"status", "interrupted_by"}}
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-@pytest.mark.parametrize("case", sorted(CASES))
+# the pendulum's SIGINT case runs in CI (a few seconds); the other three are slow
+SIGNAL_CASES = [pytest.param(case, sig, id=f"{case}-{sig.name}",
+                             marks=() if (case, sig) == ("pendulum", signal.SIGINT)
+                             else pytest.mark.slow)
+                for case in sorted(CASES) for sig in (signal.SIGINT, signal.SIGTERM)]
+
+
+@pytest.mark.parametrize("case, sig", SIGNAL_CASES)
 def test_a_signal_keeps_the_run_and_its_resume_equals_the_uninterrupted_run(tmp_path, case,
                                                                             sig):
     args, under_way = CASES[case]
@@ -76,15 +82,16 @@ def test_a_signal_keeps_the_run_and_its_resume_equals_the_uninterrupted_run(tmp_
     state = load_checkpoint(run / "checkpoint.pt")["state"]["trainer"]
     assert state["global_step"] > 0
     if case == "pendulum":
-        assert 2 <= summary["trials_run"] < 6 and len(summary["t_up"]) == 2
+        assert 1 <= summary["trials_run"] < 6 and len(summary["t_up"]) == 1
     else:
         assert 120 <= summary["simulated_s"] < 1200 and summary["trials"] >= 1
     line = next(x for x in err.splitlines() if x.startswith(f"interrupted by {sig.name}"))
     command = shlex.split(line.split("resume with: ", 1)[1])
     assert command[:2] == ["python", "train.py"] and command[-1] == f"resume={run}/checkpoint.pt"
 
-    full = train(make_cfg(*args), tmp_path / "full")
-    resumed = train(make_cfg(*command[2:]), tmp_path / "resumed")
+    quick = "logger.figures=false"                          # resumable: the same run, sooner
+    full = train.train(make_cfg(*args, quick), tmp_path / "full")
+    resumed = train.train(make_cfg(*command[2:], quick), tmp_path / "resumed")
     assert resumed["status"] == "ok"
     assert comparable(resumed) == comparable(full)
     ends = [load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
@@ -96,16 +103,18 @@ def test_a_signal_keeps_the_run_and_its_resume_equals_the_uninterrupted_run(tmp_
 @pytest.mark.slow
 def test_a_second_signal_exits_at_once_without_a_traceback(tmp_path):
     run = tmp_path / "run"
-    proc = start([*PENDULUM, "trials=200"], run)
-    wait_for_line(proc, run / "train.log", "trial    1/200")
+    proc = start([*PENDULUM, "trials=200", "logger.checkpoint_every=1"], run)
+    wait_for_line(proc, run / "train.log", "trial    2/200")   # trial 1's checkpoint is written
     proc.send_signal(signal.SIGINT)
     wait_for_line(proc, run / "train.log", "SIGINT: stopping after this step")  # the first seen
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
-    assert "SIGINT: exiting now" in err
+    assert f"SIGINT: exiting now (the last complete checkpoint {run / 'checkpoint.pt'} is kept)" in err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
-    load_checkpoint(run / "checkpoint.pt")                  # complete (written atomically)
+    state = load_checkpoint(run / "checkpoint.pt")["state"]["trainer"]   # complete (atomic)
+    assert state["global_step"] > 0                         # one written during training
+    assert not list(run.glob(".checkpoint.pt.*.tmp"))       # no half-written one left
 
 
 class _Trainer:
@@ -127,9 +136,56 @@ def test_a_first_signal_inside_stopping_asks_the_trainer_to_stop(capsys):
     assert interrupt.exit_code("SIGTERM") == 143 and interrupt.exit_code("SIGINT") == 130
 
 
-def test_a_signal_outside_stopping_exits_at_once(capsys):
+def test_a_signal_outside_stopping_exits_at_once_saying_what_is_kept(capsys, tmp_path):
     with pytest.raises(SystemExit) as exc, interrupt.handled():
         os.kill(os.getpid(), signal.SIGINT)
     assert exc.value.code == 130
-    assert "SIGINT: exiting now" in capsys.readouterr().err
+    assert "SIGINT: exiting now (nothing saved)" in capsys.readouterr().err
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # put back
+    checkpoint = tmp_path / "checkpoint.pt"
+    checkpoint.write_bytes(b"")
+    with pytest.raises(SystemExit), interrupt.handled(), interrupt.checkpoint_at(checkpoint):
+        os.kill(os.getpid(), signal.SIGTERM)
+    assert (f"SIGTERM: exiting now (the last complete checkpoint {checkpoint} is kept)"
+            in capsys.readouterr().err)
+
+
+def test_an_ignored_signal_stays_ignored():
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)   # a run started with & by a script
+    try:
+        with interrupt.handled(), interrupt.stopping(_Trainer()) as stop:
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGINT)
+        assert stop.signal is None
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_a_sweeps_parent_waits_for_its_jobs_then_exits_128_plus_the_signal(capsys):
+    trainer = _Trainer()
+    with pytest.raises(SystemExit) as exc, interrupt.handled(wait=True):
+        os.kill(os.getpid(), signal.SIGINT)                  # noted: the block goes on
+        assert "waiting for them (SIGINT again exits at once)" in capsys.readouterr().err
+        with interrupt.stopping(trainer) as stop:            # a job begun after it: stopped
+            assert trainer.reason == "interrupted by SIGINT" and stop.signal == "SIGINT"
+    assert exc.value.code == 130
+    with pytest.raises(SystemExit) as exc, interrupt.handled(wait=True):
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGTERM)                 # a second signal: at once
+        raise AssertionError("not reached")
+    assert exc.value.code == 143 and "SIGTERM: exiting now" in capsys.readouterr().err
+
+
+def test_an_interrupted_job_of_a_worker_process_returns_its_result(monkeypatch, tmp_path):
+    """A joblib worker (no ``interrupt.handled`` in its process) returns the interrupted job's
+    result to the sweep's parent; a single run exits 130."""
+    summary = {"status": "interrupted", "interrupted_by": "SIGINT", "objective": 0.5}
+    monkeypatch.setattr(train, "train", lambda cfg, run_dir: summary)
+    hydra = ["hydra/job_logging=disabled", "hydra/hydra_logging=disabled"]
+    monkeypatch.setattr(sys, "argv", ["train.py", "-m", "seed=0", *hydra,
+                                      f"hydra.sweep.dir={tmp_path / 'sweep'}"])
+    train.main()                                      # returns: no SystemExit
+    monkeypatch.setattr(sys, "argv", ["train.py", *hydra, f"hydra.run.dir={tmp_path / 'run'}"])
+    with pytest.raises(SystemExit) as exc:
+        train.main()
+    assert exc.value.code == 130
