@@ -57,6 +57,7 @@ def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population
     restarts = comp.history["duration"][:, 0]
     assert restarts.unique().numel() == 3                   # each learner restarts on its own
     assert comp.compiled.active and comp.compiled.compile_s > 0
+    assert comp.compiled.ready[0] == 3          # ready after the compiling first step (rates)
     assert not eager.compiled.active
     assert_close(comp, eager)
     assert [d["learner"] for d in comp.diverged] == [1]

@@ -20,6 +20,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
+from torch_ctrl import interrupt
 from torch_ctrl.config import (flatten, require_bool, require_choice, require_int,
                                require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
@@ -27,7 +28,6 @@ from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant
 from torch_ctrl.experiments import _som_build as som_build
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
-from torch_ctrl import interrupt
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
@@ -142,7 +142,8 @@ def _compile_s(trainer: CTTrainer) -> float:
 class TrialReporter:
     """Trainer callback: per-trial TensorBoard scalars, progress lines and checkpoints. The
     learner-steps/s of a trial are its own steps over its own wall time, compile time left out
-    (``compiled.Plan`` reports that once)."""
+    (``compiled.Plan`` reports that once); after a compile, the first trial's count from the
+    moment the compiled step was ready (``Plan.ready``: the eager probe and loading left out)."""
 
     def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path, goal: str) -> None:
         self.cfg, self.logger, self.run_dir, self.goal = cfg, logger, run_dir, goal
@@ -154,9 +155,12 @@ class TrialReporter:
         self._mark = (trainer.learner_steps, trainer.elapsed - _compile_s(trainer))
 
     def _trial_rate(self, trainer: CTTrainer) -> float:
-        """Learner-steps/s since the last report, compile time left out."""
+        """Learner-steps/s since the last report (or since the compiled step was ready, where
+        that came later), compile time left out."""
         steps, wall = trainer.learner_steps, trainer.elapsed - _compile_s(trainer)
-        rate = (steps - self._mark[0]) / max(wall - self._mark[1], 1e-9)
+        ready = trainer.compiled.ready
+        mark = ready if ready is not None and ready[1] > self._mark[1] else self._mark
+        rate = (steps - mark[0]) / max(wall - mark[1], 1e-9)
         self._mark = (steps, wall)
         return rate
 
@@ -258,11 +262,20 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         figures(logger, trainer, test, cfg.trials)
     logger.hparams(flatten(cfg), {"success_rate": summary["success_rate"]})
     logger.close()
-    med = summary["first_success_trial_median"]
-    print(f"success_rate {summary['success_rate']:.2f} | median first success trial "
-          f"{'none' if med is None else f'{med:g}'} | {summary['learner_steps_per_s']:,.0f} "
-          f"learner-steps/s | {summary['wall_s']:.1f} s", flush=True)
+    print(result_line(summary, _compile_s(trainer)), flush=True)
     return summary
+
+
+def result_line(summary: dict, compile_s: float) -> str:
+    """The run's last line: success, median first success, the overall rate (with the compile
+    time it includes), wall time, and how far an interrupted run got."""
+    med = summary["first_success_trial_median"]
+    compiled = f", incl. {compile_s:.1f} s compile" if compile_s else ""
+    interrupted = (f" (interrupted after {summary['trials_run']}/{summary['trials']} trials)"
+                   if summary["status"] == "interrupted" else "")
+    return (f"success_rate {summary['success_rate']:.2f} | median first success trial "
+            f"{'none' if med is None else f'{med:g}'} | {summary['learner_steps_per_s']:,.0f} "
+            f"learner-steps/s overall{compiled} | {summary['wall_s']:.1f} s{interrupted}")
 
 
 def test_steps(test: CTTrainer, learner: int, dt: float) -> int:

@@ -62,6 +62,7 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl.config import BOOLEAN, require, require_bool
+from torch_ctrl.errors import first_line
 from torch_ctrl.trainers import precompiled
 
 if TYPE_CHECKING:
@@ -183,6 +184,9 @@ class Plan:
         self.trainer, self.mode, self.precompile = trainer, mode, precompile
         self.active = False                  # the compiled functions are in use
         self.compile_s: float | None = None  # measured on the first compiled calls
+        # (learner steps, wall s less compile_s) when the compiled step was ready: the rate
+        # a run reports counts from here (the eager probe and the loading left out)
+        self.ready: tuple[int, float] | None = None
         self.reason = "trainer.compile=false: eager"
         self.whole = None
         self.learn_and_act = trainer._learn_and_act
@@ -317,6 +321,7 @@ class Plan:
                 setattr(*kernel, compiled)
             self._uncompiled -= 1
             if self._uncompiled == 0:
+                self._mark_ready()
                 if self._graphs_compiled > 0:
                     self._remember(self.compile_s)
                     print(f"compiled the step in {self.compile_s:.1f} s", flush=True)
@@ -349,17 +354,18 @@ class Plan:
                 how = "compiled, saved step reused"
                 if fn is None:
                     fn = precompiled.save(path, key, args, OPTIONS)
-                    why = "; ".join(refused) if refused else "none saved yet"
-                    how = f"compiled, traced again: {why}; saved"
+                    how = (f"compiled, traced again: {'; '.join(refused)}; saved" if refused
+                           else "compiled and saved (none saved yet)")
             except precompiled.NotOneGraph as exc:
                 return self._trace_instead(traced, str(exc), args)
             except Exception as exc:             # noqa: BLE001 (torch's precompile API)
                 return self._trace_instead(traced, f"precompiling failed: "
-                                           f"{precompiled._first_line(exc)}", args)
+                                           f"{first_line(exc)}", args)
             out = self._run_precompiled(fn, traced, args)
             if self.whole is not first:                # its guards failed: traced from now on
                 return out
             self.compile_s = time.perf_counter() - start
+            self._mark_ready()
             print(f"trainer.compile={self.mode}: {how} ({self.compile_s:.1f} s; {path})",
                   flush=True)
             if not how.endswith("reused"):
@@ -367,6 +373,11 @@ class Plan:
             self.whole = lambda x, active: self._run_precompiled(fn, traced, (t, x, active))
             return out
         return first
+
+    def _mark_ready(self) -> None:
+        """The compiled step is ready: note the trainer's counters (``ready``)."""
+        t = self.trainer
+        self.ready = (t.learner_steps, t.elapsed - self.compile_s)
 
     def _trace_instead(self, traced, why: str, args: tuple):
         print(f"trainer.compile={self.mode}: compiled, traced (no saved step: {why})",
@@ -391,9 +402,7 @@ class Plan:
         self.learn_and_act, self.plant = self.trainer._learn_and_act, self.trainer._plant
         for owner, name, eager in self._kernels:
             setattr(owner, name, eager)
-        text = str(exc).strip()
-        first = text.splitlines()[0] if text else type(exc).__name__
-        self._say(f"trainer.compile=auto: eager (compiling failed: {first})")
+        self._say(f"trainer.compile=auto: eager (compiling failed: {first_line(exc)})")
 
     def _probing(self, x: torch.Tensor, active: torch.Tensor) -> torch.Tensor:
         """``auto``: eager steps, timed from call to call (whole steps), until there are enough
