@@ -1,6 +1,13 @@
 """The errors torch_ctrl raises on bad input and failed runs; each message names the problem."""
 
 
+def first_line(exc: object) -> str:
+    """The first line of ``exc``'s message (its type's name where it has none): a foreign
+    error told in one line."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 class ConfigError(ValueError):
     """A configuration value is out of range, of the wrong kind, or inconsistent with another."""
 

@@ -61,28 +61,34 @@ class GreedyController(nn.Module):
         assert g is not None
         return v.detach(), g
 
+    def _as_batch(self, x: torch.Tensor) -> torch.Tensor:
+        """States ``x`` as a batch (B, n): one state (n,) becomes (1, n)."""
+        return x.unsqueeze(0) if x.dim() == 1 else x
+
+    def _out_dtype(self, x: torch.Tensor) -> torch.dtype:
+        """The dtype of the answers for input ``x``: its own where floating, else the run's."""
+        return x.dtype if x.is_floating_point() else self.gain.dtype
+
     @torch.jit.export
     def value(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``V(x)`` (B,) and ``dV/dx`` (B, n) for states ``x`` (B, n), or ``()`` and ``(n,)``
         for one state ``(n,)``, in ``x``'s floating dtype (autograd)."""
-        one = x.dim() == 1
-        v, g = self._value(x.unsqueeze(0) if one else x)
-        dtype = x.dtype if x.is_floating_point() else self.gain.dtype
+        v, g = self._value(self._as_batch(x))
+        dtype = self._out_dtype(x)
         v, g = v.to(dtype), g.to(dtype)
-        return (v[0], g[0]) if one else (v, g)
+        return (v[0], g[0]) if x.dim() == 1 else (v, g)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Greedy command (B, m) for states (B, n), or (m,) for one state (n,) (eq. 3.20), in
         ``x``'s floating dtype (computed in the run's)."""
-        one = x.dim() == 1
-        _, dv_dx = self._value(x.unsqueeze(0) if one else x)
+        _, dv_dx = self._value(self._as_batch(x))
         z = (dv_dx @ self.gain) / self.c
         if self.clip:                            # policy.squash=clip (the PD-shaped start)
             u = self.u_max * z.clamp(-1.0, 1.0)
         else:
             u = self.u_max * (2.0 / math.pi) * torch.atan((math.pi / 2.0) * z)
-        u = u.to(x.dtype) if x.is_floating_point() else u
-        return u[0] if one else u
+        u = u.to(self._out_dtype(x))
+        return u[0] if x.dim() == 1 else u
 
 
 def one_learner(value: Approximator, learner: int) -> Approximator:

@@ -23,7 +23,7 @@ from typing import Any
 import torch
 import yaml
 
-from torch_ctrl.errors import CheckpointError, CheckpointMismatchError
+from torch_ctrl.errors import CheckpointError, CheckpointMismatchError, first_line
 
 
 def _fsync_dir(path: Path) -> None:
@@ -173,9 +173,8 @@ def load_checkpoint(path: Path, config: dict | None = None,
         payload = outer["payload"]
         digest = outer["sha256"]
     except Exception as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]   # one line
         raise CheckpointError(f"checkpoint {path} is damaged or not a torch_ctrl checkpoint: "
-                              f"{first}") from exc
+                              f"{first_line(exc)}") from exc
     if hashlib.sha256(payload).hexdigest() != digest:
         raise CheckpointError(f"checkpoint {path} is damaged: its SHA-256 digest does not match")
     inner = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)

@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 from PIL import Image
 
 from tests.conftest import make_cfg
-from train import train
+from train import main, train
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments.evaluate import docking_gif
 
@@ -151,7 +151,8 @@ def test_a_pendulum_evaluation_prints_t_up_per_start(trained_run, tmp_path, caps
     assert f"t_up [s] per learner, per start: fixed: {t_up}" in line
 
 
-def test_evaluate_a_damaged_checkpoint_is_bad_input_in_one_line(tmp_path):
+def test_evaluate_a_damaged_checkpoint_is_bad_input_in_one_line(tmp_path, monkeypatch, capsys):
+    """In-process (a ``ConfigError``) and on the command line (exit 2, one line)."""
     checkpoint = tmp_path / "checkpoint.pt"
     (tmp_path / ".hydra").mkdir()
     OmegaConf.save(make_cfg(*RUN), tmp_path / ".hydra" / "config.yaml")
@@ -160,3 +161,18 @@ def test_evaluate_a_damaged_checkpoint_is_bad_input_in_one_line(tmp_path):
         train(make_cfg("experiment=evaluate", f"evaluate.checkpoint={checkpoint}"),
               tmp_path / "eval")
     assert "\n" not in str(exc.value)
+    code, err = cli(monkeypatch, capsys, "experiment=evaluate", f"evaluate.checkpoint={checkpoint}",
+                    f"hydra.run.dir={tmp_path / 'cli'}")
+    assert code == 2 and err.startswith("config error: evaluate.checkpoint=")
+    assert len(err.strip().splitlines()) == 1 and "damaged" in err
+
+
+def cli(monkeypatch, capsys, *args: str) -> tuple[int, str]:
+    """``python train.py *args`` in-process (as tests/test_cli.py): (exit code, stderr)."""
+    monkeypatch.setattr(sys, "argv", ["train.py", *args, "hydra/job_logging=disabled",
+                                      "hydra/hydra_logging=disabled"])
+    try:
+        main()
+    except SystemExit as exc:
+        return exc.code, capsys.readouterr().err
+    return 0, capsys.readouterr().err

@@ -90,7 +90,7 @@ def the_file(cache: Path) -> Path:
 def test_a_fresh_process_loads_the_saved_step_and_gets_the_traced_and_eager_results(
         saved, tmp_path):
     cache, first_log, first = saved
-    assert "compiled, traced again: none saved yet; saved" in first_log
+    assert "compiled and saved (none saved yet)" in first_log
     log = child_run(cache, tmp_path / "loaded.pt")
     assert "compiled, saved step reused" in log and "traced" not in log
     loaded, eager = torch.load(tmp_path / "loaded.pt"), eager_result()
@@ -212,7 +212,7 @@ def test_centres_moved_at_trial_ends_under_a_saved_and_a_loaded_step(tmp_path, m
         return result_of(trainer), capsys.readouterr().out
 
     (saved, log_saved), (loaded, log_loaded) = moved_centres("true"), moved_centres("true")
-    assert "compiled, traced again" in log_saved
+    assert "compiled and saved (none saved yet)" in log_saved
     assert "compiled, saved step reused" in log_loaded
     eager, _ = moved_centres("false")
     assert_close(saved, eager)
@@ -262,7 +262,7 @@ def test_a_learned_model_step_is_saved_and_loaded(tmp_path):
     """The affine model's networks hold their model (not a bound method, whose identity guard
     torch would not save): its step saves, and a fresh process loads it, equal to eager."""
     cache = tmp_path / "cache"
-    assert "compiled, traced again" in child_run(
+    assert "compiled and saved (none saved yet)" in child_run(
         cache, tmp_path / "a.pt", "model=affine")
     assert "compiled, saved step reused" in child_run(cache, tmp_path / "b.pt", "model=affine")
     assert_close(torch.load(tmp_path / "b.pt"), eager_result("model=affine"))

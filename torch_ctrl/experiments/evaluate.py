@@ -47,7 +47,8 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from torch_ctrl import experiments  # noqa: E402
 from torch_ctrl.config import require, require_bool, require_positive_int, select  # noqa: E402
-from torch_ctrl.errors import CheckpointError, ConfigError  # noqa: E402
+from torch_ctrl.errors import CheckpointError, ConfigError, first_line  # noqa: E402
+from torch_ctrl.experiments._docking_record import DockingRecorder  # noqa: E402
 from torch_ctrl.experiments._legacy import with_legacy_defaults  # noqa: E402
 from torch_ctrl.experiments.ct import build_run  # noqa: E402
 from torch_ctrl.io import load_checkpoint, write_json  # noqa: E402
@@ -104,9 +105,8 @@ def run_config(checkpoint: Path) -> DictConfig:
     try:
         cfg = OmegaConf.load(path)
     except Exception as exc:        # noqa: BLE001 (yaml and omegaconf raise several kinds)
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise ConfigError(f"checkpoint {str(checkpoint)!r}: its run's {path} cannot be read: "
-                          f"{first}") from exc
+                          f"{first_line(exc)}") from exc
     cfg = with_legacy_defaults(cfg)
     ex, dt = OmegaConf.select(cfg, "policy.exploration"), OmegaConf.select(cfg, "env.controller_dt")
     if ex is not None and dt is not None and ex.get("discretisation") == "euler" \
@@ -281,19 +281,25 @@ def docking_means(per_seed: list[dict]) -> dict:
     """The docking evaluation's metrics, means over seeds: windows inside the bounds (its
     ``success_rate``), failures per simulation, the last 400 s RMS ``e_p2p`` (m, the
     ``objective``, to minimise) and fuel (N s)."""
-    def mean(values: list) -> float | None:
-        return None if any(v is None for v in values) else float(np.mean(values))
-    inside = mean([r["windows_inside_bounds"] for r in per_seed])
-    rms = mean([r["last_400s"]["rms_e_p2p"] for r in per_seed])
+    inside = float(np.mean([r["windows_inside_bounds"] for r in per_seed]))
+    rms = _mean_of_reached([r["last_400s"]["rms_e_p2p"] for r in per_seed])
     return {"success_rate": inside, "windows_inside_bounds": inside,
-            "failures_per_simulation": mean([r["failures_per_simulation"] for r in per_seed]),
-            "trial_success_rate": mean([r["trial_success_rate"] for r in per_seed]),
+            "failures_per_simulation": float(np.mean([r["failures_per_simulation"]
+                                                      for r in per_seed])),
+            "trial_success_rate": float(np.mean([r["trial_success_rate"] for r in per_seed])),
             "rms_e_p2p": rms,
-            "fuel_per_400s": mean([r["last_400s"]["fuel_per_400s"] for r in per_seed]),
+            "fuel_per_400s": _mean_of_reached([r["last_400s"]["fuel_per_400s"]
+                                               for r in per_seed]),
             "objective": rms, "objective_direction": "minimize"}
 
 
-def _docking_outputs(cfg: DictConfig, run_cfg: DictConfig, recorder, sim: int,
+def _mean_of_reached(values: list[float | None]) -> float | None:
+    """The mean over seeds of a last-400 s metric, ``None`` where a seed's run did not reach
+    400 s (its metric is ``None``)."""
+    return None if any(v is None for v in values) else float(np.mean(values))
+
+
+def _docking_outputs(cfg: DictConfig, run_cfg: DictConfig, recorder: DockingRecorder, sim: int,
                      run_dir: Path) -> Path | None:
     """Figures 7.9-7.11 (errors, rates, forces of the last 400 s) of simulation ``sim``'s test
     run, and its replay (``None`` without ``evaluate.gif``)."""

@@ -39,6 +39,8 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
+from torch_ctrl.errors import first_line
+
 if TYPE_CHECKING:
     from torch._dynamo.aot_compile import AOTCompiledFunction
 
@@ -252,7 +254,7 @@ def load(path: Path, signature: str, args: tuple) -> AOTCompiledFunction:
                 fn = torch.compiler.load_compiled_function(io.BytesIO(payload),
                                                            f_globals=globals())
         except Exception as exc:             # noqa: BLE001 (a file torch cannot read)
-            raise Unusable(f"loading failed: {_first_line(exc)}") from exc
+            raise Unusable(f"loading failed: {first_line(exc)}") from exc
     fn.disable_guard_check()                # checked by ``check`` (once per call)
     why = check(fn, args)
     if why is not None:
@@ -345,9 +347,9 @@ def save(path: Path, signature: str, args: tuple, options: dict[str, Any]
         try:
             payload = type(fn).serialize(fn).serialized_data
         except Exception as exc:            # noqa: BLE001 (a guard torch cannot serialize)
-            raise NotOneGraph(f"not savable: {_first_line(exc)}") from exc
+            raise NotOneGraph(f"not savable: {first_line(exc)}") from exc
     except (torch._dynamo.exc.Unsupported, NotOneGraph) as exc:   # a graph break, or unsavable
-        why = str(exc) if isinstance(exc, NotOneGraph) else f"not one graph: {_first_line(exc)}"
+        why = str(exc) if isinstance(exc, NotOneGraph) else f"not one graph: {first_line(exc)}"
         with contextlib.suppress(OSError):
             _write(path, {"signature": signature, "not_one_graph": why,
                           "package": _package_digest()})
@@ -385,8 +387,3 @@ def _package_digest() -> str:
     for file in sorted(root.rglob("*.py")):
         digest.update(str(file.relative_to(root)).encode() + b"\0" + file.read_bytes())
     return digest.hexdigest()
-
-
-def _first_line(exc: object) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
