@@ -34,11 +34,31 @@ CASES = {"pendulum": (PENDULUM, "trial    1/6"), "docking": (DOCKING, "t=     12
 WALL_CLOCK = {"wall_s", "learner_steps_per_s", "steps_per_second"}
 
 
+@pytest.fixture(autouse=True)
+def terminal_signals():
+    """The signal dispositions of a process started from a terminal, for this test: a
+    pytest-xdist worker ignores SIGINT (its controller takes Ctrl-C), and an ignored signal is
+    left alone by ``interrupt`` (``test_an_ignored_signal_stays_ignored``)."""
+    previous = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+                signal.SIGTERM: signal.signal(signal.SIGTERM, signal.SIG_DFL)}
+    yield
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+
+
+def _as_from_a_terminal() -> None:
+    """In the child before ``exec``: SIGINT and SIGTERM at their defaults (see above)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def start(args: list[str], run_dir: Path) -> subprocess.Popen:
-    """``python train.py *args`` into ``run_dir``, its output in pipes."""
+    """``python train.py *args`` into ``run_dir``, its output in pipes, as if started from a
+    terminal."""
     return subprocess.Popen([sys.executable, "train.py", *args, f"hydra.run.dir={run_dir}"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "MPLBACKEND": "Agg"})
+                            env={**os.environ, "MPLBACKEND": "Agg"},
+                            preexec_fn=_as_from_a_terminal)
 
 
 def wait_for_line(proc: subprocess.Popen, log: Path, text: str, timeout: float = 90) -> None:
