@@ -73,7 +73,7 @@ def prepared(command: str, checkpoint: Path) -> tuple[list[str], list[str]]:
     argv = shlex.split(command)
     for pattern, extra in SHORTER.items():
         if re.search(pattern, command):
-            argv += extra
+            argv[2:2] = extra            # before any flag: Hydra reads overrides first
             edits.append(" ".join(extra))
     if argv[0] in ("python", "python3"):
         argv[0] = sys.executable
@@ -109,7 +109,7 @@ def main() -> None:
             print(" ".join(argv[1:]) if argv[0] == sys.executable else " ".join(argv), edits)
             continue
         if argv[0] == sys.executable and argv[1] == "train.py" and "-m" not in argv:
-            argv.append(f"hydra.run.dir={work / f'run{i}'}")
+            argv.insert(2, f"hydra.run.dir={work / f'run{i}'}")
         start = time.time()
         code, tail = run(argv, ROOT, env)
         if checkpoint is None and (work / f"run{i}" / "checkpoint.pt").is_file():
