@@ -6,7 +6,8 @@ part of CI (about 30 minutes on 2 cores).
 
 Each command runs as written, with three kinds of edit, each printed beside it:
 - placeholders get real values: ``outputs/<...>/checkpoint.pt`` becomes the checkpoint of the
-  block's first training run, ``my_module.MyPlant`` the tutorial plant of docs/plants.md;
+  block's first run of the default configuration (``trainer.compile=true``),
+  ``my_module.MyPlant`` the tutorial plant of docs/plants.md;
 - commands that take an hour or more here are shortened by the overrides in ``SHORTER``
   (the cart-pole's 300 trials, the optuna sweeps' 20 runs);
 - ``tensorboard`` (a server) runs for 20 s and passes where it printed its address.
@@ -61,6 +62,14 @@ def tutorial_plant(folder: Path) -> None:
     (folder / "my_module.py").write_text(code + "\n\nMyPlant = MassSpringDamper\n")
 
 
+def resumable(command: str) -> bool:
+    """Whether ``command`` is a single run of the default configuration (overrides of the keys a
+    resume may change only), so that README's ``resume=... trials=40`` line continues it."""
+    words = shlex.split(command)
+    return words[:2] == ["python", "train.py"] and len(words) > 2 and all(
+        w.startswith(("trials=", "logger.", "trainer.")) for w in words[2:])
+
+
 def prepared(command: str, checkpoint: Path) -> tuple[list[str], list[str]]:
     """``command`` as argv with its placeholders filled and its shortening appended, and the
     edits made (for the report)."""
@@ -112,7 +121,7 @@ def main() -> None:
             argv.insert(2, f"hydra.run.dir={work / f'run{i}'}")
         start = time.time()
         code, tail = run(argv, ROOT, env)
-        if checkpoint is None and (work / f"run{i}" / "checkpoint.pt").is_file():
+        if checkpoint is None and resumable(command) and (work / f"run{i}" / "checkpoint.pt").is_file():
             checkpoint = work / f"run{i}" / "checkpoint.pt"
         ok = code == expected
         good += ok
