@@ -1,5 +1,5 @@
 """README.md's "Using it" block, run top to bottom as a user would (issue 23), by hand: not
-part of CI (about 30 minutes on 2 cores).
+part of CI (about 20 minutes on 2 cores).
 
     python .ci/using_it.py                 # from a checkout installed as README.md says
     python .ci/using_it.py --dry-run       # print the commands it would run
@@ -112,7 +112,7 @@ def main() -> None:
     env = {**os.environ, "PYTHONPATH": str(work), "MPLBACKEND": "Agg"}
     commands, checkpoint, good = block(), None, 0
     for i, command in enumerate(commands):
-        argv, edits = prepared(command, checkpoint or Path("<first run>/checkpoint.pt"))
+        argv, edits = prepared(command, checkpoint or Path("<default run>/checkpoint.pt"))
         expected = 2 if "hydra/launcher=slurm" in command and not shutil.which("srun") else 0
         if args.dry_run:
             print(" ".join(argv[1:]) if argv[0] == sys.executable else " ".join(argv), edits)
@@ -121,8 +121,9 @@ def main() -> None:
             argv.insert(2, f"hydra.run.dir={work / f'run{i}'}")
         start = time.time()
         code, tail = run(argv, ROOT, env)
-        if checkpoint is None and resumable(command) and (work / f"run{i}" / "checkpoint.pt").is_file():
-            checkpoint = work / f"run{i}" / "checkpoint.pt"
+        written = work / f"run{i}" / "checkpoint.pt"
+        if checkpoint is None and resumable(command) and written.is_file():
+            checkpoint = written
         ok = code == expected
         good += ok
         print(f"{'ok ' if ok else 'BAD'} exit {code} ({time.time() - start:.0f} s) {command}"
