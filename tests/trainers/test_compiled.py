@@ -58,8 +58,9 @@ def test_compiled_nrbf_equals_eager_divergence_included_and_keeps_the_population
     assert_close(comp, eager)
     assert [d["learner"] for d in comp.diverged] == [1]
     assert all(torch.isfinite(p).all() for p in comp._params)
-    # the population contract: learner 2 of the batch is the single run of seed 4 + 2
-    single = run("true", "population=3", "seed=6", "learner.eta_v=50.0", "env.over_rotation=1.0")
+    # the population contract: learner 2 of the batch is the single run of seed 4 + 2 (run
+    # eager: it equals its compiled run to rounding, as above, without a second compile)
+    single = run("false", "population=3", "seed=6", "learner.eta_v=50.0", "env.over_rotation=1.0")
     for p, q in zip(comp._params, single._params):
         assert torch.allclose(p[2], q[0], rtol=1e-9, atol=1e-11)
     assert not torch.allclose(comp._params[0][0], comp._params[0][2])   # learners differ

@@ -42,7 +42,8 @@ TRIAL_METRICS = METRICS + ("success",)
 
 class Loops(Protocol):
     """The control law of the six loops (``geometry.LOOPS``), built above this layer (the
-    R-control PD array, ``torch_ctrl.classic.pd.PD``)."""
+    R-control PD array, ``torch_ctrl.classic.pd.PD``): a function of the errors and rates, with
+    no state of its own (``LateralTrials`` computes it once per navigation output)."""
 
     def act(self, e: torch.Tensor, e_d: torch.Tensor) -> torch.Tensor:
         """Commands (P, 6) for the loops' errors and rates (P, 6)."""
@@ -120,6 +121,9 @@ class LateralTrials:
         self.trial = IntervalStats(self.P, sim.dtype, sim.device)
         self._no = torch.zeros(self.P, dtype=torch.bool, device=sim.device)
         self._x: torch.Tensor | None = None
+        # the PD array's commands, computed once per navigation output (``sim.e`` is rebound
+        # whenever it changes): (that ``sim.e``, range command, attitude commands)
+        self._held: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
 
     def axis_x(self) -> torch.Tensor:
         """Per-axis states (2P, input_dim): the normalised navigated errors of each axis."""
@@ -153,11 +157,14 @@ class LateralTrials:
 
     def _hold(self, thrust: torch.Tensor) -> None:
         """The six loops' commands of this controller step, lateral thrust fractions
-        ``thrust`` (P, 2) and the PD array's range and attitude commands, held by the
-        simulator."""
+        ``thrust`` (P, 2) and the PD array's range and attitude commands (the same between
+        navigation updates: computed once for each), held by the simulator."""
         sim = self.sim
-        cmd = self.loops.act(sim.e, sim.e_d)
-        sim.hold(torch.cat([cmd[:, :1], thrust * sim.p.thrust_max, cmd[:, 3:]], 1))
+        if self._held is None or self._held[0] is not sim.e:   # the navigation output moved
+            cmd = self.loops.act(sim.e, sim.e_d)
+            self._held = (sim.e, cmd[:, :1], cmd[:, 3:])
+        _, range_cmd, attitude_cmd = self._held
+        sim.hold(torch.cat([range_cmd, thrust * sim.p.thrust_max, attitude_cmd], 1))
 
     def _apply(self, thrust: torch.Tensor) -> Step:
         """One controller step of the plant with lateral thrust fractions ``thrust`` (P, 2)."""
