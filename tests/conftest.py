@@ -12,9 +12,11 @@ from hydra import compose, initialize_config_dir
 os.environ.setdefault("MPLBACKEND", "Agg")
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 # every training preset: experiment=evaluate needs a trained checkpoint (tests/experiments/
-# test_evaluate.py checks it); the dmc_* presets need the optional dmc extra, which CI does not
-# install (tests/envs/test_gym_plant.py runs them where it is installed; their keys are the
-# Gymnasium plant's, which the gym_* presets cover)
+# test_evaluate.py checks it). The dmc_* presets are left out for their cost, not their extra
+# (shimmy is in .[dev]): every validation of one compiles its MuJoCo model (about 0.2 s), so
+# test_validation_fuzz's ~300 probes of each took 43 s and 64 s (test_cli's checks of both 7 s);
+# their keys are the Gymnasium plant's, which the gym_* presets cover, and
+# tests/envs/test_gym_plant.py runs each dmc preset
 TRAINING_PRESETS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml")
                           if p.stem != "evaluate" and not p.stem.startswith("dmc_"))
 torch.set_num_threads(1)

@@ -160,8 +160,6 @@ def test_the_docs_hold_the_commands_this_test_knows():
 def test_every_documented_train_command_composes_and_validates(where, command, checkpoint):
     if "env=custom" in command:
         pytest.skip("a placeholder: a plant class of your own")
-    if "dm_control/" in command or "experiment=dmc_" in command:
-        pytest.importorskip("shimmy", reason="DeepMind Control: the dmc extra, not in .[dev]")
     overrides = overrides_of(command, checkpoint)
     if any(o.startswith("resume=") for o in overrides) and "/tmp/r1" in command:
         pytest.skip("docs/cli.md's resume pair: executed below")

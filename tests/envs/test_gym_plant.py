@@ -7,6 +7,10 @@ contract); Gymnasium's own ids check the presets and the errors."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -51,6 +55,7 @@ class Spinner(gym.Env):
 gym.register(TOY, entry_point=Spinner, max_episode_steps=8)
 gym.register(TOY_INF, entry_point=Spinner, kwargs={"bounded": False}, max_episode_steps=8)
 STATE = [{"cos": 0, "sin": 1}, {"obs": 2}]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def toy(**keys) -> GymPlant:
@@ -194,14 +199,13 @@ PRESET_RUNS = {"Pendulum-v1": "gym_pendulum", "MountainCarContinuous-v0": "gym_m
                "dm_control/pendulum-swingup-v0": "dmc_pendulum_swingup"}
 
 
-@pytest.mark.parametrize("env_id", [
-    pytest.param(i, marks=[pytest.mark.slow] if i.startswith("dm_control/") else [])
-    for i in sorted(presets())])          # dm_control: 10-20 s each (MuJoCo's start)
+@pytest.mark.parametrize("env_id", sorted(presets()))   # dm_control: 2-3 s each (below)
 def test_every_preset_id_runs_a_few_short_trials(env_id, tmp_path):
-    """Each preset's experiment, 2 learners x 2 trials of 20 steps, through the ct task (a
-    dm_control id only where the dmc extra is installed: CI's .[dev] leaves it out)."""
-    if env_id.startswith("dm_control/"):
-        pytest.importorskip("shimmy", reason="the dmc extra (pip install -e '.[dmc]')")
+    """Each preset's experiment, 2 learners x 2 trials of 20 steps, through the ct task (the
+    dm_control ids through shimmy, in .[dev]: issue 20's short run in CI of every preset id).
+    A dm_control id's first one in a process imports dm_control (1-2 s); each of its 7 plants
+    (validation, the run's population of 2 and its test copies) compiles the MuJoCo model
+    (about 0.2 s)."""
     from torch_ctrl.experiments import ct
     cfg = make_cfg(f"experiment={PRESET_RUNS[env_id]}", "population=2", "trials=2",
                    "env.max_episode_steps=20", "logger=none", "trainer.compile=false")
@@ -210,3 +214,65 @@ def test_every_preset_id_runs_a_few_short_trials(env_id, tmp_path):
     assert summary["trials_run"] == 2 and summary["status"] == "ok"
     assert len(summary["return"]) == 2 and all(len(r) == 2 for r in summary["return"])
     assert all(v is not None and math.isfinite(v) for row in summary["return"] for v in row)
+
+
+@pytest.mark.parametrize("env_id, dim, periodic, dt", [
+    ("dm_control/cartpole-swingup-v0", 4, (False, True, False, False), 0.01),
+    ("dm_control/pendulum-swingup-v0", 2, (True, False), 0.02)])
+def test_dm_control_presets_state_map_region_and_dt(env_id, dim, periodic, dt):
+    """The dict observation flattened in key order, the preset's state map and region over it,
+    and DeepMind Control's own step (its control timestep: cartpole 0.01 s, pendulum 0.02 s)."""
+    plant, preset = GymPlant(env_id), presets()[env_id]
+    assert (plant.state_dim, plant.periodic, plant.action_dim) == (dim, periodic, 1)
+    assert plant.dt == dt and plant.model == "affine" and plant.success_return == 800.0
+    assert plant.state_low == pytest.approx(preset["state_low"])
+    assert plant.state_high == pytest.approx(preset["state_high"])
+    env = make_env(env_id)
+    obs, _ = env.reset(seed=0)
+    env.close()
+    assert obs.shape == (plant.obs_dim,)
+    x = plant.state(torch.as_tensor(obs))
+    assert x.shape == (dim,) and torch.isfinite(x).all()
+    j = periodic.index(True)
+    assert -math.pi <= float(x[j]) <= math.pi
+
+
+DMC_IMPORT = """
+import logging, logging.config, sys
+
+class RunStderr:            # a run's stderr as train.py's ConsoleLog: a wrapper, not a terminal
+    def __init__(self, stream):
+        self.stream = stream
+    def write(self, text):
+        return self.stream.write(text)
+    def flush(self):
+        self.stream.flush()
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+logging.basicConfig(level=logging.INFO, stream=sys.stdout, format="LOG %(name)s %(message)s")
+sys.stderr = RunStderr(sys.__stderr__)
+from torch_ctrl.systems.gym import make_env
+make_env("dm_control/pendulum-swingup-v0").close()
+sys.stderr = sys.__stderr__                    # the run is over
+print("absl", type(logging.getLogger("absl")).__name__, logging.getLogger("absl").level)
+logging.config.dictConfig({"version": 1})      # what Hydra does at a sweep's next job
+print("stderr still open", file=sys.stderr)
+"""
+
+
+def test_importing_dm_control_during_a_run_leaves_stderr_and_logging_as_they_were():
+    """absl.logging (dm_control's) binds its handler to the ``sys.stderr`` of its import and
+    closes that stream when the handler is closed, as every ``logging.config.dictConfig`` does
+    (Hydra's at each sweep job, pytest's): imported during a run, whose stderr is a wrapper, it
+    closed the process's stderr (a sweep's second job lost its error line and exited 1; in the
+    tests, pytest's capture file: "I/O operation on closed file"). A fresh process, since absl
+    is imported once per process: stderr stays open, the absl logger is absl's own class at its
+    own level (not set process-wide), and dm_control's INFO lines at import do not reach a
+    root logger at INFO."""
+    out = subprocess.run([sys.executable, "-c", DMC_IMPORT], capture_output=True, text=True,
+                         cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "stderr still open" in out.stderr, out.stderr[-2000:]
+    assert "absl ABSLLogger 0" in out.stdout, out.stdout
+    assert "LOG absl" not in out.stdout, out.stdout

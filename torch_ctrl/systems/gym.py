@@ -23,9 +23,11 @@ that counts as a success and the model that works; a key given explicitly wins o
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -60,12 +62,39 @@ def _import_for(env_id: str) -> None:
     """Register the namespace ``env_id`` lives in (``dm_control/...``: shimmy, the dmc extra)."""
     if env_id.startswith("dm_control/"):
         os.environ.setdefault("MUJOCO_GL", "disable")    # no renderer: no display warnings
-        logging.getLogger("absl").setLevel(logging.WARNING)   # nor dm_control's INFO lines
         try:
-            import shimmy  # noqa: F401  (registers the dm_control/ ids with Gymnasium)
+            _import_shimmy()
         except ImportError as exc:
             raise ConfigError(f"env.id={env_id}: DeepMind Control needs shimmy and dm_control: "
                               f"pip install -e '.[dmc]' (docs/gym.md)") from exc
+
+
+def _import_shimmy() -> None:
+    """Import shimmy (which registers the ``dm_control/`` ids with Gymnasium), leaving the
+    process's streams and logging as they were.
+
+    dm_control logs through ``absl.logging``, whose handler is made at its import, bound to the
+    ``sys.stderr`` of that moment; closing the handler closes that stream unless it is then one
+    of ``sys.stderr``/``sys.stdout``, their originals or a terminal. Every
+    ``logging.config.dictConfig`` closes every handler made so far, absl's too (attached to no
+    logger): Hydra's at each job of a sweep, pytest's at each test. Imported during a run, whose
+    ``sys.stderr`` is train.py's ``ConsoleLog`` (or pytest's capture), the handler held that
+    wrapper, and the next job's logging setup closed it, and with it the process's stderr where
+    that was not a terminal (a sweep's second job lost its error messages; the tests lost
+    pytest's capture file). So absl.logging is imported with ``sys.stderr`` the process's own
+    stream, which its handler never closes. dm_control's INFO lines at import (the OpenGL
+    backend, MuJoCo's version) are kept out of the run's log for the import only: the ``absl``
+    logger's level is restored after it."""
+    own = sys.__stderr__
+    with contextlib.redirect_stderr(own) if own is not None else contextlib.nullcontext():
+        import absl.logging  # noqa: F401  (before getLogger("absl"): absl's own logger class)
+    logger = logging.getLogger("absl")
+    level = logger.level
+    logger.setLevel(max(level, logging.WARNING))
+    try:
+        import shimmy  # noqa: F401
+    finally:
+        logger.setLevel(level)
 
 
 def make_env(env_id: str, max_episode_steps: int | None = None):

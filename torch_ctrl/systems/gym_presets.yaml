@@ -24,7 +24,7 @@ dm_control/cartpole-swingup-v0:    # obs position (x, cos, sin), velocity (v, om
   state_high: [2.0, 3.141592653589793, 5.0, 15.0]           # |omega| < 13 under bang-bang pushes
   success_return: 800.0
   model: affine
-dm_control/pendulum-swingup-v0:    # obs orientation (cos, sin), velocity (omega); dt 0.01 s
+dm_control/pendulum-swingup-v0:    # obs orientation (cos, sin), velocity (omega); dt 0.02 s
   state: [{cos: 0, sin: 1}, {obs: 2}]   # (theta, omega)
   state_low: [-3.141592653589793, -10.0]  # measured: |omega| < 9.2 under bang-bang pushes
   state_high: [3.141592653589793, 10.0]
