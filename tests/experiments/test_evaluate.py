@@ -21,21 +21,25 @@ from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments.evaluate import docking_gif
 
 ROOT = Path(__file__).resolve().parents[2]
-# the default run (thesis preset, trials from the bottom), shortened to 6 trials of 10 s: enough
-# for a test trial that comes up, so that t_up depends on the trained weights
-RUN = ["population=2", "trials=6", "env.trial_time=10.0", "dtype=float64", "trainer.compile=false",
+# the default run (thesis preset, trials from the bottom), shortened to 4 trials of 10 s: enough
+# for a test trial that comes up (t_up 0.80 and 0.94 s; 0.26 and 0 after 3 trials), so that t_up
+# depends on the trained weights
+RUN = ["population=2", "trials=4", "env.trial_time=10.0", "dtype=float64", "trainer.compile=false",
        "logger.tensorboard=false",
        "logger.figures=false", "logger.progress_every=0"]
 
 
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory) -> Path:
-    """A small default run written by ``python train.py`` (so it has ``.hydra/``)."""
+    """A small default run written by ``python train.py`` (so it has Hydra's ``.hydra/``), run
+    in-process (Hydra parses ``sys.argv``, as tests/test_cli.py): no second interpreter to
+    start, the run the same."""
     run_dir = tmp_path_factory.mktemp("run")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    out = subprocess.run([sys.executable, "train.py", *RUN, f"hydra.run.dir={run_dir}"],
-                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
-    assert out.returncode == 0, out.stderr[-3000:]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sys, "argv", ["train.py", *RUN, f"hydra.run.dir={run_dir}",
+                                 "hydra/job_logging=disabled", "hydra/hydra_logging=disabled"])
+        main()                                          # returns: no SystemExit
+    assert (run_dir / ".hydra" / "config.yaml").is_file()
     return run_dir
 
 
@@ -47,7 +51,7 @@ def test_evaluate_reproduces_the_runs_test_trial_exactly(trained_run, tmp_path):
     (trial,) = summary["trials"]
     assert trial["t_up"] == run["test_t_up"]                    # float64: exactly equal
     assert trial["start_state"] == [[math.pi, 0.0]] * 2
-    assert summary["trials_trained"] == 6
+    assert summary["trials_trained"] == 4
     assert json.loads((tmp_path / "summary.json").read_text())["trials"][0]["t_up"] == \
         run["test_t_up"]
     for name in ("value_function", "test_trial", "test_action"):
