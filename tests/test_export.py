@@ -18,6 +18,7 @@ from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import evaluate
 from torch_ctrl.experiments.ct import build_run
 from torch_ctrl.export import GreedyController, export_pendulum, main
+from train import main as main_of_train
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ["population=2", "trials=2", "env.trial_time=2.0", "dtype=float64", "logger=none",
@@ -25,10 +26,13 @@ RUN = ["population=2", "trials=2", "env.trial_time=2.0", "dtype=float64", "logge
 
 
 def _train(run_dir: Path, *extra: str) -> Path:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    out = subprocess.run([sys.executable, "train.py", *RUN, *extra, f"hydra.run.dir={run_dir}"],
-                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
-    assert out.returncode == 0, out.stderr[-3000:]
+    """``python train.py`` of ``RUN`` into ``run_dir``, in-process (Hydra parses ``sys.argv``,
+    as tests/test_cli.py: Hydra's own ``.hydra/``, no second interpreter to start)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sys, "argv", ["train.py", *RUN, *extra, f"hydra.run.dir={run_dir}",
+                                 "hydra/job_logging=disabled", "hydra/hydra_logging=disabled"])
+        main_of_train()                                 # returns: no SystemExit
+    assert (run_dir / ".hydra" / "config.yaml").is_file()
     return run_dir / "checkpoint.pt"
 
 
@@ -59,23 +63,24 @@ def library_policy(checkpoint: Path, learner: int, states: torch.Tensor) -> torc
 def test_exported_controller_equals_the_library_policy_in_a_fresh_interpreter(checkpoint,
                                                                               tmp_path):
     states = grid()
+    torch.save(states, tmp_path / "states.pt")
+    code = ("import torch\n"
+            "try:\n    import torch_ctrl\nexcept ModuleNotFoundError:\n    pass\n"
+            "else:\n    raise SystemExit('torch_ctrl is importable')\n"
+            f"x = torch.load({str(tmp_path / 'states.pt')!r})\n")
     for learner in (0, 1):
-        program = export_pendulum(checkpoint, learner)
         path = tmp_path / f"controller{learner}.pt"
-        program.save(str(path))
-        torch.save(states, tmp_path / "states.pt")
-        site = str(Path(torch.__file__).resolve().parents[1])   # torch's site-packages
-        code = ("import torch\n"
-                "try:\n    import torch_ctrl\nexcept ModuleNotFoundError:\n    pass\n"
-                "else:\n    raise SystemExit('torch_ctrl is importable')\n"
-                f"c = torch.jit.load({str(path)!r})\n"
-                f"x = torch.load({str(tmp_path / 'states.pt')!r})\n"
-                f"torch.save(c(x), {str(tmp_path / f'u{learner}.pt')!r})\n")
-        # -S: no site hooks (the editable install of torch_ctrl lives in one), only torch's dir
-        out = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True,
-                             cwd=tmp_path, env={"PYTHONPATH": site, "PATH": os.environ["PATH"]},
-                             timeout=120)
-        assert out.returncode == 0, out.stderr[-3000:]
+        export_pendulum(checkpoint, learner).save(str(path))
+        code += (f"c = torch.jit.load({str(path)!r})\n"
+                 f"torch.save(c(x), {str(tmp_path / f'u{learner}.pt')!r})\n")
+    # one fresh interpreter loads both controllers; -S: no site hooks (the editable install of
+    # torch_ctrl lives in one), only torch's dir
+    site = str(Path(torch.__file__).resolve().parents[1])   # torch's site-packages
+    out = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path, env={"PYTHONPATH": site, "PATH": os.environ["PATH"]},
+                         timeout=120)
+    assert out.returncode == 0, out.stderr[-3000:]
+    for learner in (0, 1):
         exported = torch.load(tmp_path / f"u{learner}.pt")
         expected = library_policy(checkpoint, learner, states)
         assert exported.shape == (len(states), 1) and exported.abs().max() > 1e-3
@@ -100,7 +105,8 @@ def test_exported_value_gradient_is_the_value_learners(checkpoint):
 def test_export_refuses_a_learned_model_and_a_bad_learner(tmp_path, checkpoint):
     with pytest.raises(ConfigError, match="learner=2"):
         export_pendulum(checkpoint, 2)
-    learned = _train(tmp_path / "affine", "model=affine")
+    # refused from the run's config, before the checkpoint is read (a stand-in: no run trained)
+    learned = _run_dir(tmp_path / "affine", *RUN, "model=affine")
     with pytest.raises(ConfigError, match="model.kind"):
         export_pendulum(learned, 0)
 
