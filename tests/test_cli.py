@@ -5,6 +5,7 @@ labelled. ``main`` runs in-process (Hydra parses ``sys.argv``); one test runs a 
 from __future__ import annotations
 
 import re
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -182,19 +183,25 @@ def test_a_slurm_sweep_without_a_scheduler_exits_2_in_one_line(monkeypatch, caps
     train.require_scheduler(["-m", "hydra/launcher=joblib", "seed=0,256"])   # others go on
 
 
-def test_help_names_every_group_option_and_the_docs():
-    out = subprocess.run([sys.executable, "train.py", "--help"], capture_output=True, text=True,
-                         cwd=ROOT, timeout=120)
-    assert out.returncode == 0, out.stderr
+def test_help_names_every_group_option_and_the_docs(monkeypatch, capsys):
+    """``python train.py --help``: train.py's ``__main__`` block run in-process (``runpy``: the
+    text is the subject here; test_hydras_own_errors_exit_2_in_one_line_with_its_hint runs the
+    script as a process)."""
+    monkeypatch.setattr(sys, "argv", ["train.py", "--help"])
+    monkeypatch.chdir(ROOT)
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_path(str(ROOT / "train.py"), run_name="__main__")
+    out = capsys.readouterr()
+    assert exc.value.code == 0, out.err
     for group in GROUPS:
         options = sorted(p.stem for p in (Path(CONF) / group).glob("*.yaml"))
-        assert f"{group}: {', '.join(options)}" in out.stdout, group
-        assert any(line.split()[:1] == [group] for line in out.stdout.splitlines()), group
+        assert f"{group}: {', '.join(options)}" in out.out, group
+        assert any(line.split()[:1] == [group] for line in out.out.splitlines()), group
     for preset in PRESETS:
-        assert any(line.split()[:1] == [preset] for line in out.stdout.splitlines()), preset
+        assert any(line.split()[:1] == [preset] for line in out.out.splitlines()), preset
     for text in ("docs/config.md", "docs/cli.md", "--cfg job --resolve", "population=",
                  "hydra/sweeper="):
-        assert text in out.stdout, text
+        assert text in out.out, text
 
 
 def test_sweeper_presets_set_each_tasks_direction():
