@@ -264,9 +264,10 @@ print("stderr still open", file=sys.stderr)
 def test_importing_dm_control_during_a_run_leaves_stderr_and_logging_as_they_were():
     """absl.logging (dm_control's) binds its handler to the ``sys.stderr`` of its import and
     closes that stream when the handler is closed, as every ``logging.config.dictConfig`` does
-    (Hydra's at each sweep job, pytest's): imported during a run, whose stderr is a wrapper, it
-    closed the process's stderr (a sweep's second job lost its error line and exited 1; in the
-    tests, pytest's capture file: "I/O operation on closed file"). A fresh process, since absl
+    (Hydra's, at each ``train.main()`` and sweep job): imported during a run, whose stderr is a
+    wrapper, it closed the process's stderr (a sweep's second job lost its error line and
+    exited 1; in the tests, a ``train.main()`` after a dmc validation closed pytest's capture
+    file: "I/O operation on closed file"). A fresh process, since absl
     is imported once per process: stderr stays open, the absl logger is absl's own class at its
     own level (not set process-wide), and dm_control's INFO lines at import do not reach a
     root logger at INFO."""

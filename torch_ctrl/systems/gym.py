@@ -77,12 +77,13 @@ def _import_shimmy() -> None:
     ``sys.stderr`` of that moment; closing the handler closes that stream unless it is then one
     of ``sys.stderr``/``sys.stdout``, their originals or a terminal. Every
     ``logging.config.dictConfig`` closes every handler made so far, absl's too (attached to no
-    logger): Hydra's at each job of a sweep, pytest's at each test. Imported during a run, whose
-    ``sys.stderr`` is train.py's ``ConsoleLog`` (or pytest's capture), the handler held that
-    wrapper, and the next job's logging setup closed it, and with it the process's stderr where
-    that was not a terminal (a sweep's second job lost its error messages; the tests lost
-    pytest's capture file). So absl.logging is imported with ``sys.stderr`` the process's own
-    stream, which its handler never closes. dm_control's INFO lines at import (the OpenGL
+    logger): Hydra's, at each ``train.main()`` and each job of a sweep. Imported during a run,
+    whose ``sys.stderr`` is train.py's ``ConsoleLog`` (or pytest's capture), the handler held
+    that wrapper, and the next logging setup closed it, and with it the process's stderr where
+    that was not a terminal (a sweep's second job lost its error line and exited 1; a test's
+    ``train.main()`` after a dmc validation in the same process closed pytest's capture file).
+    So absl.logging is imported with ``sys.stderr`` the process's own stream, which its handler
+    never closes. dm_control's INFO lines at import (the OpenGL
     backend, MuJoCo's version) are kept out of the run's log for the import only: the ``absl``
     logger's level is restored after it."""
     own = sys.__stderr__
