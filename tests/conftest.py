@@ -10,6 +10,12 @@ import torch
 from hydra import compose, initialize_config_dir
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# inductor's first compile in a process checks each vector ISA the CPU reports by building and
+# loading a test program (four g++ builds, ~20 s of CPU with a cold cache, ~5 s warm, in each
+# xdist worker and train.py subprocess that compiles): the tests trust the CPU's flags instead
+# (the ISA chosen is the same; a compiler that could not build it fails the compile tests).
+# Set before torch._inductor.config is imported (``import torch`` does not import it)
+os.environ.setdefault("TORCHINDUCTOR_VEC_ISA_OK", "1")
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 # every training preset: experiment=evaluate needs a trained checkpoint (tests/experiments/
 # test_evaluate.py checks it). The dmc_* presets are left out for their cost, not their extra
