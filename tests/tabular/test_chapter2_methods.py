@@ -202,7 +202,9 @@ def test_q_kohen_reaches_q_star_on_the_random_walk():
     for most seeds; the learners whose map still shares a neuron are the ones that miss."""
     mdp = random_walk_mdp()
     qk = _q_kohen(mdp, 10, 3, 7, 0.5)
-    record = _control(qk, mdp, 500, 10)
+    # 350 episodes (was 500): the last resolved table settles within 0.01 at episode 298; the
+    # map has finished its 2,000 steps by then (2,612-2,858 steps), the same pairs resolved
+    record = _control(qk, mdp, 350, 10)
     resolved = qk.shared_pairs() == 0
     converged = record.rms_error[:, -1] < 0.01
     assert resolved.sum() >= 8
