@@ -1,7 +1,7 @@
 # @package _global_
 # DeepMind Control's pendulum-swingup through shimmy (docs/gym.md; pip install -e ".[dmc]"): the
 # CT learner with a learned control-affine model on (theta, omega) from the observation
-# (cos, sin, omega); dt 0.01 s, 1000-step episodes, reward rate r / dt in [0, 100].
+# (cos, sin, omega); dt 0.02 s, 1000-step episodes, reward rate r / dt in [0, 50].
 # Untuned: a starting point (docs/gym.md).
 defaults:
   - override /env: gym
