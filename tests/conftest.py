@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from pathlib import Path
 
@@ -36,13 +37,20 @@ def auto_compiles_with(monkeypatch, compile_fn) -> None:
     monkeypatch.setattr(compiled.torch, "compile", compile_fn)
 
 
+_COMPOSED: dict[tuple[str, ...], object] = {}
+
+
 def make_cfg(*overrides: str):
     """The composed config of ``python train.py <overrides>``; eager unless the overrides say
-    ``trainer.compile`` (a test's run time must not depend on a remembered compile time)."""
+    ``trainer.compile`` (a test's run time must not depend on a remembered compile time).
+    Each set of overrides is composed once per process (Hydra reads and merges the group YAML
+    files anew at each compose: 0.1-0.2 s); every call gets its own deep copy."""
     if not any(o.lstrip("+").startswith("trainer.compile=") for o in overrides):
         overrides = (*overrides, "trainer.compile=false")
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=list(overrides))
+    if overrides not in _COMPOSED:
+        with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+            _COMPOSED[overrides] = compose("config", overrides=list(overrides))
+    return copy.deepcopy(_COMPOSED[overrides])
 
 
 def assert_killed_run_resumes_exactly(args: list[str], tmp_path: Path) -> None:
