@@ -98,8 +98,29 @@ def probe_run(cfg, every: int = 1) -> tuple[GainRecord, dict]:
     except DivergenceError as exc:
         error = str(exc)
     summary = docking.summarise(cfg, trainer, recorder, error, parts.pd_fit_error)
-    return probe.record(design_gain(LateralErrorModel(parts.env.sim, parts.env.input_dim))), \
-        summary
+    rec = probe.record(design_gain(LateralErrorModel(parts.env.sim, parts.env.input_dim)))
+    summary["model_lms_factor"] = lms_factor(trainer.model, rec, parts.params.controller_dt)
+    return rec, summary
+
+
+def lms_factor(model, rec: GainRecord, dt: float, samples: int = 200) -> dict[str, float]:
+    """The model rule's per-sample factor on the rate output: how much of the error one update
+    removes at the state it is taken at, ``dt eta_m |d f^_1/dw_m|^2`` for ``rule=lms`` (eq. 3.35
+    integrated by Euler: it overshoots past 1 and diverges past 2), ``nlms_step`` for ``nlms``;
+    at ``samples`` visited states (``u = 0``), median and largest over learners and states."""
+    if model.rule == "nlms":
+        return {"median": model.nlms_step, "max": model.nlms_step}
+    picks = np.linspace(0, len(rec.t) - 1, min(samples, len(rec.t))).astype(int)
+    ref = model.params[0]
+    out = []
+    for k in picks:
+        x = torch.as_tensor(rec.x[k], dtype=ref.dtype, device=ref.device)
+        with torch.enable_grad():
+            f = model.predict(x, torch.zeros(x.shape[0], model.action_dim, dtype=x.dtype))
+            grads = torch.autograd.grad(f[:, RATE_ROW].sum(), model.params)
+        out.append(sum(g.flatten(1).pow(2).sum(1) for g in grads) * (dt * model.eta_m))
+    factor = torch.stack(out).double().cpu().numpy()
+    return {"median": float(np.median(factor)), "max": float(factor.max())}
 
 
 def gain_statistics(rec: GainRecord, since: float = 0.0) -> dict[str, float] | None:
@@ -170,7 +191,8 @@ def main() -> None:
           f"{args.seed + args.population - 1}, {args.duration:g} s; windows inside bounds "
           f"{summary['windows_inside_bounds']:.3f}, failures per simulation "
           f"{summary['failures_per_simulation']:.1f}, frozen learners "
-          f"{len(summary['diverged'] or [])}")
+          f"{len(summary['diverged'] or [])}; model rule's per-sample factor (past 2 it "
+          f"diverges) {summary['model_lms_factor']}")
     for label, since in (("whole run", 0.0), ("last 400 s", args.duration - 400.0)):
         st = gain_statistics(rec, since)
         print(f"{label}: " + ("no samples" if st is None else

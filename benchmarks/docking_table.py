@@ -219,7 +219,9 @@ def main() -> None:
               f"| {s['bench_wall_s']:.0f} |")
     for name, s in results.items():
         if "model_gain" in s:
-            print(f"\nmodel gain, {name}: " + "; ".join(
+            print(f"\nmodel gain, {name} (its rule's per-sample factor, past 2 it diverges: "
+                  f"median {s['model_lms_factor']['median']:.3g}, largest "
+                  f"{s['model_lms_factor']['max']:.3g}): " + "; ".join(
                 f"{span}: same sign as the design {g['same_sign']:.3f}, learned/design median "
                 f"{g['median_ratio']:.3g} (10-90 %: {g['ratio_q10']:.3g} to {g['ratio_q90']:.3g})"
                 for span, g in s["model_gain"].items() if g is not None))

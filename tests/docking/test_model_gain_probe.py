@@ -52,6 +52,7 @@ def test_a_model_that_does_not_learn_keeps_the_design_gain():
     assert st["ratio_q10"] == pytest.approx(1.0, abs=1e-12)
     assert st["max_abs_position_gain"] < 1e-12
     assert summary["status"] == "ok"
+    assert summary["model_lms_factor"] == {"median": 0.0, "max": 0.0}     # eta_m = 0
     rec, _ = probe.probe_run(table.row_config(table.ROWS[table.SHORT["affine-1s"]], short))
     st = probe.gain_statistics(rec)
     assert st["ratio_q90"] - st["ratio_q10"] > 0.01
