@@ -163,6 +163,22 @@ def run_row(overrides: tuple[str, ...], args: argparse.Namespace, short: str = "
     return summary
 
 
+def row_line(name: str, s: dict) -> str:
+    """The markdown row of summary ``s``: means over seeds (± their standard deviation) of the
+    last 400 s; ``none finished`` where a run stopped before its first window ended."""
+    last = s["last_400s_per_simulation"]
+    rms = np.asarray(last["rms_e_p2p"], dtype=float) * 1e3        # None (not reached): nan
+    mx = np.asarray(last["max_e_p2p"], dtype=float) * 1e3
+    fuel = np.asarray(last["fuel_per_400s"], dtype=float)
+    windows = (f"{s['windows_inside_bounds']:.3f} | {s['windows_inside_bounds_last_2000s']:.3f}"
+               if s["windows_done"] else "none finished | -")
+    return (f"| {name} | {windows} | {s['failures_per_simulation']:.1f} "
+            f"| {rms.mean():.2f} ± {rms.std():.2f} | {mx.mean():.1f} "
+            f"| {fuel.mean():.0f} ± {fuel.std():.0f} "
+            f"| {nan_if_none(s['last_400s_reward_7_5_per_s']):.4f} | {frozen(s)} "
+            f"| {s['bench_wall_s']:.0f} |")
+
+
 def nan_if_none(value: float | None) -> float:
     """``value``, or NaN for a metric the run did not reach."""
     return float("nan") if value is None else value
@@ -207,16 +223,7 @@ def main() -> None:
           "| frozen | wall (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, s in results.items():
-        last = s["last_400s_per_simulation"]
-        rms = np.asarray(last["rms_e_p2p"], dtype=float) * 1e3
-        mx = np.asarray(last["max_e_p2p"], dtype=float) * 1e3
-        fuel = np.asarray(last["fuel_per_400s"], dtype=float)   # None: nan
-        print(f"| {name} | {s['windows_inside_bounds']:.3f} "
-              f"| {s['windows_inside_bounds_last_2000s']:.3f} "
-              f"| {s['failures_per_simulation']:.1f} | {rms.mean():.2f} ± {rms.std():.2f} "
-              f"| {mx.mean():.1f} | {fuel.mean():.0f} ± {fuel.std():.0f} "
-              f"| {nan_if_none(s['last_400s_reward_7_5_per_s']):.4f} | {frozen(s)} "
-              f"| {s['bench_wall_s']:.0f} |")
+        print(row_line(name, s))
     for name, s in results.items():
         if "model_gain" in s:
             print(f"\nmodel gain, {name} (its rule's per-sample factor, past 2 it diverges: "

@@ -80,3 +80,20 @@ def test_euler_at_kappa_or_slower_is_refused_and_the_cases_are_not():
         assert "1 - dt/kappa <= 0" in instability.refusal(overrides, a)
     for overrides in instability.CASES.values():
         assert instability.refusal(overrides, a) == "accepted"
+
+
+def test_row_line_of_a_run_stopped_before_its_first_window():
+    """A run stopped at its first divergence (148 s of 400) has no window and no last 400 s:
+    the row says so instead of 0.000, and names the frozen learner and the stop."""
+    none = {k: [None, None] for k in ("rms_e_p2p", "max_e_p2p", "fuel_per_400s")}
+    s = {"last_400s_per_simulation": none, "windows_inside_bounds": 0.0,
+         "windows_inside_bounds_last_2000s": 0.0, "windows_done": 0,
+         "failures_per_simulation": 5.0, "last_400s_reward_7_5_per_s": None,
+         "diverged": [{"time": 147.0}], "learners": 4, "simulated_s": 148.0,
+         "duration_s": 10000.0, "bench_wall_s": 25.0}
+    line = table.row_line("r", s)
+    assert line.startswith("| r | none finished | - | 5.0 | nan ± nan |")
+    assert "1/4 (first at 147 s; run stopped at 148 s)" in line
+    s.update(windows_done=25, windows_inside_bounds=0.96, diverged=[],
+             last_400s_per_simulation={k: [0.001, 0.003] for k in none})
+    assert table.row_line("r", s).startswith("| r | 0.960 | 0.000 | 5.0 | 2.00 ± 1.00 | 2.0 |")
