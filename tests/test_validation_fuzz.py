@@ -5,13 +5,9 @@ domain (``DOMAIN``, from docs/config.md and the group YAML comments). No run is 
 
 from __future__ import annotations
 
-import copy
 import fnmatch
-import functools
 import math
 
-import omegaconf._utils
-import omegaconf.base
 import pytest
 from omegaconf import OmegaConf
 
@@ -59,23 +55,6 @@ DOMAIN = {
     "init.fit_seed": {"0"},                                                  # integer >= 0
     "env.mismatch.mass": {"0"},                                              # > -1
 }
-
-
-@pytest.fixture(autouse=True, scope="module")
-def parse_once():
-    """Each probe validates the whole config (25-55 ms): most of that is OmegaConf parsing the
-    same interpolation strings again and, for a Gymnasium preset, ``GymPlant`` reading
-    gym_presets.yaml again. Both are functions of their input alone (the file does not change
-    here): each is done once per input for this module, the validation itself unchanged."""
-    from torch_ctrl.systems import gym
-    mp = pytest.MonkeyPatch()
-    parse = functools.lru_cache(maxsize=None)(omegaconf.base.parse)
-    mp.setattr(omegaconf.base, "parse", parse)
-    mp.setattr(omegaconf._utils, "parse", parse)
-    table = gym.presets()
-    mp.setattr(gym, "presets", lambda: copy.deepcopy(table))
-    yield
-    mp.undo()
 
 
 def documented(key: str, value) -> bool:

@@ -24,6 +24,8 @@ that counts as a success and the model that works; a key given explicitly wins o
 from __future__ import annotations
 
 import contextlib
+import copy
+import functools
 import logging
 import math
 import os
@@ -45,7 +47,13 @@ KEYS = ("state", "state_low", "state_high", "dt", "success_return", "max_episode
 
 
 def presets() -> dict[str, dict]:
-    """The presets by Gymnasium id (``gym_presets.yaml``)."""
+    """The presets by Gymnasium id (``gym_presets.yaml``), a copy the caller may change."""
+    return copy.deepcopy(_preset_table())
+
+
+@functools.cache
+def _preset_table() -> dict[str, dict]:
+    """``gym_presets.yaml``, read once per process (a YAML parse is most of a plant's build)."""
     return yaml.safe_load(PRESETS.read_text())
 
 
