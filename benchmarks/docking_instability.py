@@ -1,6 +1,7 @@
 """Thesis figure 7.12: is the docking learner unstable when the rates change (thesis 7.3)?
 
     python benchmarks/docking_instability.py --out docs/figures/docking_instability.png
+    python benchmarks/docking_instability.py --noise-only   # the refusals and the rate noise
 
 Thesis 7.3: with the controller at 0.02 s and plant and sensor at 1 s the learner runs; "trying
 to change the sample rate of the controller appears to lead to instability in the Euler
@@ -9,7 +10,8 @@ algorithm for unknown reasons, even when the measurement noise is neglected" (fi
 Each case is the thesis's own configuration (``docking_table.THESIS_SETTING``: random start,
 arctan squash, Euler TD and Euler exploration filter, known model, reward 7.5) at other rates,
 on the same seeds. First the cases validation refuses (Euler at ``controller_dt >= kappa``:
-the trace factor ``1 - dt/kappa`` is not positive), with the refusal; then one run per case,
+the trace factor ``1 - dt/kappa`` is not positive), with the refusal, and the navigated rate's
+noise from the sensor noise alone at a 1 s and a 0.02 s sensor; then one run per case,
 recording after every plant step the true ``e_p2p`` (y) of simulation 0 and each learner's
 largest value weight ``max |w_v|``. Prints each case's windows inside the bounds, failures,
 trials, last-400 s RMS ``e_p2p`` and the growth of ``max |w_v|``; draws the three against time.
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +34,9 @@ from _common import add_docking_run_args  # noqa: E402
 from docking_table import CT, THESIS_SETTING, row_config  # noqa: E402
 from torch_ctrl.errors import ConfigError  # noqa: E402
 from torch_ctrl.experiments import docking  # noqa: E402
+from torch_ctrl.experiments._docking_config import from_config  # noqa: E402
+from torch_ctrl.systems.docking.navigation import AlphaBetaNavigation  # noqa: E402
+from torch_ctrl.systems.docking.params import DockingParams  # noqa: E402
 
 BASE = CT + THESIS_SETTING
 FAST_PLANT = ("env.plant_dt=0.02", "env.sensor_period=0.02")
@@ -69,6 +75,24 @@ class WeightProbe:
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Times (T,), e_p2p (T,) and max |w_v| (T, learners)."""
         return np.asarray(self.t), np.asarray(self.e), torch.stack(self.w).double().numpy()
+
+
+def rate_noise(p: DockingParams, sensor_period: float, samples: int = 20000,
+               seed: int = 0) -> float:
+    """The navigated lateral rate's standard deviation (m/s) from the sensor noise alone: the
+    simulator's alpha-beta filter (``AlphaBetaNavigation``, thesis 6.2.1) fed ``samples`` white
+    measurements of a port at rest, ``position_noise`` 1-sigma, at ``sensor_period`` (its first
+    tenth left out as the filter's transient). The bound on the rate is ``p.rate_bound``."""
+    q = replace(p, sensor_period=sensor_period)
+    nav = AlphaBetaNavigation(q, torch.zeros(6, 6, dtype=torch.float64),
+                              torch.zeros(1, 6, dtype=torch.float64))
+    g = torch.Generator().manual_seed(seed)
+    rates = []
+    for _ in range(samples):
+        nav.update(p.position_noise * torch.randn(1, 6, generator=g, dtype=torch.float64),
+                   torch.zeros(1, 6, dtype=torch.float64))
+        rates.append(float(nav.z_d[0, 1]))
+    return float(np.std(rates[samples // 10:]))
 
 
 def refusal(overrides: tuple[str, ...], args: argparse.Namespace) -> str:
@@ -121,11 +145,22 @@ def main() -> None:
     parser.add_argument("--cases", nargs="*", type=int, default=list(range(len(CASES))),
                         help="indices into CASES")
     parser.add_argument("--extra", nargs="*", default=[], help="overrides for every case")
-    parser.add_argument("--out", type=Path, required=True, help="the figure's path")
+    parser.add_argument("--out", type=Path, help="the figure's path (required with cases)")
+    parser.add_argument("--noise-only", action="store_true",
+                        help="print the refusals and the navigated rate's noise, run nothing")
     args = parser.parse_args()
     torch.set_num_threads(1)
     for name, overrides in REFUSED.items():
         print(f"{name}: {refusal(overrides, args)}")
+    p = from_config(row_config(BASE, args).env)
+    for period in (1.0, 0.02):
+        print(f"navigated rate noise from the sensor noise alone, sensor period {period:g} s: "
+              f"{1e3 * rate_noise(p, period):.2f} mm/s (1 sigma; the bound: "
+              f"{1e3 * p.rate_bound:g} mm/s)", flush=True)
+    if args.noise_only:
+        return
+    if args.out is None:
+        parser.error("--out is required unless --noise-only")
     results = {}
     for i in args.cases:
         name = list(CASES)[i]

@@ -97,3 +97,16 @@ def test_row_line_of_a_run_stopped_before_its_first_window():
     s.update(windows_done=25, windows_inside_bounds=0.96, diverged=[],
              last_400s_per_simulation={k: [0.001, 0.003] for k in none})
     assert table.row_line("r", s).startswith("| r | 0.960 | 0.000 | 5.0 | 2.00 ± 1.00 | 2.0 |")
+
+
+def test_navigated_rate_noise_grows_as_one_over_the_sensor_period():
+    """The alpha-beta filter's rate from white position noise: sigma_v = k sigma / T with
+    k^2 = 2 beta^2 / (alpha (4 - 2 alpha - beta)) (the filter's steady-state variance), so
+    about 0.88 mm/s at 1 s and 50 times that at 0.02 s, past the 30 mm/s bound."""
+    from torch_ctrl.experiments._docking_config import from_config
+    p = from_config(table.row_config(instability.BASE, args()).env)
+    slow, fast = (instability.rate_noise(p, t, samples=4000) for t in (1.0, 0.02))
+    assert fast / slow == pytest.approx(50.0, rel=1e-9)
+    k = (2 * 0.15 ** 2 / (0.5 * (4 - 1.0 - 0.15))) ** 0.5
+    assert slow == pytest.approx(k * 0.005, rel=0.05)
+    assert fast > p.rate_bound
