@@ -3,7 +3,13 @@
     python benchmarks/docking_table.py                        # 8 seeds, 10,000 s, every row
     python benchmarks/docking_table.py --population 2 --duration 2000 --rows PD CT-RL-PD
     python benchmarks/docking_table.py --controller-dt 0.02   # the thesis's rates (slow)
-    python benchmarks/docking_table.py --rows thesis-7.4 thesis-7.5 thesis-7.6 --json out.json
+    python benchmarks/docking_table.py --rows thesis-7.4 thesis-7.5 thesis-7.6 \
+        --extra trainer.compile=true --json out.json          # the thesis's own configuration
+    python benchmarks/docking_table.py --rows nrbf-eta10-1s affine-1s --gain-figures docs/figures
+
+Rows run eagerly unless ``--extra trainer.compile=true``; the rows at the thesis's rates
+(``*-thesis``, ``thesis-*``: 500,000 controller steps each) took 9-23 minutes each compiled on
+a shared 2-core machine, so "every row" is hours.
 
 Every row runs ``train.py``'s docking task through the one trainer, float64, seeds
 ``seed..seed+P-1`` (the same disturbance phases and sensor noise in every row). Rates: uniform
