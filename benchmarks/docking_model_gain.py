@@ -1,9 +1,9 @@
 """The learned model's gain df^/du against the design one over the states a docking run visits
 (thesis 7.2 learns the lateral dynamics with eq. 3.35; issue 21).
 
-    python benchmarks/docking_model_gain.py --row nrbf-1s --out docs/figures/docking_model_gain_nrbf_1s.png
+    python benchmarks/docking_model_gain.py --row nrbf-eta10-1s --out /tmp/gain.png
     python benchmarks/docking_model_gain.py --row affine-thesis --population 1 --duration 2000 \\
-        --extra trainer.compile=true --out docs/figures/docking_model_gain_affine_thesis.png
+        --extra trainer.compile=true --out /tmp/gain_affine_thesis.png
 
 Runs one row of ``benchmarks/docking_table.py`` (its overrides and common settings; simulation
 ``i`` is the table's simulation ``i`` over the same time) and, after every plant step, evaluates

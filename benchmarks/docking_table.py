@@ -51,7 +51,7 @@ EXPLORE = ("policy.exploration.v0=5", "policy.exploration.v1=10")   # sigma_0 wh
 FIT_MLP4 = ("init.grid_points=5", "init.iterations=100")             # a 4-D MLP's PD start
 MLP4 = ("controller.input=4", "approximator=mlp", "approximator.hidden=[32,32]", *FIT_MLP4)
 UNIFORM = ("env.controller_dt=1.0",)                                 # everything at 1 s
-THESIS_RATES = ("env.controller_dt=0.02",)                           # plant and sensor stay 1 s
+THESIS_RATES = ("env.controller_dt=0.02",)                # plant and sensor stay 1 s
 # The thesis's own docking setting (7.2-7.3): random start, arctan squash, Euler TD and Euler
 # exploration filter, controller 0.02 s against plant and sensor 1 s.
 THESIS_SETTING = ("init=random", "policy.squash=atan", "learner.integrator=euler",
