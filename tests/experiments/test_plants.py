@@ -233,6 +233,7 @@ def test_the_cartpole_keeps_the_population_contract():
     assert not torch.equal(batch.history["return"][0], batch.history["return"][1])
 
 
+@pytest.mark.slow   # 10-30 s; test_pendulum_run's fast SIGKILL test keeps the ct task's contract
 def test_a_killed_cartpole_run_resumes_exactly(tmp_path):
     assert_killed_run_resumes_exactly(
         [*CARTPOLE, "population=2", "trials=12", "logger.checkpoint_every=1",
