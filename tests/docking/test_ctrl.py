@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 
 import pytest
 import torch
@@ -199,6 +200,24 @@ def test_a_non_finite_plant_stops_with_a_summary_and_a_checkpoint(tmp_path, monk
     assert not disk["all_windows_inside_bounds"] and disk["last_400s"]["rms_e_p2p"] is None
     state = load_checkpoint(tmp_path / "checkpoint.pt")["state"]["trainer"]
     assert all(math.isfinite(v) for v in state["env"]["sim"]["x"].flatten().tolist())
+
+
+def test_a_run_whose_every_learner_froze_flies_on_to_its_end(tmp_path):
+    """The thesis's learned model at 1 s diverges (docs/docking.md): its only learner freezes
+    and the PD fallback flies on; the trial ends after that report nothing new (they once
+    looped without end: no running learner bounded the reports)."""
+    def hung(signum, frame):
+        raise TimeoutError("the run did not end")
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(120)
+    try:
+        summary = train.train(make_cfg("experiment=docking_ctrl", "model=nrbf", "population=1",
+                                       "env.duration=800", *FAST), tmp_path)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert sorted(d["learner"] for d in summary["diverged"]) == [0, 1]   # both axis learners
+    assert summary["simulated_s"] == 800.0 and summary["windows_done"] == 2
 
 
 @pytest.mark.parametrize("overrides, key", [

@@ -510,8 +510,12 @@ class CTTrainer:
     def _report(self) -> None:
         """Run the ``"post_trial"`` hooks of every trial all running learners have finished (diverged
         learners, frozen in a trial-bounded run, do not hold the others' reports back)."""
-        done = self.completed.where(~self._frozen_cpu, torch.iinfo(torch.long).max)
-        bound = int(done.min()) if self.trials is None else min(int(done.min()), self.trials)
+        running = ~self._frozen_cpu
+        # with every learner frozen none holds a report back, and none will finish another trial
+        bound = int(self.completed[running].min() if bool(running.any())
+                    else self.completed.max())
+        if self.trials is not None:
+            bound = min(bound, self.trials)
         while self.reported < bound:
             k = self.reported
             self.reported += 1                      # a checkpoint taken in a hook is complete
