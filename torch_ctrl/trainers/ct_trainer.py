@@ -511,7 +511,8 @@ class CTTrainer:
         """Run the ``"post_trial"`` hooks of every trial all running learners have finished (diverged
         learners, frozen in a trial-bounded run, do not hold the others' reports back)."""
         running = ~self._frozen_cpu
-        # with every learner frozen none holds a report back, and none will finish another trial
+        # every learner frozen: the reports follow the trials finished (under a fallback policy
+        # frozen learners still end trials, the docking's)
         bound = int(self.completed[running].min() if bool(running.any())
                     else self.completed.max())
         if self.trials is not None:
