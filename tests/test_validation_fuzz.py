@@ -52,7 +52,7 @@ DOMAIN = {
     "env.sensor.position_noise": {"0"}, "env.sensor.angle_noise": {"0"},     # >= 0
     "env.sensor.beta": {"0"}, "env.disturbance.random_phase": {"True"},     # [0, 2), boolean
     "policy.init_q": {"-1", "0"}, "policy.epsilon": {"0"},                  # finite, [0, 1]
-    "init.fit_seed": {"0"},                                                  # integer >= 0
+    "init.fit_seed": {"0"}, "init.floor": {"-1", "0"},                       # integer >= 0, finite
     "env.mismatch.mass": {"0"},                                              # > -1
 }
 

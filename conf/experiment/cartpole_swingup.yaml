@@ -8,14 +8,16 @@ defaults:
   - override /model: known
   - override /policy: value_gradient
   - override /learner: ct_td
-  - override /init: zero
+  - override /init: lqr     # the value starts as the LQR value at upright (docs/plants.md)
 
 task: ct
 population: 16
 trials: 300
+env:
+  track_cost: 0.5   # r = cos(theta) - 0.5 (x / track)^2: the LQR start then holds the cart mid-track
 learner:
   kappa: 0.5
-  early_stop: false
+  early_stop: true   # stop once every learner has succeeded (the targets count first successes)
 policy:
   c: 0.03
 logger:

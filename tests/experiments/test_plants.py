@@ -126,6 +126,19 @@ class NoGoal(Good):
     goal = ODEPlant.goal
 
 
+class Held(Good):
+    goal_state = (0.0, 0.0)
+
+
+class Moving(Good):
+    goal_state = (0.0, 0.5)
+
+
+class Valley(Held):
+    def reward(self, x, u):
+        return x[..., 0] ** 2
+
+
 class NoF:
     state_dim, action_dim, periodic, u_max, dt = 1, 1, (False,), 1.0, 0.1
     state_low, state_high = (-1.0,), (1.0,)
@@ -159,6 +172,12 @@ def bad_plants(tmp_path, monkeypatch):
     ("Degrees", [], r"periodic dimension 0 must be -pi, pi \(an angle in radians\), not 0.0, 360"),
     ("NoGoal", [], r"plant bad_plants.NoGoal: goal fails .*NoGoal must define goal\(x\)"),
     ("NoF", [], r"model.kind=known: plant bad_plants.NoF has no dynamics f"),
+    ("Good", ["init=lqr"], r"init.kind=lqr: plant bad_plants.Good: goal_state is missing"),
+    ("Held", ["init=lqr"], None),
+    ("Moving", ["init=lqr"], r"plant bad_plants.Moving: goal_state is not an equilibrium: "
+                             r"f\(goal_state, 0\)=\[0.5, 0.0\]"),
+    ("Valley", ["init=lqr"], r"plant bad_plants.Valley: goal_state admits no LQR value: the "
+                             r"reward's Hessian at the goal is not negative semidefinite"),
     ("Nope", [], r"env._target_='bad_plants.Nope': cannot import the plant"),
 ])
 def test_a_bad_plant_is_refused_naming_the_plant_and_member(bad_plants, target, extra, message):

@@ -75,6 +75,11 @@ class NRBF(Approximator):
     def centres(self, j: int) -> torch.Tensor:
         return getattr(self, f"centres_{j}")
 
+    def grid_states(self) -> torch.Tensor:
+        """Every centre, ``(prod(counts), in_dim)``, in the order of the weights' rows."""
+        return torch.cartesian_prod(*[self.centres(j) for j in range(self.in_dim)]).reshape(
+            self.num_basis, self.in_dim)
+
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
         with torch.no_grad():
             self.weight.zero_()

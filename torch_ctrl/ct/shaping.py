@@ -47,64 +47,88 @@ def fit_command(value: Approximator, gain: torch.Tensor, c: float, states: torch
         iterations: Levenberg-Marquardt steps at most; the Jacobian is reused while its steps
             descend (for an NRBF, whose ``z`` is linear in its weights, one Jacobian serves).
     """
-    if value.population != 1:
-        raise ValueError(f"fit_command fits one learner, got population={value.population}")
-    names = [n for n, p in value.named_parameters() if p.requires_grad]
-    shapes = [p.shape for n, p in value.named_parameters() if p.requires_grad]
-    sizes = [s.numel() for s in shapes]
-    flat = torch.cat([p.detach().flatten() for n, p in value.named_parameters()
-                      if p.requires_grad])
+    fit = _Fit(value)
     scale = value_weight ** 0.5
 
-    def unflatten(w: torch.Tensor) -> dict[str, torch.Tensor]:
-        return {n: t.view(s) for n, t, s in zip(names, torch.split(w, sizes), shapes)}
-
-    def values(w: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        return functional_call(value, unflatten(w), (x[None],))[0, :, 0]
-
     def command(w: torch.Tensor) -> torch.Tensor:
-        grad_x = grad(lambda x: values(w, x).sum())(states)              # (B, n)
+        grad_x = grad(lambda x: fit.values(w, x).sum())(states)          # (B, n)
         return grad_x @ gain / c
 
     def residual(w: torch.Tensor) -> torch.Tensor:
-        return torch.cat([(command(w) - target).flatten(), scale * values(w, states)])
+        return torch.cat([(command(w) - target).flatten(), scale * fit.values(w, states)])
 
-    linear = bool(getattr(value, "linear_in_features", False))
-    r = residual(flat)
-    loss = float(r @ r)
-    mu, fresh = 1e-9, False
-    jac = jacrev(residual)(flat)                                          # (R, W)
-    dual = jac.shape[0] <= jac.shape[1]     # solve in the smaller of the two sizes
-    for _ in range(iterations):
-        gram = jac @ jac.T if dual else jac.T @ jac
-        eye = torch.eye(gram.shape[0], dtype=r.dtype, device=r.device)
-        scale_mu = float(gram.diagonal().mean())
-        damped = gram + mu * scale_mu * eye
-        step = (jac.T @ torch.linalg.solve(damped, r) if dual
-                else torch.linalg.solve(damped, jac.T @ r))
-        trial = flat - step
-        r_trial = residual(trial)
-        new = float(r_trial @ r_trial)
-        if new < loss:                 # accept; the same Jacobian again while it serves (exact
-            drop = loss - new          # for an NRBF, whose residual is linear in its weights)
-            flat, r, loss, mu = trial, r_trial, new, max(mu / 10, 1e-12)
-            if drop < 1e-10 * max(loss, 1e-30) + 1e-24 and (fresh or linear):
-                break
-            if not (linear or fresh) and drop < 1e-3 * loss:   # a stale Jacobian that stalls
-                jac, fresh = jacrev(residual)(flat), True      # (an MLP's first one has no
-            else:                                              # hidden-layer columns)
-                fresh = False
-        elif not fresh:                # a stale Jacobian: take a new one
-            jac, fresh = jacrev(residual)(flat), True
-        else:                          # a fresh one that does not descend: damp more
-            mu *= 10
-            if mu > 1e6:
-                break
-    with torch.no_grad():
-        for (n, p), t in zip([(n, p) for n, p in value.named_parameters() if p.requires_grad],
-                             unflatten(flat).values()):
-            p.copy_(t)
+    flat = fit.solve(residual, iterations)
     return float((command(flat) - target).abs().max())
+
+
+def fit_value(value: Approximator, states: torch.Tensor, target: torch.Tensor,
+              iterations: int = 30) -> float:
+    """Fit a one-learner ``value`` in place so that ``V(states)`` equals ``target`` (``(B,)``)
+    in least squares (the same Levenberg-Marquardt steps); returns the largest error on
+    ``states``."""
+    fit = _Fit(value)
+    flat = fit.solve(lambda w: fit.values(w, states) - target, iterations, chunk_size=64)
+    return float((fit.values(flat, states) - target).abs().max())
+
+
+class _Fit:
+    """Levenberg-Marquardt over the trainable weights of a one-learner approximator, flattened;
+    ``solve`` writes the solution into the approximator."""
+
+    def __init__(self, value: Approximator) -> None:
+        if value.population != 1:
+            raise ValueError(f"a shaped start fits one learner, got population={value.population}")
+        self.value = value
+        self.params = [(n, p) for n, p in value.named_parameters() if p.requires_grad]
+        self.shapes = [p.shape for _, p in self.params]
+        self.sizes = [s.numel() for s in self.shapes]
+
+    def unflatten(self, w: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {n: t.view(s) for (n, _), t, s in zip(self.params, torch.split(w, self.sizes),
+                                                     self.shapes)}
+
+    def values(self, w: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        return functional_call(self.value, self.unflatten(w), (x[None],))[0, :, 0]
+
+    def solve(self, residual, iterations: int, chunk_size: int | None = None) -> torch.Tensor:
+        """Minimise ``|residual(w)|^2`` from the approximator's weights; returns ``w``.
+        ``chunk_size``: Jacobian rows per backward pass (memory: rows x residual x width)."""
+        flat = torch.cat([p.detach().flatten() for _, p in self.params])
+        linear = bool(getattr(self.value, "linear_in_features", False))
+        r = residual(flat)
+        loss = float(r @ r)
+        mu, fresh = 1e-9, False
+        jac = jacrev(residual, chunk_size=chunk_size)(flat)                                      # (R, W)
+        dual = jac.shape[0] <= jac.shape[1]     # solve in the smaller of the two sizes
+        for _ in range(iterations):
+            gram = jac @ jac.T if dual else jac.T @ jac
+            eye = torch.eye(gram.shape[0], dtype=r.dtype, device=r.device)
+            scale_mu = float(gram.diagonal().mean())
+            damped = gram + mu * scale_mu * eye
+            step = (jac.T @ torch.linalg.solve(damped, r) if dual
+                    else torch.linalg.solve(damped, jac.T @ r))
+            trial = flat - step
+            r_trial = residual(trial)
+            new = float(r_trial @ r_trial)
+            if new < loss:             # accept; the same Jacobian again while it serves (exact
+                drop = loss - new      # for an NRBF, whose residual is linear in its weights)
+                flat, r, loss, mu = trial, r_trial, new, max(mu / 10, 1e-12)
+                if drop < 1e-10 * max(loss, 1e-30) + 1e-24 and (fresh or linear):
+                    break
+                if not (linear or fresh) and drop < 1e-3 * loss:   # a stale Jacobian that
+                    jac, fresh = jacrev(residual, chunk_size=chunk_size)(flat), True      # stalls (an MLP's first one
+                else:                                              # has no hidden-layer columns)
+                    fresh = False
+            elif not fresh:            # a stale Jacobian: take a new one
+                jac, fresh = jacrev(residual, chunk_size=chunk_size)(flat), True
+            else:                      # a fresh one that does not descend: damp more
+                mu *= 10
+                if mu > 1e6:
+                    break
+        with torch.no_grad():
+            for (_, p), t in zip(self.params, self.unflatten(flat).values()):
+                p.copy_(t)
+        return flat
 
 
 def sum_of_blocks(block_weight: torch.Tensor, block_counts: tuple[int, ...],
@@ -129,3 +153,25 @@ def sum_of_blocks(block_weight: torch.Tensor, block_counts: tuple[int, ...],
         shape[b] = k
         joint = joint + block_weight.reshape(shape)
     return joint.reshape(k ** blocks, block_weight.shape[1])
+
+
+def start_at(value: Approximator, one: Approximator, target, states: torch.Tensor,
+             iterations: int = 30) -> float:
+    """Give every learner of ``value`` the start ``V = target`` (``x (B, n) -> (B,)``), made in
+    ``one``, a one-learner copy of it (from a seed-free start); returns the largest error
+    ``|V - target|`` on ``states`` (``(B, n)``).
+
+    A grid NRBF's weights are the target at its centres: its normalised features sum to one, so
+    the value is the target smoothed over a grid spacing (a quasi-interpolant), without a fit
+    whatever the number of centres. Any other approximator is fitted by least squares on
+    ``states`` (``fit_value``)."""
+    if hasattr(one, "grid_states"):
+        with torch.no_grad():
+            one.weight.copy_(target(one.grid_states()).to(one.weight)[None, :, None])
+    else:
+        fit_value(one, states, target(states).to(states), iterations)
+    with torch.no_grad():
+        for mine, t in zip(value.parameters(), one.parameters()):
+            mine.copy_(t.to(mine).expand_as(mine))
+        return max(float((one(x[None])[0, :, 0] - target(x)).abs().max())
+                   for x in torch.split(states.to(torch.float64), 2048))

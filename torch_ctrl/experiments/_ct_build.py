@@ -18,6 +18,7 @@ from torch_ctrl.config import (domain, in_range, require, require_bool, require_
                                require_nonnegative, require_number, require_number_or_list,
                                require_positive, require_positive_int, require_positive_list,
                                select)
+from torch_ctrl.ct import lqr, shaping
 from torch_ctrl.ct.exploration import SCHEDULES, FilteredNoise
 from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
@@ -150,6 +151,39 @@ def build_approximator(node: DictConfig, population: int, low: Sequence[float],
                          periodic=list(periodic), out_dim=out_dim)
     approx.reset_parameters(gens)
     return approx.to(dtype=dtype, device=device)
+
+
+def lqr_start(cfg: DictConfig, plant, value: Approximator) -> float:
+    """``init=lqr``: every learner's value starts as the plant's clipped LQR value
+    (``ct.lqr``, ``ct.shaping.start_at``); returns the start's largest error on its check
+    states: a grid over the region and one over the box where the target exceeds the floor
+    (``init.grid_points`` per dimension each; an MLP is fitted on them)."""
+    ini = cfg.init
+    target, p = lqr.lqr_value(plant, float(cfg.policy.c), float(cfg.learner.tau_v),
+                              float(ini.floor))
+    low = torch.tensor(list(plant.state_low), dtype=torch.float64)
+    high = torch.tensor(list(plant.state_high), dtype=torch.float64)
+    goal = torch.tensor(list(plant.goal_state), dtype=torch.float64)
+    top = float(target(goal[None])[0])
+    lam, vecs = torch.linalg.eigh(p)          # the box of 1/2 d^T P d <= top - floor
+    inverse = torch.where(lam > 1e-12 * lam.abs().max(), 1 / lam, torch.inf)
+    spread = torch.where(vecs ** 2 > 0, vecs ** 2 * inverse, 0.0).sum(-1)
+    reach = (2 * max(top - float(ini.floor), 0.0) * spread).sqrt()
+    points = int(ini.grid_points)
+    states = torch.cat([_grid(low, high, points),
+                        _grid(torch.maximum(goal - reach, low), torch.minimum(goal + reach, high),
+                              points)])
+    one = build_approximator(cfg.approximator, 1, plant.state_low, plant.state_high,
+                             plant.periodic, 1, [torch.Generator().manual_seed(int(ini.fit_seed))],
+                             torch.float64, torch.device("cpu"))
+    return shaping.start_at(value, one, target, states, int(ini.iterations))
+
+
+def _grid(low: torch.Tensor, high: torch.Tensor, points: int) -> torch.Tensor:
+    """``(points^n, n)`` states on a regular grid over the box ``low..high``."""
+    axes = [torch.linspace(float(lo), float(hi), points, dtype=torch.float64)
+            for lo, hi in zip(low, high)]
+    return torch.cartesian_prod(*axes).reshape(-1, len(axes))
 
 
 def build_value_learner(cfg: DictConfig, value: Approximator, dt: float) -> ValueLearner:

@@ -14,6 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch_ctrl.config import (is_finite_number, require, require_choice, require_nonnegative,
                                require_number, require_positive, require_positive_int,
                                require_positive_list, select)
+from torch_ctrl.ct import lqr
 from torch_ctrl.errors import ConfigError
 
 RULE_CHECKS = {"positive": require_positive, "nonnegative": require_nonnegative,
@@ -166,6 +167,38 @@ def require_known_model(cfg: DictConfig, plant) -> None:
         raise ConfigError(f"model.kind=known: plant {cfg.env._target_}{_id(plant)} has no "
                           f"dynamics f(x, u); learn a model instead (model=affine | nrbf | "
                           f"mlp{hint})")
+
+
+def require_lqr_start(cfg: DictConfig, plant) -> None:
+    """``init=lqr`` needs the plant's ``f``, ``reward`` and ``goal_state`` (an equilibrium inside
+    its region, where the reward has a maximum and the linearised plant can be stabilised:
+    ``ct.lqr``)."""
+    if select(cfg, "init.kind") != "lqr":
+        return
+    name = f"{cfg.env._target_}{_id(plant)}"
+
+    def bad(member: str, why: str) -> ConfigError:
+        return ConfigError(f"init.kind=lqr: plant {name}: {member} {why} (docs/plants.md, "
+                           "the LQR start)")
+
+    for member in ("f", "reward", "goal_state"):
+        if not hasattr(plant, member):
+            raise bad(member, "is missing: the LQR start linearises the plant's dynamics and "
+                              "reward at its goal state")
+    goal = [float(e) for e in plant.goal_state]
+    n = plant.state_dim
+    if not _finite_list(goal, n) or not all(lo <= g <= hi for g, lo, hi in
+                                            zip(goal, plant.state_low, plant.state_high)):
+        raise bad("goal_state", f"={goal!r} must be {n} finite numbers inside state_low.."
+                                "state_high")
+    x = torch.tensor(goal, dtype=torch.float64)
+    drift = plant.f(x[None], torch.zeros(1, plant.action_dim, dtype=torch.float64))[0]
+    if drift.abs().max() > 1e-6:
+        raise bad("goal_state", f"is not an equilibrium: f(goal_state, 0)={drift.tolist()}")
+    try:
+        lqr.lqr_value(plant, float(cfg.policy.c), float(cfg.learner.tau_v), 0.0)
+    except ValueError as exc:
+        raise bad("goal_state", f"admits no LQR value: {exc}") from None
 
 
 def require_resumable(cfg: DictConfig, plant) -> None:

@@ -22,7 +22,7 @@ from omegaconf import DictConfig
 
 from torch_ctrl import interrupt
 from torch_ctrl.config import (flatten, require_bool, require_choice, require_int,
-                               require_positive_int, select, torch_dtype)
+                               require_number, require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant
@@ -49,9 +49,14 @@ def validate(cfg: DictConfig) -> None:
     _plant.require_known_model(cfg, plant)
     _plant.require_resumable(cfg, plant)
     build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
-    require_choice(cfg, "init.kind", ("zero",))
     build.validate_learner(cfg)
     build.validate_noise_filter(cfg, float(plant.dt))
+    if require_choice(cfg, "init.kind", ("zero", "lqr")) == "lqr":
+        require_number(cfg, "init.floor")
+        for key in ("grid_points", "iterations"):
+            require_positive_int(cfg, f"init.{key}")
+        require_int(cfg, "init.fit_seed", ge=0)
+        _plant.require_lqr_start(cfg, plant)
     for key in ("checkpoint_every", "progress_every"):
         require_int(cfg, f"logger.{key}", ge=0)
     for key in ("tensorboard", "figures"):
@@ -84,6 +89,10 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     model = build.build_model(cfg, plant, P, gens, dtype, device)
     value = build.build_approximator(cfg.approximator, P, plant.state_low, plant.state_high,
                                      plant.periodic, 1, gens, dtype, device)
+    if cfg.init.kind == "lqr":
+        err = build.lqr_start(cfg, plant, value)
+        print(f"init=lqr: every value starts at the LQR value at {list(plant.goal_state)} "
+              f"(largest error {err:.3f} on its check states)", flush=True)
     learner = build.build_value_learner(cfg, value, plant.dt)
     policy = build.build_policy(cfg, plant, model)
     env = plant.trials(P, gens, dtype, device)

@@ -49,6 +49,7 @@ class CartPole(ODEPlant):
     action_dim: ClassVar[int] = 1
     periodic: ClassVar[tuple[bool, ...]] = (False, False, True, False)
     goal_name: ClassVar[str] = "t_up"
+    goal_state: ClassVar[tuple[float, ...]] = (0.0, 0.0, 0.0, 0.0)   # upright at rest (init=lqr)
     labels: ClassVar[tuple[str, ...]] = ("x [m]", "v [m/s]", "theta [rad]", "omega [rad/s]")
     value_dims: ClassVar[tuple[int, int]] = (2, 3)
     gain_row: ClassVar[int] = 3                 # d omega_dot / du

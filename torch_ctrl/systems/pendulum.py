@@ -39,6 +39,7 @@ class Pendulum(ODEPlant):
     action_dim: ClassVar[int] = 1
     periodic: ClassVar[tuple[bool, ...]] = (True, False)
     goal_name: ClassVar[str] = "t_up"
+    goal_state: ClassVar[tuple[float, ...]] = (0.0, 0.0)   # upright at rest (init=lqr)
     labels: ClassVar[tuple[str, ...]] = ("theta [rad]", "omega [rad/s]")
     gain_row: ClassVar[int] = 1             # the model gain figure's row: d omega_dot / du
     RULES: ClassVar[dict[str, object]] = {

@@ -1,0 +1,8 @@
+# LQR-shaped start (thesis 7.3's proposal generalised to any plant with f, a reward and a
+# goal_state; torch_ctrl/ct/lqr.py): the value starts as the discounted LQR value of the plant
+# linearised at its goal, V = max(floor, tau_v r* - 1/2 d^T P d); every learner starts there.
+kind: lqr
+floor: 0.0            # the start's value where the quadratic falls below it (0: the zero start's)
+grid_points: 7        # check grid per dimension, over the region and over the quadratic's box (an MLP is fitted on both; a grid NRBF takes the target at its centres)
+iterations: 50        # Levenberg-Marquardt steps at most (an MLP's fit)
+fit_seed: 0           # the MLP's hidden layers start from this seed for every learner (a seed-free start)
