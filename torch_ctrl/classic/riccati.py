@@ -61,7 +61,7 @@ def solve_dare(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tenso
 
 
 def solve_care(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tensor,
-               tol: float = 1e-13, max_iter: int = 100) -> torch.Tensor:
+               tol: float = 1e-12, max_iter: int = 100) -> torch.Tensor:
     """Stabilising solution ``X`` (n, n) of the continuous algebraic Riccati equation
     ``0 = Q + A^T X + X A - X B R^{-1} B^T X``, by the matrix sign function of the Hamiltonian
     ``H = [[A, -B R^-1 B^T], [-Q, -A^T]]`` (Roberts 1971; Byers 1987's determinant scaling):
@@ -70,30 +70,34 @@ def solve_care(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tenso
     ``H`` is the null space of ``W + I``). Unlike an eigenvector basis it is exact where ``H``
     is defective (the repeated, uncontrolled modes of a discounted problem). Raises
     ``ValueError`` without a stabilising solution (``(A, B)`` not stabilisable or ``(A, Q)``
-    not detectable: ``H`` has eigenvalues on the imaginary axis)."""
+    not detectable: ``H`` then has eigenvalues on the imaginary axis, or its stable subspace
+    has no graph ``[I; X]``, which the least-squares residual shows)."""
     a, b, q, r = a.double(), b.double(), q.double(), r.double()
     n = a.shape[0]
     z = torch.cat([torch.cat([a, -b @ torch.linalg.solve(r, b.T)], 1),
                    torch.cat([-q, -a.T], 1)], 0)
-    eye = torch.eye(2 * n, dtype=z.dtype)
+    eye = torch.eye(n, dtype=z.dtype, device=z.device)
+    change = torch.inf
     for _ in range(max_iter):
         det = torch.linalg.det(z).abs()
         if not (torch.isfinite(det) and det > 0):
-            break
+            raise ValueError("solve_care: the Hamiltonian is singular: is (A, B) stabilisable "
+                             "and (A, Q) detectable?")
         c = float(det) ** (-1.0 / (2 * n))
         z_next = 0.5 * (c * z + torch.linalg.inv(z) / c)
-        done = torch.linalg.matrix_norm(z_next - z, 1) <= tol * torch.linalg.matrix_norm(z, 1)
+        last, change = change, float(torch.linalg.matrix_norm(z_next - z, 1)
+                                     / torch.linalg.matrix_norm(z, 1))
         z = z_next
-        if bool(done):
-            lhs = torch.cat([z[:n, n:], z[n:, n:] + eye[:n, :n]], 0)
-            rhs = -torch.cat([z[:n, :n] + eye[:n, :n], z[n:, :n]], 0)
-            x = torch.linalg.lstsq(lhs, rhs).solution
-            if bool(torch.isfinite(x).all()) and float(
-                    torch.linalg.matrix_norm(lhs @ x - rhs)) < 1e-6 * (1 + float(x.abs().max())):
-                return 0.5 * (x + x.T)
+        if change <= tol or (change < 1e-8 and change >= last):   # converged, or at rounding
             break
-    raise ValueError("solve_care: no stabilising solution: is (A, B) stabilisable and (A, Q) "
-                     "detectable?")
+    lhs = torch.cat([z[:n, n:], z[n:, n:] + eye], 0)
+    rhs = -torch.cat([z[:n, :n] + eye, z[n:, :n]], 0)
+    x = torch.linalg.lstsq(lhs, rhs).solution
+    if not (bool(torch.isfinite(x).all()) and float(torch.linalg.matrix_norm(lhs @ x - rhs))
+            < 1e-6 * (1 + float(x.abs().max()))):
+        raise ValueError("solve_care: no stabilising solution: is (A, B) stabilisable and "
+                         "(A, Q) detectable?")
+    return 0.5 * (x + x.T)
 
 
 def dlqr(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tensor,

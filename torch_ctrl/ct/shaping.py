@@ -15,10 +15,13 @@ the saturation then gives the saturated PD law. (With the thesis's sigmoid the t
 solved by Levenberg-Marquardt with the Jacobian from ``torch.func`` (``dV/dx`` by autograd
 inside the residual, the Jacobian through it). The step is solved in the smaller of its two
 forms: ``dw = J^T (J J^T + mu I)^{-1} r`` (the size of the grid, whatever the number of weights:
-an MLP's thousands) or ``(J^T J + mu I)^{-1} J^T r`` (the number of weights). The small ``lam`` picks, among the value surfaces with
-that gradient along ``df/du``, one near zero: the command fixes ``V`` only along ``df/du``.
-The gain ``df/du`` is the design model's, constant over the grid (the docking's lateral error
-dynamics are linear).
+an MLP's thousands) or ``(J^T J + mu I)^{-1} J^T r`` (the number of weights). The small ``lam``
+picks, among the value surfaces with that gradient along ``df/du``, one near zero: the command
+fixes ``V`` only along ``df/du``. The gain ``df/du`` is the design model's, constant over the
+grid (the docking's lateral error dynamics are linear).
+
+``fit_value`` fits the value itself to a target by the same steps, and ``start_at`` gives a
+population that start (``init=lqr``'s, ``torch_ctrl.ct.lqr``): a grid NRBF without a fit.
 """
 
 from __future__ import annotations
@@ -77,7 +80,8 @@ class _Fit:
 
     def __init__(self, value: Approximator) -> None:
         if value.population != 1:
-            raise ValueError(f"a shaped start fits one learner, got population={value.population}")
+            raise ValueError(f"a shaped start fits one learner, got population="
+                             f"{value.population}")
         self.value = value
         self.params = [(n, p) for n, p in value.named_parameters() if p.requires_grad]
         self.shapes = [p.shape for _, p in self.params]
@@ -98,7 +102,7 @@ class _Fit:
         r = residual(flat)
         loss = float(r @ r)
         mu, fresh = 1e-9, False
-        jac = jacrev(residual, chunk_size=chunk_size)(flat)                                      # (R, W)
+        jac = jacrev(residual, chunk_size=chunk_size)(flat)                # (R, W)
         dual = jac.shape[0] <= jac.shape[1]     # solve in the smaller of the two sizes
         for _ in range(iterations):
             gram = jac @ jac.T if dual else jac.T @ jac
@@ -115,9 +119,10 @@ class _Fit:
                 flat, r, loss, mu = trial, r_trial, new, max(mu / 10, 1e-12)
                 if drop < 1e-10 * max(loss, 1e-30) + 1e-24 and (fresh or linear):
                     break
-                if not (linear or fresh) and drop < 1e-3 * loss:   # a stale Jacobian that
-                    jac, fresh = jacrev(residual, chunk_size=chunk_size)(flat), True      # stalls (an MLP's first one
-                else:                                              # has no hidden-layer columns)
+                if not (linear or fresh) and drop < 1e-3 * loss:
+                    # a stale Jacobian that stalls (an MLP's first has no hidden-layer columns)
+                    jac, fresh = jacrev(residual, chunk_size=chunk_size)(flat), True
+                else:
                     fresh = False
             elif not fresh:            # a stale Jacobian: take a new one
                 jac, fresh = jacrev(residual, chunk_size=chunk_size)(flat), True

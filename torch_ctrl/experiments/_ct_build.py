@@ -157,7 +157,8 @@ def lqr_start(cfg: DictConfig, plant, value: Approximator) -> float:
     """``init=lqr``: every learner's value starts as the plant's clipped LQR value
     (``ct.lqr``, ``ct.shaping.start_at``); returns the start's largest error on its check
     states: a grid over the region and one over the box where the target exceeds the floor
-    (``init.grid_points`` per dimension each; an MLP is fitted on them)."""
+    (``init.grid_points`` per dimension each; a value other than a grid NRBF is fitted on
+    them)."""
     ini = cfg.init
     target, p = lqr.lqr_value(plant, float(cfg.policy.c), float(cfg.learner.tau_v),
                               float(ini.floor))

@@ -185,8 +185,11 @@ def require_lqr_start(cfg: DictConfig, plant) -> None:
         if not hasattr(plant, member):
             raise bad(member, "is missing: the LQR start linearises the plant's dynamics and "
                               "reward at its goal state")
-    goal = [float(e) for e in plant.goal_state]
     n = plant.state_dim
+    try:
+        goal = [float(e) for e in plant.goal_state]
+    except (TypeError, ValueError):
+        raise bad("goal_state", f"={plant.goal_state!r} must be {n} finite numbers") from None
     if not _finite_list(goal, n) or not all(lo <= g <= hi for g, lo, hi in
                                             zip(goal, plant.state_low, plant.state_high)):
         raise bad("goal_state", f"={goal!r} must be {n} finite numbers inside state_low.."
@@ -196,9 +199,16 @@ def require_lqr_start(cfg: DictConfig, plant) -> None:
     if drift.abs().max() > 1e-6:
         raise bad("goal_state", f"is not an equilibrium: f(goal_state, 0)={drift.tolist()}")
     try:
-        lqr.lqr_value(plant, float(cfg.policy.c), float(cfg.learner.tau_v), 0.0)
+        target, _ = lqr.lqr_value(plant, float(cfg.policy.c), float(cfg.learner.tau_v), 0.0)
     except ValueError as exc:
         raise bad("goal_state", f"admits no LQR value: {exc}") from None
+    except Exception as exc:      # f or reward that torch.func cannot differentiate
+        raise bad("f", f"and reward must be differentiable by torch.func at goal_state "
+                       f"({type(exc).__name__}: {exc})") from exc
+    top = float(target(x[None])[0])
+    if float(cfg.init.floor) >= top:
+        raise ConfigError(f"init.floor={cfg.init.floor} is invalid: the LQR start would be "
+                          f"flat; it must be below tau_v r(goal_state) = {top + 0.0:g}")
 
 
 def require_resumable(cfg: DictConfig, plant) -> None:

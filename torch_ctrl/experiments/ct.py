@@ -89,7 +89,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     model = build.build_model(cfg, plant, P, gens, dtype, device)
     value = build.build_approximator(cfg.approximator, P, plant.state_low, plant.state_high,
                                      plant.periodic, 1, gens, dtype, device)
-    if cfg.init.kind == "lqr":
+    if cfg.init.kind == "lqr" and not cfg.get("resume"):     # a resumed run loads its weights
         err = build.lqr_start(cfg, plant, value)
         print(f"init=lqr: every value starts at the LQR value at {list(plant.goal_state)} "
               f"(largest error {err:.3f} on its check states)", flush=True)
