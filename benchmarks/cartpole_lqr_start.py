@@ -2,15 +2,21 @@
 greedy policy on the start alone, without noise, from random near-upright states, for 20 s.
 
     python benchmarks/cartpole_lqr_start.py
+    python benchmarks/cartpole_lqr_start.py --checkpoint outputs/<run>/checkpoint.pt
 
 Rows: the preset's start (the LQR value of eq. 3.16's reward ``g(x) - h(u)``, ``R = c/u_max``),
 the value TD would keep for the same greedy law (the learner's reward is ``g(x)`` alone: the
 Riccati equation with ``R/2``), and the zero start. Columns: start boxes ``|theta| <= a``,
 ``|omega| <= b`` (``x = v = 0``); each cell the fraction of 64 starts held up (``|theta| <
-pi/4``, on the track) for the whole 20 s.
+pi/4``, on the track) for the whole 20 s. With ``--checkpoint`` (a run of the preset) it also
+prints what TD made of the start: the value and its gradient at the goal, the start's and the
+checkpoint's (median over the learners).
 """
 
 from __future__ import annotations
+
+import argparse
+from pathlib import Path
 
 import torch
 
@@ -18,6 +24,7 @@ from _common import compose_cfg, setup
 from torch_ctrl.ct import lqr, shaping
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant, ct
+from torch_ctrl.io import load_checkpoint
 
 BOXES = ((0.2, 0.5), (0.4, 1.0), (0.6, 2.0))
 STARTS, STEPS = 64, 1000
@@ -41,8 +48,30 @@ def held(cfg, value, policy, plant, box: tuple[float, float]) -> float:
     return float(up.double().mean())
 
 
+def at_goal(trainer, tag: str) -> None:
+    """The median over learners of ``V`` and ``|dV/dx|`` at the goal (upright, at rest)."""
+    value = trainer.learner.value
+    x = torch.zeros(value.population, 1, 4, dtype=next(value.parameters()).dtype,
+                    requires_grad=True)
+    with torch.enable_grad():
+        v = value(x)
+        (g,) = torch.autograd.grad(v.sum(), x)
+    grad = ", ".join(f"{e:.3f}" for e in g[:, 0].abs().median(0).values.tolist())
+    print(f"{tag}: V(goal) {v[:, 0, 0].median():.3f}, |dV/dx| at the goal ({grad})")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", type=Path, help="a run of the preset: TD's change at the goal")
+    args = ap.parse_args()
     setup()
+    if args.checkpoint:
+        cfg = compose_cfg(["experiment=cartpole_swingup", "trainer.compile=false"])
+        trainer, _ = ct.build_run(cfg)
+        at_goal(trainer, "start")
+        trainer.load_state_dict(load_checkpoint(args.checkpoint)["state"]["trainer"])
+        at_goal(trainer, str(args.checkpoint))
+        return
     cfg = compose_cfg(["experiment=cartpole_swingup", "population=4", "trainer.compile=false"])
     plant = _plant.build_plant(cfg)
     trainer, _ = ct.build_run(cfg)

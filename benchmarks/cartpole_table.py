@@ -3,6 +3,7 @@ model and a learned one, each stopped once every learner has succeeded (or at it
 
     python benchmarks/cartpole_table.py                          # 3 seeds x (known, affine)
     python benchmarks/cartpole_table.py --seeds 0 --models known --trials 100
+    python benchmarks/cartpole_table.py --seeds 0 --models known --extra init=zero
 
 Prints a markdown table (success rate, median first success, wall seconds per seed) and last
 ``success_rate_known: <mean over seeds>``. Targets (issue 19): known model at least 0.9 within
@@ -26,6 +27,8 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=None, help="trial budget (default: 300 known, "
                                                              "500 learned)")
     ap.add_argument("--compile", default="true", choices=["true", "false", "auto"])
+    ap.add_argument("--extra", nargs="*", default=[], help="more overrides, e.g. "
+                    "policy.exploration.discretisation=euler")
     args = ap.parse_args()
     setup()
     print("| model | seed | success rate | median first success | wall s |")
@@ -36,7 +39,7 @@ def main() -> None:
         for seed in args.seeds:
             r = train_population(["experiment=cartpole_swingup", f"model={model}",
                                   f"seed={seed}", f"trials={trials}", "learner.early_stop=true",
-                                  f"trainer.compile={args.compile}", "logger=none"])
+                                  f"trainer.compile={args.compile}", "logger=none", *args.extra])
             rates.setdefault(model, []).append(r["success_rate"])
             print(f"| {model} ({trials} trials) | {seed} | {r['success_rate']:.2f} | "
                   f"{fmt(r['first_success_median'], 1)} | {r['wall_s']:.0f} |", flush=True)

@@ -20,6 +20,8 @@ learner:
   early_stop: true   # stop once every learner has succeeded (the targets count first successes)
 policy:
   c: 0.03
+  exploration:
+    discretisation: unit   # unit-variance noise: the swing-up is learned from it (docs/plants.md)
 logger:
   progress_every: 10
   checkpoint_every: 50

@@ -236,10 +236,11 @@ def test_a_zero_penalty_time_terminates_with_the_one_off_reward():
     assert torch.equal(trials.x[0], plant.initial_state(None).to(trials.x))   # restarted
 
 
-def test_the_cartpole_keeps_the_population_contract():
+@pytest.mark.parametrize("init", ["init=zero", "init=lqr"])
+def test_the_cartpole_keeps_the_population_contract(init):
     def run(population, seed):
-        trainer, _ = build_run(make_cfg(*CARTPOLE, f"population={population}", f"seed={seed}",
-                                        "trials=3"))
+        trainer, _ = build_run(make_cfg(*CARTPOLE, init, f"population={population}",
+                                        f"seed={seed}", "trials=3"))
         trainer.run()
         return trainer
     batch = run(3, 7)

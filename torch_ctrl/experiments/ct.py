@@ -79,9 +79,11 @@ def validate_monitor(cfg: DictConfig) -> None:
                 what="a learner index of the population")
 
 
-def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
-              ) -> tuple[CTTrainer, list[torch.Generator]]:
-    """Every object of a training run, wired into a trainer (nothing runs yet)."""
+def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False,
+              shaped_start: bool = True) -> tuple[CTTrainer, list[torch.Generator]]:
+    """Every object of a training run, wired into a trainer (nothing runs yet);
+    ``shaped_start=False`` skips ``init=lqr``'s start where a checkpoint's weights replace it
+    (a resumed run, an evaluation)."""
     dtype, device = torch_dtype(cfg), torch.device(cfg.device)
     P = cfg.population
     plant = _plant.build_plant(cfg)
@@ -89,7 +91,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False
     model = build.build_model(cfg, plant, P, gens, dtype, device)
     value = build.build_approximator(cfg.approximator, P, plant.state_low, plant.state_high,
                                      plant.periodic, 1, gens, dtype, device)
-    if cfg.init.kind == "lqr" and not cfg.get("resume"):     # a resumed run loads its weights
+    if cfg.init.kind == "lqr" and shaped_start:
         err = build.lqr_start(cfg, plant, value)
         print(f"init=lqr: every value starts at the LQR value at {list(plant.goal_state)} "
               f"(largest error {err:.3f} on its check states)", flush=True)
@@ -216,7 +218,8 @@ def plant_name(cfg: DictConfig) -> str:
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     logger = RunLogger(run_dir, tensorboard=cfg.logger.tensorboard, save_png=cfg.logger.figures)
     monitored = cfg.get("monitor") is not None
-    trainer, gens = build_run(cfg, record_trajectory=monitored)
+    trainer, gens = build_run(cfg, record_trajectory=monitored,
+                              shaped_start=not cfg.get("resume"))
     plant = trainer.plant
     goal = plant.goal_name
     reporter = TrialReporter(cfg, logger, run_dir, goal, getattr(plant, "goal_unit", " s"))

@@ -184,7 +184,7 @@ def ct_test_trials(plant, trainer: CTTrainer, cfg: DictConfig) -> list[dict]:
 def evaluate_ct(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
     """Rebuild the run, load its trained state, run the test trials, draw, replay (the
     pendulum's GIF)."""
-    trainer, gens = build_run(run_cfg)
+    trainer, gens = build_run(run_cfg, shaped_start=False)       # the checkpoint's weights
     plant = trainer.plant
     state = load_checkpoint(Path(cfg.evaluate.checkpoint))["state"]
     try:
