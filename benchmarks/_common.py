@@ -48,7 +48,7 @@ def train_population(overrides: list[str]) -> dict:
     done = int(trainer.completed.min())
     last = t_up[:, max(0, done - 10):done]
     return {"success_rate": sum(f is not None for f in first) / cfg.population,
-            "first_success_median": median_first_success(first),
+            "first_success": first, "first_success_median": median_first_success(first),
             "success_per_trial": (h["success"] == 1).double().mean(0).tolist(),
             "ever_per_trial": (h["success"] == 1).cummax(1).values.double().mean(0).tolist(),
             "t_up_last10": float(last.nanmean()) if done else math.nan,

@@ -21,7 +21,8 @@ from pathlib import Path
 import torch
 
 from _common import compose_cfg, setup
-from torch_ctrl.ct import lqr, shaping
+from torch_ctrl.classic import lqr
+from torch_ctrl.ct import shaping
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant, ct
 from torch_ctrl.io import load_checkpoint

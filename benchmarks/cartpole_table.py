@@ -6,7 +6,7 @@ model and a learned one, each stopped once every learner has succeeded (or at it
     python benchmarks/cartpole_table.py --seeds 0 --models known --extra init=zero
 
 Prints a markdown table (success rate, median first success, wall seconds per seed) and last
-``success_rate_known: <mean over seeds>``. Targets (issue 19): known model at least 0.9 within
+``success_rate_known: <mean over seeds> | median first success of all <n> learners: <m>``. Targets (issue 19): known model at least 0.9 within
 300 trials, median first success within 50; a learned model at least 0.7 within 500.
 """
 
@@ -16,6 +16,7 @@ import argparse
 import statistics
 
 from _common import fmt, setup, train_population
+from torch_ctrl.experiments.ct import median_first_success
 
 BUDGET = {"known": 300, "affine": 500, "nrbf": 500}
 
@@ -33,7 +34,7 @@ def main() -> None:
     setup()
     print("| model | seed | success rate | median first success | wall s |")
     print("| --- | --- | --- | --- | --- |")
-    rates = {}
+    rates, firsts = {}, {}
     for model in args.models:
         trials = args.trials or BUDGET[model]
         for seed in args.seeds:
@@ -41,10 +42,13 @@ def main() -> None:
                                   f"seed={seed}", f"trials={trials}", "learner.early_stop=true",
                                   f"trainer.compile={args.compile}", "logger=none", *args.extra])
             rates.setdefault(model, []).append(r["success_rate"])
+            firsts.setdefault(model, []).extend(r["first_success"])
             print(f"| {model} ({trials} trials) | {seed} | {r['success_rate']:.2f} | "
                   f"{fmt(r['first_success_median'], 1)} | {r['wall_s']:.0f} |", flush=True)
     for model, values in rates.items():
-        print(f"success_rate_{model}: {statistics.mean(values):.2f}")
+        pooled = median_first_success(firsts[model])
+        print(f"success_rate_{model}: {statistics.mean(values):.2f} | median first success of "
+              f"all {len(firsts[model])} learners: {fmt(pooled, 1)}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The LQR start (``init=lqr``, torch_ctrl/ct/lqr.py): the Riccati solution against closed
+"""The LQR start (``init=lqr``, torch_ctrl/classic/lqr.py): the Riccati solution against closed
 forms and its own residual, the start's value and fit, and the one thing it is for: the greedy
 policy on the start alone holds the cart-pole upright, where the zero start drops it."""
 
@@ -9,7 +9,7 @@ import torch
 
 from tests.conftest import make_cfg
 from torch_ctrl.classic.riccati import solve_care
-from torch_ctrl.ct import lqr
+from torch_ctrl.classic import lqr
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant, ct

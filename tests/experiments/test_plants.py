@@ -256,9 +256,10 @@ def test_the_cartpole_keeps_the_population_contract(init):
 
 
 @pytest.mark.slow   # 10-30 s; test_pendulum_run's fast SIGKILL test keeps the ct task's contract
+# (with the preset's LQR start: a resumed run keeps the checkpoint's weights, not a new start)
 def test_a_killed_cartpole_run_resumes_exactly(tmp_path):
     assert_killed_run_resumes_exactly(
-        [*CARTPOLE, "population=2", "trials=12", "logger.checkpoint_every=1",
+        [*CARTPOLE, "init=lqr", "population=2", "trials=12", "logger.checkpoint_every=1",
          "learner.test_trial=false", "logger.tensorboard=false", "logger.figures=false"],
         tmp_path)
 

@@ -21,7 +21,7 @@ fixes ``V`` only along ``df/du``. The gain ``df/du`` is the design model's, cons
 grid (the docking's lateral error dynamics are linear).
 
 ``fit_value`` fits the value itself to a target by the same steps, and ``start_at`` gives a
-population that start (``init=lqr``'s, ``torch_ctrl.ct.lqr``): a grid NRBF without a fit.
+population that start (``init=lqr``'s, ``torch_ctrl.classic.lqr``): a grid NRBF without a fit.
 """
 
 from __future__ import annotations

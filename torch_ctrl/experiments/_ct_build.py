@@ -18,7 +18,8 @@ from torch_ctrl.config import (domain, in_range, require, require_bool, require_
                                require_nonnegative, require_number, require_number_or_list,
                                require_positive, require_positive_int, require_positive_list,
                                select)
-from torch_ctrl.ct import lqr, shaping
+from torch_ctrl.classic import lqr
+from torch_ctrl.ct import shaping
 from torch_ctrl.ct.exploration import SCHEDULES, FilteredNoise
 from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
@@ -155,7 +156,7 @@ def build_approximator(node: DictConfig, population: int, low: Sequence[float],
 
 def lqr_start(cfg: DictConfig, plant, value: Approximator) -> float:
     """``init=lqr``: every learner's value starts as the plant's clipped LQR value
-    (``ct.lqr``, ``ct.shaping.start_at``); returns the start's largest error on its check
+    (``classic.lqr``, ``ct.shaping.start_at``); returns the start's largest error on its check
     states: a grid over the region and one over the box where the target exceeds the floor
     (``init.grid_points`` per dimension each; a value other than a grid NRBF is fitted on
     them)."""

@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch_ctrl.config import (is_finite_number, require, require_choice, require_nonnegative,
                                require_number, require_positive, require_positive_int,
                                require_positive_list, select)
-from torch_ctrl.ct import lqr
+from torch_ctrl.classic import lqr
 from torch_ctrl.errors import ConfigError
 
 RULE_CHECKS = {"positive": require_positive, "nonnegative": require_nonnegative,
@@ -172,7 +172,7 @@ def require_known_model(cfg: DictConfig, plant) -> None:
 def require_lqr_start(cfg: DictConfig, plant) -> None:
     """``init=lqr`` needs the plant's ``f``, ``reward`` and ``goal_state`` (an equilibrium inside
     its region, where the reward has a maximum and the linearised plant can be stabilised:
-    ``ct.lqr``)."""
+    ``classic.lqr``)."""
     if select(cfg, "init.kind") != "lqr":
         return
     name = f"{cfg.env._target_}{_id(plant)}"
