@@ -2,6 +2,7 @@
 greedy policy on the start alone, without noise, from random near-upright states, for 20 s.
 
     python benchmarks/cartpole_lqr_start.py
+    python benchmarks/cartpole_lqr_start.py --extra env.track_cost=0     # no track cost
     python benchmarks/cartpole_lqr_start.py --checkpoint outputs/<run>/checkpoint.pt
 
 Rows: the preset's start (the LQR value of eq. 3.16's reward ``g(x) - h(u)``, ``R = c/u_max``),
@@ -63,7 +64,10 @@ def at_goal(trainer, tag: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", type=Path, help="a run of the preset: TD's change at the goal")
+    ap.add_argument("--checkpoint", type=Path, help="a known-model run of the preset: TD's "
+                    "change at the goal")
+    ap.add_argument("--extra", nargs="*", default=[], help="more overrides of the preset, e.g. "
+                    "env.track_cost=0")
     args = ap.parse_args()
     setup()
     if args.checkpoint:
@@ -73,7 +77,8 @@ def main() -> None:
         trainer.load_state_dict(load_checkpoint(args.checkpoint)["state"]["trainer"])
         at_goal(trainer, str(args.checkpoint))
         return
-    cfg = compose_cfg(["experiment=cartpole_swingup", "population=4", "trainer.compile=false"])
+    cfg = compose_cfg(["experiment=cartpole_swingup", "population=4", "trainer.compile=false",
+                       *args.extra])
     plant = _plant.build_plant(cfg)
     trainer, _ = ct.build_run(cfg)
     value, policy = trainer.learner.value, trainer.policy
@@ -82,7 +87,7 @@ def main() -> None:
     a, b, q, r_goal = lqr.linearise(plant.f, plant.reward, goal, 1)
     r = torch.eye(1, dtype=torch.float64) * (c / plant.u_max)
     rows = {"LQR value of eq. 3.16 (R = c/u_max: the preset)": None,
-            "TD's fixed point for the same law (R/2)": r / 2, "zero start": "zero"}
+            "TD's fixed point for the greedy rule (R/2)": r / 2, "zero start": "zero"}
     print("| start | " + " | ".join(f"abs(theta) <= {t}, abs(omega) <= {o}" for t, o in BOXES)
           + " |")
     print("| --- |" + " --- |" * len(BOXES))

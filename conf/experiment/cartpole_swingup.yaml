@@ -1,7 +1,7 @@
 # @package _global_
 # Cart-pole swing-up (Doya 2000, the cart-pole task): 4-D NRBF 7x7x15x15 over (x, v, theta,
-# omega), known model, 16 learners. Results and the choice of each parameter: docs/plants.md
-# (its hypotheses table: no override measured beats this preset by more than chance).
+# omega), known model, 16 learners, the value started as the LQR value at upright. Results and
+# the choice of each parameter: docs/plants.md ("The LQR start"; the zero start before it).
 defaults:
   - override /env: cartpole
   - override /approximator: nrbf

@@ -1,5 +1,5 @@
 # LQR-shaped start (thesis 7.3's proposal generalised to any plant with f, a reward and a
-# goal_state; torch_ctrl/ct/lqr.py): the value starts as the discounted LQR value of the plant
+# goal_state; torch_ctrl/classic/lqr.py): the value starts as the discounted LQR value of the plant
 # linearised at its goal, V = max(floor, tau_v r* - 1/2 d^T P d); every learner starts there.
 kind: lqr
 floor: 0.0            # the start's value where the quadratic falls below it (0: the zero start's)
