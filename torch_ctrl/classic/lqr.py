@@ -31,12 +31,13 @@ from torch_ctrl.classic.riccati import solve_care
 def linearise(f: Callable, reward: Callable, goal: torch.Tensor, action_dim: int
               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, float]:
     """``A (n, n)``, ``B (n, m)``, ``Q (n, n)`` (minus the reward's Hessian in ``x``) and the
-    reward ``r*`` at ``(goal, u = 0)``, by ``torch.func``; float64."""
+    reward ``r*`` at ``(goal, u = 0)``, by ``torch.func`` on a batch of one (the protocol's
+    ``(..., n)`` members); float64."""
     x = goal.to(torch.float64)
     u = torch.zeros(action_dim, dtype=torch.float64)
-    a, b = torch.func.jacrev(f, argnums=(0, 1))(x, u)
-    q = -torch.func.hessian(lambda s: reward(s, u))(x)
-    return a, b, q, float(reward(x, u))
+    a, b = torch.func.jacrev(lambda s, v: f(s[None], v[None])[0], argnums=(0, 1))(x, u)
+    q = -torch.func.hessian(lambda s: reward(s[None], u[None])[0])(x)
+    return a, b, q, float(reward(x[None], u[None])[0])
 
 
 def discounted_riccati(a: torch.Tensor, b: torch.Tensor, q: torch.Tensor, r: torch.Tensor,
