@@ -32,15 +32,18 @@ BOXES = ((0.2, 0.5), (0.4, 1.0), (0.6, 2.0))
 STARTS, STEPS = 64, 1000
 
 
-def held(cfg, value, policy, plant, box: tuple[float, float]) -> float:
-    """Fraction of ``STARTS`` greedy trials from the box that stay up for ``STEPS`` steps."""
+def held(value, policy, plant, box: tuple[float, float], starts: int = STARTS,
+         steps: int = STEPS) -> float:
+    """Fraction of ``starts`` greedy trials (no learning, no noise; ``x = v = 0``, ``|theta|``
+    and ``|omega|`` uniform within ``box``, split over the learners) that stay up and on the
+    track for ``steps`` steps (tests/ct/test_lqr.py uses it too)."""
     gen = torch.Generator().manual_seed(1)
-    x = torch.zeros(STARTS, 4, dtype=torch.float64)
+    x = torch.zeros(starts, 4, dtype=torch.float64)
     for j, half in zip((2, 3), box):
-        x[:, j] = (torch.rand(STARTS, generator=gen, dtype=torch.float64) * 2 - 1) * half
-    x = x.reshape(cfg.population, -1, 4).to(next(value.parameters()).dtype)
+        x[:, j] = (torch.rand(starts, generator=gen, dtype=torch.float64) * 2 - 1) * half
+    x = x.reshape(value.population, -1, 4).to(next(value.parameters()).dtype)
     up = torch.ones(x.shape[:2], dtype=torch.bool)
-    for _ in range(STEPS):
+    for _ in range(steps):
         with torch.enable_grad():
             xr = x.requires_grad_(True)
             (grad_x,) = torch.autograd.grad(value(xr).sum(), xr)
@@ -102,7 +105,7 @@ def main() -> None:
                                            plant.state_high, plant.periodic, 1, [], torch.float64,
                                            torch.device("cpu"))
             shaping.start_at(value, one, target, goal[None])
-        cells = [f"{held(cfg, value, policy, plant, box):.2f}" for box in BOXES]
+        cells = [f"{held(value, policy, plant, box):.2f}" for box in BOXES]
         print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
 
 

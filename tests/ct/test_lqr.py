@@ -3,16 +3,21 @@ forms and its own residual, the start's value and fit, and the one thing it is f
 policy on the start alone holds the cart-pole upright, where the zero start drops it."""
 
 import math
+import sys
+from pathlib import Path
 
 import pytest
 import torch
 
 from tests.conftest import make_cfg
-from torch_ctrl.classic.riccati import solve_care
 from torch_ctrl.classic import lqr
+from torch_ctrl.classic.riccati import solve_care
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant, ct
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import cartpole_lqr_start as start_benchmark  # noqa: E402
 
 CARTPOLE = ("experiment=cartpole_swingup", "population=4")
 
@@ -57,34 +62,17 @@ def test_the_start_is_the_clipped_local_value_of_the_cartpole():
     assert target(hanging).item() == 0.0                               # clipped at the floor
 
 
-def greedy_t_up(cfg, steps: int) -> torch.Tensor:
-    """Seconds up of greedy trials (no learning, no noise) from 16 near-upright starts."""
+def held_up(cfg) -> float:
+    """Fraction of 16 near-upright starts (``|theta| <= 0.2``, ``|omega| <= 0.5``) that the
+    greedy policy on the run's start holds up and on the track for 10 s."""
     trainer, _ = ct.build_run(cfg)
-    value, policy = trainer.learner.value, trainer.policy
-    gen = torch.Generator().manual_seed(1)
-    x = torch.zeros(16, 4, dtype=torch.float64)
-    x[:, 2] = (torch.rand(16, generator=gen, dtype=torch.float64) * 2 - 1) * 0.2
-    x[:, 3] = (torch.rand(16, generator=gen, dtype=torch.float64) * 2 - 1) * 0.5
-    x = x.reshape(cfg.population, -1, 4).to(trainer.env.x.dtype)      # 4 learners, 4 starts
-    up = torch.zeros(x.shape[:2], dtype=torch.float64)
-    plant = _plant.build_plant(cfg)
-    alive = torch.ones(x.shape[:2], dtype=torch.bool)
-    for _ in range(steps):
-        with torch.enable_grad():
-            xr = x.requires_grad_(True)
-            (grad_x,) = torch.autograd.grad(value(xr).sum(), xr)
-        u = policy.act(x.reshape(-1, 4), grad_x.reshape(-1, 4)).reshape(*x.shape[:2], 1)
-        x = plant.integrate(x.detach(), u)
-        alive &= ~plant.failed(x)
-        up += (alive & plant.goal(x)).double() * plant.dt
-    return up.flatten()
+    return start_benchmark.held(trainer.learner.value, trainer.policy, trainer.plant,
+                                (0.2, 0.5), starts=16, steps=500)
 
 
 def test_the_lqr_start_alone_holds_the_cartpole_upright():
-    held = greedy_t_up(make_cfg(*CARTPOLE), 500)                       # 10 s
-    assert (held >= 10.0 - 1e-9).double().mean() >= 0.9, held
-    dropped = greedy_t_up(make_cfg(*CARTPOLE, "init=zero"), 500)
-    assert dropped.max() < 7.0, dropped       # falls (and swings through the top now and then)
+    assert held_up(make_cfg(*CARTPOLE)) >= 0.9
+    assert held_up(make_cfg(*CARTPOLE, "init=zero")) == 0.0    # falls within seconds
 
 
 def test_an_mlp_value_is_fitted_to_the_pendulum_start():
