@@ -9,3 +9,4 @@ state_high: null
 dt: null              # s (null: env.unwrapped.dt, else 1 / metadata render_fps)
 success_return: null  # the return of a successful trial
 max_episode_steps: null  # a time limit of that many steps (null: the id's own; short runs, tests)
+design: null          # a design model for init=lqr, module.Class (null: the preset's; none: no design)

@@ -65,12 +65,21 @@ def value_target(p: torch.Tensor, goal: torch.Tensor, periodic: Sequence[bool], 
     return target
 
 
+def design_model(plant):
+    """What the start is designed on: the plant's ``design`` where it has one (a design model's
+    ``f``, ``reward`` and ``goal_state``, for a plant with none of its own: a Gymnasium
+    environment, ``env.design``), else the plant itself."""
+    return getattr(plant, "design", None) or plant
+
+
 def lqr_value(plant, c: float, tau_v: float, floor: float
               ) -> tuple[Callable[[torch.Tensor], torch.Tensor], torch.Tensor]:
-    """The start's target value of ``plant`` (its ``f``, ``reward``, ``goal_state``, ``u_max``,
-    ``periodic``), with ``R = c / u_max``, and the Riccati solution ``P`` it is made of."""
-    goal = torch.tensor(list(plant.goal_state), dtype=torch.float64)
-    a, b, q, r_goal = linearise(plant.f, plant.reward, goal, plant.action_dim)
+    """The start's target value of ``plant`` (the ``f``, ``reward`` and ``goal_state`` of its
+    ``design_model``; its ``u_max`` and ``periodic``), with ``R = c / u_max``, and the Riccati
+    solution ``P`` it is made of."""
+    model = design_model(plant)
+    goal = torch.tensor(list(model.goal_state), dtype=torch.float64)
+    a, b, q, r_goal = linearise(model.f, model.reward, goal, plant.action_dim)
     r = torch.eye(plant.action_dim, dtype=torch.float64) * (c / plant.u_max)
     p = discounted_riccati(a, b, q, r, tau_v)
     return value_target(p, goal, plant.periodic, tau_v * r_goal, floor), p

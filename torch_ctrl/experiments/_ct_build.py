@@ -165,7 +165,7 @@ def lqr_start(cfg: DictConfig, plant, value: Approximator) -> float:
                               float(ini.floor))
     low = torch.tensor(list(plant.state_low), dtype=torch.float64)
     high = torch.tensor(list(plant.state_high), dtype=torch.float64)
-    goal = torch.tensor(list(plant.goal_state), dtype=torch.float64)
+    goal = torch.tensor(list(lqr.design_model(plant).goal_state), dtype=torch.float64)
     top = float(target(goal[None])[0])
     lam, vecs = torch.linalg.eigh(p)          # the box of 1/2 d^T P d <= top - floor
     inverse = torch.where(lam > 1e-12 * lam.abs().max(), 1 / lam, torch.inf)

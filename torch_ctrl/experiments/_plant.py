@@ -170,32 +170,36 @@ def require_known_model(cfg: DictConfig, plant) -> None:
 
 
 def require_lqr_start(cfg: DictConfig, plant) -> None:
-    """``init=lqr`` needs the plant's ``f``, ``reward`` and ``goal_state`` (an equilibrium inside
-    its region, where the reward has a maximum and the linearised plant can be stabilised:
-    ``classic.lqr``)."""
+    """``init=lqr`` needs the ``f``, ``reward`` and ``goal_state`` of the plant, or of its design
+    model (``classic.lqr.design_model``): an equilibrium inside the plant's region, where the
+    reward has a maximum and the linearised plant can be stabilised (``classic.lqr``)."""
     if select(cfg, "init.kind") != "lqr":
         return
     name = f"{cfg.env._target_}{_id(plant)}"
+    model = lqr.design_model(plant)
+    if model is not plant:
+        name += f" (its design model {type(model).__name__})"
 
     def bad(member: str, why: str) -> ConfigError:
         return ConfigError(f"init.kind=lqr: plant {name}: {member} {why} (docs/plants.md, "
                            "the LQR start)")
 
     for member in ("f", "reward", "goal_state"):
-        if not hasattr(plant, member):
+        if not hasattr(model, member):
             raise bad(member, "is missing: the LQR start linearises the plant's dynamics and "
-                              "reward at its goal state")
+                              "reward at its goal state (a Gymnasium plant: env.design, a "
+                              "design model that has them)")
     n = plant.state_dim
     try:
-        goal = [float(e) for e in plant.goal_state]
+        goal = [float(e) for e in model.goal_state]
     except (TypeError, ValueError):
-        raise bad("goal_state", f"={plant.goal_state!r} must be {n} finite numbers") from None
+        raise bad("goal_state", f"={model.goal_state!r} must be {n} finite numbers") from None
     if not _finite_list(goal, n) or not all(lo <= g <= hi for g, lo, hi in
                                             zip(goal, plant.state_low, plant.state_high)):
         raise bad("goal_state", f"={goal!r} must be {n} finite numbers inside state_low.."
                                 "state_high")
     x = torch.tensor(goal, dtype=torch.float64)
-    drift = plant.f(x[None], torch.zeros(1, plant.action_dim, dtype=torch.float64))[0]
+    drift = model.f(x[None], torch.zeros(1, plant.action_dim, dtype=torch.float64))[0]
     if drift.abs().max() > 1e-6:
         raise bad("goal_state", f"is not an equilibrium: f(goal_state, 0)={drift.tolist()}")
     try:

@@ -21,6 +21,7 @@ import torch
 from omegaconf import DictConfig
 
 from torch_ctrl import interrupt
+from torch_ctrl.classic import lqr
 from torch_ctrl.config import (flatten, require_bool, require_choice, require_int,
                                require_number, require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
@@ -93,7 +94,8 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False,
                                      plant.periodic, 1, gens, dtype, device)
     if cfg.init.kind == "lqr" and shaped_start:
         err = build.lqr_start(cfg, plant, value)
-        print(f"init=lqr: every value starts at the LQR value at {list(plant.goal_state)} "
+        goal = list(lqr.design_model(plant).goal_state)
+        print(f"init=lqr: every value starts at the LQR value at {goal} "
               f"(largest error {err:.3f} on its check states)", flush=True)
     learner = build.build_value_learner(cfg, value, plant.dt)
     policy = build.build_policy(cfg, plant, model)

@@ -43,7 +43,8 @@ from torch_ctrl.systems.transition import Transition
 
 PRESETS = Path(__file__).with_name("gym_presets.yaml")
 TEST_SEED = 1_000_000      # the fixed start of a test trial: every copy reset with this seed
-KEYS = ("state", "state_low", "state_high", "dt", "success_return", "max_episode_steps")
+KEYS = ("state", "state_low", "state_high", "dt", "success_return", "max_episode_steps",
+        "design")
 
 
 def presets() -> dict[str, dict]:
@@ -134,13 +135,13 @@ class GymPlant:
                      "it cannot be continued; start a new run (docs/gym.md, resume)")
 
     def __init__(self, id: str, state=None, state_low=None, state_high=None, dt=None,
-                 success_return=None, max_episode_steps=None) -> None:
+                 success_return=None, max_episode_steps=None, design=None) -> None:
         if not isinstance(id, str) or not id:
             raise ConfigError("env.id is required: a Gymnasium id, env.id=Pendulum-v1 "
                               "(presets: docs/gym.md)")
         preset = presets().get(id, {})
         given = {"state": state, "state_low": state_low, "state_high": state_high, "dt": dt,
-                 "success_return": success_return}
+                 "success_return": success_return, "design": design}
         cfg = {k: _plain(v if v is not None else preset.get(k)) for k, v in given.items()}
         self.id = id
         if max_episode_steps is not None and not (
@@ -181,6 +182,32 @@ class GymPlant:
             raise ConfigError(f"env.success_return={sr!r}: a finite number")
         self.success_time = float(sr)       # the protocol's name: the goal metric's threshold
         self.success_return = float(sr)
+        self.design = self._design(cfg["design"])
+
+    def _design(self, target):
+        """The design model ``env.design`` names (``module.Class``, made with no arguments), for
+        ``init=lqr`` only: its ``f``, ``reward`` (a rate) and ``goal_state`` in this plant's
+        state, action and ``dt``; ``None`` where neither the preset nor the user names one."""
+        if target is None or target == "none":
+            return None
+        from hydra.utils import get_class
+        if not (isinstance(target, str) and "." in target):
+            raise ConfigError(f"env.design={target!r}: a design model's class, module.Class, "
+                              f"or null (docs/gym.md, the LQR start)")
+        try:
+            model = get_class(target)()
+        except Exception as exc:      # hydra wraps import failures of every kind
+            raise ConfigError(f"env.design={target}: cannot make the design model ({exc})") \
+                from exc
+        own = {"state_dim": self.state_dim, "action_dim": self.action_dim,
+               "periodic": self.periodic, "dt": self.dt}
+        for key, v in own.items():
+            theirs = getattr(model, key, v)
+            if (tuple(theirs) != tuple(v)) if key == "periodic" else (theirs != v):
+                raise ConfigError(f"env.design={target}: its {key} is {theirs!r}, the plant's "
+                                  f"(env.id={self.id}) {v!r}: a design model is of this state "
+                                  f"map, action and step")
+        return model
 
     def _state_map(self, state) -> list[dict]:
         """The state map, checked: ``None`` is the observation itself."""

@@ -9,6 +9,8 @@
 #   success_return: the return that counts as a successful trial (benchmarks/gym_vs_sac.py's
 #          first threshold)
 #   model: the learned model that works here (named in the model=known error: no f to use)
+#   design: a design model (module.Class: f, reward, goal_state in this state) for init=lqr only;
+#          the learner still learns its own model (docs/gym.md, "The LQR start")
 Pendulum-v1:                       # obs (cos theta, sin theta, omega); theta = 0 upright
   state: [{cos: 0, sin: 1}, {obs: 2}]   # (theta, omega); region [-pi, pi) x [-8, 8] (obs space)
   success_return: -200.0
@@ -24,6 +26,7 @@ dm_control/cartpole-swingup-v0:    # obs position (x, cos, sin), velocity (v, om
   state_high: [2.0, 3.141592653589793, 5.0, 15.0]           # |omega| < 13 under bang-bang pushes
   success_return: 800.0
   model: affine
+  design: torch_ctrl.systems.dmc_cartpole.DMCCartPoleDesign  # cartpole.xml in closed form
 dm_control/pendulum-swingup-v0:    # obs orientation (cos, sin), velocity (omega); dt 0.02 s
   state: [{cos: 0, sin: 1}, {obs: 2}]   # (theta, omega)
   state_low: [-3.141592653589793, -10.0]  # measured: |omega| < 9.2 under bang-bang pushes
