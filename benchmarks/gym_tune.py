@@ -1,14 +1,16 @@
 """Tune the CT learner on a Gymnasium id by the benchmark's own measure (docs/gym.md, "Tuning").
 
     python benchmarks/gym_tune.py [--env Pendulum-v1] [--base experiment=gym_pendulum]
-        [--population 5] [--trials 15] [--threshold -200] [--variant NAME OVERRIDE ...] ...
+        [--population 5] [--trials 15] [--threshold -200] [--episodes 10]
+        [--variant NAME OVERRIDE ...] ...
 
 Each variant (``--variant name key=value ...``; ``base``: none) trains one population, learner
 ``i`` at seed ``i`` (the same run as ``benchmarks/gym_vs_sac.py``'s seed ``i``: the population
 contract), and after every trial tests every learner greedily on ``gym_vs_sac.py``'s 10
 deterministic episodes. Reported per variant: each learner's environment steps to the first test
 whose mean return reaches ``--threshold`` (``never`` within ``--trials``), their median, and the
-last test's returns. Last line: ``gym_tune_best: <variant> <median steps>``.
+last test's returns. ``--episodes`` fewer test episodes make the tests cheaper; they never change
+the training (the tests draw nothing from the learners' generators). Last line: ``gym_tune_best: <variant> <median steps>``.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def run_variant(args, overrides: list[str]) -> dict:
 
     def after_trial(trainer, k: int) -> None:
         nonlocal last
-        last = population_test(trainer, args.env)
+        last = population_test(trainer, args.env, args.episodes)
         steps = trainer.learner_steps // trainer.P       # trials of equal length (no ends)
         for i, ret in enumerate(last):
             if first[i] is None and ret >= args.threshold:
@@ -82,6 +84,7 @@ def main() -> None:
     p.add_argument("--population", type=int, default=5)
     p.add_argument("--trials", type=int, default=15)
     p.add_argument("--threshold", type=float, default=-200.0)
+    p.add_argument("--episodes", type=int, default=10, help="test episodes per learner")
     p.add_argument("--variant", nargs="+", action="append", default=None,
                    metavar="NAME [OVERRIDE ...]")
     args = p.parse_args()

@@ -2,14 +2,15 @@
 # DeepMind Control's cartpole-swingup through shimmy (docs/gym.md; pip install -e ".[dmc]"): the
 # CT learner with a learned control-affine model on (x, theta, v, omega) from the observation
 # (x, cos, sin, v, omega); dt 0.01 s, 1000-step episodes, reward rate r / dt in [0, 100]. The
-# grids follow experiment=cartpole_swingup's. Untuned: a starting point (docs/gym.md).
+# value starts as the LQR value of the preset's design model (env.design: cartpole.xml in closed
+# form); the learned model starts from zero. Results: docs/gym.md ("The LQR start").
 defaults:
   - override /env: gym
   - override /approximator: nrbf
   - override /model: affine
   - override /policy: value_gradient
   - override /learner: ct_td
-  - override /init: zero
+  - override /init: lqr
 
 task: ct
 env:
@@ -17,12 +18,12 @@ env:
   grids:
     value: [7, 15, 7, 15]       # (x, theta, v, omega)
     affine_model: [3, 7, 3, 5]
-population: 4
+population: 5
 trials: 20
 learner:
   kappa: 0.5
 policy:
-  c: 10.0
+  c: 40.0          # the task's own action cost: r / dt ~ 100 (1 - u^2 / 5) near upright, R = 40
   exploration:
     v0: 0.0
     v1: 80.0
