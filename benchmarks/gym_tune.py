@@ -9,8 +9,10 @@ Each variant (``--variant name key=value ...``; ``base``: none) trains one popul
 contract), and after every trial tests every learner greedily on ``gym_vs_sac.py``'s 10
 deterministic episodes. Reported per variant: each learner's environment steps to the first test
 whose mean return reaches ``--threshold`` (``never`` within ``--trials``), their median, and the
-last test's returns. ``--episodes`` fewer test episodes make the tests cheaper; they never change
-the training (the tests draw nothing from the learners' generators). Last line: ``gym_tune_best: <variant> <median steps>``.
+last test's returns. ``--episodes`` (default 10, the benchmark's) fewer test episodes make the
+tests cheaper; they never change the training (the tests draw nothing from the learners'
+generators), but a mean over fewer episodes reaches a threshold at other steps than
+``gym_vs_sac.py``'s. Last line: ``gym_tune_best: <variant> <median steps>``.
 """
 
 from __future__ import annotations
@@ -88,6 +90,8 @@ def main() -> None:
     p.add_argument("--variant", nargs="+", action="append", default=None,
                    metavar="NAME [OVERRIDE ...]")
     args = p.parse_args()
+    if args.episodes < 1:
+        p.error(f"--episodes {args.episodes}: at least 1 test episode per learner")
     setup(threads=1)
     variants = args.variant or [["base"]]
     print("| variant | overrides | steps to threshold per learner | median | last test returns |"

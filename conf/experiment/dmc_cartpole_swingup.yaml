@@ -23,7 +23,8 @@ trials: 20
 learner:
   kappa: 0.5
 policy:
-  c: 40.0          # the task's own action cost: r / dt ~ 100 (1 - u^2 / 5) near upright, R = 40
+  c: 40.0          # the greedy action (3.20) weighs u as the reward does: r / dt ~ 100 (1 - u^2 / 5)
+                   # near upright, a cost 20 u^2 = 1/2 c u^2 (the learner's TD reward is the task's)
   exploration:
     v0: 0.0
     v1: 80.0

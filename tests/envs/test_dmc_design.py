@@ -31,7 +31,7 @@ def test_the_design_model_is_mujocos_step_and_the_tasks_reward():
     is the task's reward of that step."""
     design, env = DMCCartPoleDesign(), make_env(DMC)
     env.reset(seed=0)
-    physics = env.unwrapped._env.physics      # shimmy's dm_control environment
+    physics = env.unwrapped.physics      # dm_control's Environment.physics, through shimmy
     rng = np.random.default_rng(0)
     worst_f, worst_r = 0.0, 0.0
     for _ in range(50):
@@ -75,7 +75,8 @@ def test_the_preset_names_the_design_and_init_lqr_uses_it():
     tilted = goal.clone()
     tilted[..., 1] = 1.0
     assert (value(tilted)[:, 0, 0] < 0.8 * peak).all() and value(down).abs().max() < 0.01 * top
-    assert all(float(w.abs().max()) == 0.0 for w in trainer.policy.model.networks[1].parameters())
+    weights = [w for net in trainer.policy.model.networks for w in net.parameters()]
+    assert weights and all(float(w.detach().abs().max()) == 0.0 for w in weights)
 
 
 def test_a_design_model_that_does_not_fit_is_refused():
@@ -87,9 +88,36 @@ def test_a_design_model_that_does_not_fit_is_refused():
         GymPlant(DMC, design="no.such.Model", max_episode_steps=5)
     with pytest.raises(ConfigError, match=r"env.design=3: a design model's class"):
         GymPlant(DMC, design=3, max_episode_steps=5)
-    with pytest.raises(ConfigError, match=r"its dt is 0.01, the plant's .* 0.02"):
-        GymPlant(DMC, dt=0.02, max_episode_steps=5)
+    design = "torch_ctrl.systems.dmc_cartpole.DMCCartPoleDesign"
+    with pytest.raises(ConfigError, match=r"its dt is 0.01, the plant's .* 0.02.*env.design=none"):
+        GymPlant(DMC, dt=0.02, design=design, max_episode_steps=5)
+    with pytest.raises(ConfigError, match=r"its periodic is \(False, True, False, False\)"):
+        GymPlant(DMC, design=design, max_episode_steps=5,
+                 state=[{"obs": 0}, {"obs": 3}, {"cos": 1, "sin": 2}, {"obs": 4}])
+    # the preset's design is of the preset's state map and step: another one drops it
+    assert GymPlant(DMC, dt=0.02, max_episode_steps=5).design is None
+    with pytest.raises(ConfigError, match=r"env.design=collections.OrderedDict: a design model "
+                                          r"needs state_dim"):
+        GymPlant(DMC, design="collections.OrderedDict", max_episode_steps=5)
     cfg = make_cfg("experiment=dmc_cartpole_swingup", "env.design=none", "init=lqr")
     with pytest.raises(ConfigError, match=r"init.kind=lqr: plant .*cartpole-swingup-v0\): f is "
                                           r"missing.*env.design"):
+        ct.validate(cfg)
+
+
+class ThreeColumns(DMCCartPoleDesign):
+    """A design whose ``f`` gives 3 of the 4 state derivatives."""
+
+    def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return super().f(x, u)[..., :3]
+
+
+def test_a_design_of_the_wrong_shape_and_model_known_are_refused():
+    cfg = make_cfg("experiment=dmc_cartpole_swingup", f"env.design={__name__}.ThreeColumns",
+                   "init=lqr")
+    with pytest.raises(ConfigError, match=r"ThreeColumns\): f and reward must map a batch "
+                                          r"\(1, 4\).*\(1, 3\)"):
+        ct.validate(cfg)
+    cfg = make_cfg("experiment=dmc_cartpole_swingup", "model=known")   # a design is not f
+    with pytest.raises(ConfigError, match=r"model.kind=known: plant .* has no dynamics f"):
         ct.validate(cfg)

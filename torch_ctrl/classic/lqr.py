@@ -69,7 +69,8 @@ def design_model(plant):
     """What the start is designed on: the plant's ``design`` where it has one (a design model's
     ``f``, ``reward`` and ``goal_state``, for a plant with none of its own: a Gymnasium
     environment, ``env.design``), else the plant itself."""
-    return getattr(plant, "design", None) or plant
+    design = getattr(plant, "design", None)
+    return plant if design is None else design
 
 
 def lqr_value(plant, c: float, tau_v: float, floor: float

@@ -199,7 +199,12 @@ def require_lqr_start(cfg: DictConfig, plant) -> None:
         raise bad("goal_state", f"={goal!r} must be {n} finite numbers inside state_low.."
                                 "state_high")
     x = torch.tensor(goal, dtype=torch.float64)
-    drift = model.f(x[None], torch.zeros(1, plant.action_dim, dtype=torch.float64))[0]
+    u = torch.zeros(1, plant.action_dim, dtype=torch.float64)
+    drift, r = model.f(x[None], u), model.reward(x[None], u)
+    if tuple(drift.shape) != (1, n) or tuple(r.shape) != (1,):
+        raise bad("f", f"and reward must map a batch (1, {n}) of states to (1, {n}) and (1,); "
+                       f"they give {tuple(drift.shape)} and {tuple(r.shape)}")
+    drift = drift[0]
     if drift.abs().max() > 1e-6:
         raise bad("goal_state", f"is not an equilibrium: f(goal_state, 0)={drift.tolist()}")
     try:

@@ -13,6 +13,8 @@ The state is the preset's ``(x, theta, v, omega)``: the slider and hinge of ``ca
 
 (``b``: the joints' damping). The reward is the task's own (``dm_control.suite.cartpole``,
 smooth), ``upright * centred * small_control * small_velocity`` per step, as a rate over ``dt``.
+Left out, as neither acts near the goal: the slider's soft limit at ``|x| = 1.8`` m (the region
+reaches 2 m) and MuJoCo's clamp of the action to ``[-1, 1]`` (the learner's actions are inside).
 """
 
 from __future__ import annotations

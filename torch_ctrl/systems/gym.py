@@ -143,6 +143,8 @@ class GymPlant:
         given = {"state": state, "state_low": state_low, "state_high": state_high, "dt": dt,
                  "success_return": success_return, "design": design}
         cfg = {k: _plain(v if v is not None else preset.get(k)) for k, v in given.items()}
+        if design is None and (state is not None or dt is not None):
+            cfg["design"] = None     # the preset's design is of the preset's state map and step
         self.id = id
         if max_episode_steps is not None and not (
                 isinstance(max_episode_steps, int) and not isinstance(max_episode_steps, bool)
@@ -187,26 +189,39 @@ class GymPlant:
     def _design(self, target):
         """The design model ``env.design`` names (``module.Class``, made with no arguments), for
         ``init=lqr`` only: its ``f``, ``reward`` (a rate) and ``goal_state`` in this plant's
-        state, action and ``dt``; ``None`` where neither the preset nor the user names one."""
+        ``state_dim``, ``action_dim`` and ``periodic`` (and ``dt``, where it has one); ``None``
+        where neither names one, and the preset's is dropped where ``env.state`` or ``env.dt``
+        is given (it is of the preset's state map and step)."""
         if target is None or target == "none":
             return None
         from hydra.utils import get_class
         if not (isinstance(target, str) and "." in target):
             raise ConfigError(f"env.design={target!r}: a design model's class, module.Class, "
-                              f"or null (docs/gym.md, the LQR start)")
+                              f"or none (no design; docs/gym.md, the LQR start)")
         try:
             model = get_class(target)()
         except Exception as exc:      # hydra wraps import failures of every kind
             raise ConfigError(f"env.design={target}: cannot make the design model ({exc})") \
                 from exc
-        own = {"state_dim": self.state_dim, "action_dim": self.action_dim,
-               "periodic": self.periodic, "dt": self.dt}
-        for key, v in own.items():
-            theirs = getattr(model, key, v)
-            if (tuple(theirs) != tuple(v)) if key == "periodic" else (theirs != v):
-                raise ConfigError(f"env.design={target}: its {key} is {theirs!r}, the plant's "
-                                  f"(env.id={self.id}) {v!r}: a design model is of this state "
-                                  f"map, action and step")
+
+        def misfit(key: str, theirs, why: str = "") -> ConfigError:
+            return ConfigError(f"env.design={target}: its {key} is {theirs!r}, the plant's "
+                               f"(env.id={self.id}) {getattr(self, key)!r}{why}: a design model is "
+                               f"of this state map, action and step (env.design=none: no design)")
+
+        for key in ("state_dim", "action_dim", "periodic"):
+            if not hasattr(model, key):
+                raise ConfigError(f"env.design={target}: a design model needs {key} (and f, "
+                                  f"reward, goal_state; docs/gym.md, the LQR start)")
+        for key in ("state_dim", "action_dim"):
+            if getattr(model, key) != getattr(self, key):
+                raise misfit(key, getattr(model, key))
+        theirs = getattr(model, "periodic")
+        if not (isinstance(theirs, (tuple, list)) and tuple(theirs) == self.periodic):
+            raise misfit("periodic", theirs)
+        dt = getattr(model, "dt", self.dt)
+        if not (isinstance(dt, (int, float)) and math.isclose(dt, self.dt, rel_tol=1e-9)):
+            raise misfit("dt", dt, " (its reward is a rate per step)")
         return model
 
     def _state_map(self, state) -> list[dict]:
