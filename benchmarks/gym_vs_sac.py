@@ -19,7 +19,10 @@ SAC's hyperparameters are rl-baselines3-zoo's for the id where it has them
 the rest Stable-Baselines3's defaults; MountainCarContinuous-v0 its tuned set below), else
 Stable-Baselines3's defaults. One thread each (``torch.set_num_threads(1)``), one run after the
 other. Results go to ``--json`` after every run (``--replot`` redraws the table and figure from
-one or more such files, merging their runs: the two arms may run as two processes). Last line: ``gym_vs_sac_<id>_median_steps_to_<first threshold>: ctrl=<v> sac=<v>``.
+one or more such files, merging their runs, and writes the merge to ``--json`` where given: the
+two arms may run as two processes). The figure: ``--figure``, else
+``docs/figures/gym_vs_sac_<id>.png`` (a ``dm_control/`` id by its task's name). Last line:
+``gym_vs_sac_<id>_median_steps_to_<first threshold>: ctrl=<v> sac=<v>``.
 """
 
 from __future__ import annotations
@@ -241,6 +244,10 @@ def main() -> None:
             for name, runs in saved["results"].items():
                 results.setdefault(name, {}).update(runs)
                 budgets[name] = saved["budgets"][name]
+            args.ctrl = saved.get("ctrl", args.ctrl)
+        if args.json:        # the merge, one file (docs/figures keeps these)
+            args.json.write_text(json.dumps({"env": args.env, "budgets": budgets,
+                                             "ctrl": args.ctrl, "results": results}))
     else:
         results = {}
         if args.json and args.json.exists():
@@ -257,8 +264,8 @@ def main() -> None:
                     args.json.write_text(json.dumps({"env": args.env, "budgets": budgets,
                                                      "ctrl": args.ctrl, "results": results}))
     print(table(results, args.env, args.thresholds, budgets))
-    fig = args.figure or ROOT / "docs" / "figures" / (
-        "gym_vs_sac_" + args.env.replace("/", "_").replace("-", "_").lower() + ".png")
+    fig = args.figure or ROOT / "docs" / "figures" / (     # dm_control/...: the task's name
+        "gym_vs_sac_" + args.env.split("/")[-1].replace("-", "_").lower() + ".png")
     figure(results, args.env, args.thresholds, fig)
     print(f"figure: {fig}")
     thr = args.thresholds[0]
