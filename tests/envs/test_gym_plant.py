@@ -148,6 +148,27 @@ def test_population_contract_copy_i_is_a_single_run_at_seed_plus_i():
     assert not torch.equal(runs[0][0], runs[0][1])
 
 
+def test_compiled_learner_beside_the_eager_environment_equals_eager():
+    """``trainer.compile=true`` on a Gymnasium plant compiles the learner's part of the step
+    and leaves the environment's (numpy) eager: the same weights and returns as eager."""
+    cfg = lambda mode: make_cfg("env=gym", f"env.id={TOY}", "model=affine", "trials=3",  # noqa: E731
+                                "env.state=[{cos:0,sin:1},{obs:2}]", "env.success_return=10",
+                                "population=2", "dtype=float64", "approximator.counts=[5,5]",
+                                "model.network.counts=[3,3]", "logger=none",
+                                f"trainer.compile={mode}")
+    runs = []
+    for mode in ("true", "false"):
+        trainer, _ = build_run(cfg(mode))
+        trainer.run()
+        runs.append(trainer)
+    comp, eager = runs
+    assert comp.compiled.active and comp.compiled.whole is None and not eager.compiled.active
+    assert comp.learner_steps == eager.learner_steps > 0
+    for p, q in zip(comp._params, eager._params):
+        assert torch.allclose(p, q, rtol=1e-9, atol=1e-11)
+    assert torch.allclose(comp.history["return"], eager.history["return"], rtol=1e-9)
+
+
 @pytest.mark.parametrize("limit, steps, terminal", [(None, 5, True), (3, 3, False)])
 def test_trainer_learns_terminally_only_from_a_terminated_trial(limit, steps, terminal):
     """Greedy with a zero model gain, the toy's action is 1 a step: terminated at p = 5 (step

@@ -36,7 +36,9 @@ def linearise(f: Callable, reward: Callable, goal: torch.Tensor, action_dim: int
     x = goal.to(torch.float64)
     u = torch.zeros(action_dim, dtype=torch.float64)
     a, b = torch.func.jacrev(lambda s, v: f(s[None], v[None])[0], argnums=(0, 1))(x, u)
-    q = -torch.func.hessian(lambda s: reward(s[None], u[None])[0])(x)
+    # jacrev twice, not torch.func.hessian (forward over reverse): importing forward mode's
+    # decompositions prints 16 DeprecationWarnings of torch's own torch.jit.script use (2.13)
+    q = -torch.func.jacrev(torch.func.jacrev(lambda s: reward(s[None], u[None])[0]))(x)
     return a, b, q, float(reward(x[None], u[None])[0])
 
 

@@ -306,7 +306,11 @@ class GymTrials:
     Metrics: ``return`` (Gymnasium's, the goal), ``duration``, ``success``. All copies step
     every step (a vector environment cannot step a subset); an inactive learner's copy is driven
     with zero action and its state and results are ignored, so each learner's run is that of a
-    single copy (the population contract)."""
+    single copy (the population contract). Its step runs on the host (numpy, the environment's
+    own code): ``trainer.compile`` compiles the learner's part of the step and leaves this one
+    eager (``host_clock`` with no kernels)."""
+
+    host_clock = True
 
     def __init__(self, plant: GymPlant, seeds: Sequence[int], dtype: torch.dtype,
                  device: torch.device | str = "cpu") -> None:
@@ -358,6 +362,10 @@ class GymTrials:
         self.ret = torch.where(done, 0.0, self.ret)
         self.steps = torch.where(done, 0, self.steps)
         return Transition(reward, done, terminated, done, record)
+
+    def kernels(self) -> list:
+        """No tensor kernels to compile: the step is the environment's."""
+        return []
 
     def state_dict(self) -> dict:
         """What can be saved (the copies' own states cannot; ``GymPlant.resumable``)."""

@@ -40,6 +40,7 @@ import os
 import shutil
 import time
 import types
+import warnings
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -213,7 +214,10 @@ class Plan:
             before = ([v.clone() for v in _tensors(t.state_dict())]
                       if self.mode == "auto" and kernel is None else None)
             try:
-                out = compiled(*args)
+                with warnings.catch_warnings():   # inductor's first lowering imports torch
+                    warnings.filterwarnings(       # modules that warn of TorchScript (2.13)
+                        "ignore", category=DeprecationWarning, module=r"torch\.")
+                    out = compiled(*args)
             except Exception as exc:            # noqa: BLE001 (any backend failure)
                 if self.mode == "true" or not self.active:
                     raise
