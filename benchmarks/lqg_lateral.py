@@ -7,8 +7,8 @@
 Drives the full ``DockingSim`` as ``experiments/docking.py`` does (range and attitude loops on
 PD) with the lateral loops on PD (``env.loops.lateral`` damping, a sweep of the bandwidth) or on
 LQG (``torch_ctrl.classic.lqg``, a sweep of ``R``, both state weights) fed the raw sensor
-measurement of ``e_rtrans`` or ``e_p2p`` (``raw_error``: rebuilt here from the simulator's noise
-draw; the simulator keeps no copy). Same seeds, so every controller sees the same disturbance and
+measurement of ``e_rtrans`` or ``e_p2p`` (``geometry.raw_lateral_error`` of the simulator's
+``Step.measurement``, taken before any restart). Same seeds, so every controller sees the same disturbance and
 sensor noise. Prints a markdown table (mean ± standard deviation over learners = seeds) of the
 whole run and of its last 400 s (true ``e_p2p``, both axes), then
 ``lqg_rms_at_pd_fuel_ratio: value`` (``frontier_line``). The estimate error is the RMS, at the
@@ -31,22 +31,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tests.conftest import make_cfg  # noqa: E402
 from torch_ctrl.classic.lqg import MEASUREMENTS, STATE_WEIGHTS, LQG, design_lqg  # noqa: E402
-from torch_ctrl.experiments.docking import loop_pd  # noqa: E402
-from torch_ctrl.systems.docking.params import DockingParams, from_config  # noqa: E402
+from torch_ctrl.experiments._docking_build import loop_pd  # noqa: E402
+from torch_ctrl.experiments._docking_config import from_config  # noqa: E402
+from torch_ctrl.systems.docking.geometry import raw_lateral_error  # noqa: E402
+from torch_ctrl.systems.docking.params import DockingParams  # noqa: E402
 from torch_ctrl.systems.docking.rewards import saddle  # noqa: E402
 from torch_ctrl.systems.docking.simulator import DockingSim  # noqa: E402
 from torch_ctrl.systems.docking.trials import IntervalStats  # noqa: E402
 
 
-class RawSensorSim(DockingSim):
-    """``DockingSim`` that keeps its last sensor-noise draw, so the raw measurement is known."""
-
-    def _draw_noise(self) -> torch.Tensor:
-        self.last_noise = super()._draw_noise()
-        return self.last_noise
-
-
-def true_error(sim: RawSensorSim, err: dict[str, torch.Tensor], measurement: str) -> torch.Tensor:
+def true_error(sim: DockingSim, err: dict[str, torch.Tensor], measurement: str) -> torch.Tensor:
     """The true lateral error (P, 2) now: ``p2p`` ``-delta_p`` or ``rtrans`` ``-delta_p + d_c rho``.
     Rows of learners that restarted this instant are not meaningful (``sim.z`` is after the
     restart; their estimate is reset right after)."""
@@ -54,18 +48,10 @@ def true_error(sim: RawSensorSim, err: dict[str, torch.Tensor], measurement: str
     return e + sim.p.port_arm * sim.z[:, 4:6] if measurement == "rtrans" else e
 
 
-def raw_error(sim: RawSensorSim, err: dict[str, torch.Tensor], measurement: str) -> torch.Tensor:
-    """The sensor's raw lateral error (P, 2) at this sensor instant: ``p2p`` ``-(delta_p + v_p)``
-    or ``rtrans`` ``-(delta_p + v_p) + d_c (rho + v_rho)``."""
-    v = sim.last_noise
-    e = true_error(sim, err, measurement) - v[:, 1:3]
-    return e + sim.p.port_arm * v[:, 4:6] if measurement == "rtrans" else e
-
-
 def run(p: DockingParams, population: int, seed: int, bandwidth: float,
         lqg: LQG | None, measurement: str = "rtrans") -> dict[str, np.ndarray]:
     """One run; metrics (each (P,)) of the whole run (``run_*``) and its last 400 s (``last_*``)."""
-    sim = RawSensorSim(p, population, seed)
+    sim = DockingSim(p, population, seed)
     pd = loop_pd(p, bandwidth, p.loops["lateral"].damping, sim.u_max)
     whole = IntervalStats(population, sim.dtype, sim.device)
     last = IntervalStats(population, sim.dtype, sim.device)
@@ -82,9 +68,9 @@ def run(p: DockingParams, population: int, seed: int, bandwidth: float,
         if not step.plant_step:
             continue
         err = step.errors
-        if sim.plant_tick % p.sensor_every == 0:
+        if step.measurement is not None:     # a sensor instant
             if lqg is not None:
-                lqg.observe(raw_error(sim, err, measurement))
+                lqg.observe(raw_lateral_error(step.measurement, p.port_arm, measurement))
                 estimate = lqg.estimate[..., 0]
                 lqg.reset(step.failed)
             else:   # PD's input: the navigated R-transformed error
