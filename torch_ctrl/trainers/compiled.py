@@ -10,8 +10,9 @@ policy and with an environment without a host clock compiles its whole step as o
 with fixed shapes, so nothing recompiles); a trainer with a fallback policy (which acts where
 the host has seen a learner diverge) compiles learning and acting as one graph
 (``fullgraph=True``) and the plant step apart; an environment with a host clock
-(``host_clock``: the docking, whose Python ticks decide which controller step is a plant step)
-has its plant step run eager around its own tensor kernels (``env.kernels()``), each one graph.
+(``host_clock``: the docking, whose Python ticks decide which controller step is a plant step;
+a Gymnasium vector environment, whose step is numpy and has no kernels) has its plant step run
+eager around its own tensor kernels (``env.kernels()``), each one graph.
 
 Each compiled function is a copy of the method with its own code object (``_own``): dynamo
 keeps graphs and counts recompiles (``recompile_limit``) per code object, so one trainer's
@@ -216,7 +217,8 @@ class Plan:
             try:
                 with warnings.catch_warnings():   # inductor's first lowering imports torch
                     warnings.filterwarnings(       # modules that warn of TorchScript (2.13)
-                        "ignore", category=DeprecationWarning, module=r"torch\.")
+                        "ignore", message=r"`torch\.jit\.", category=DeprecationWarning,
+                        module=r"torch\.")
                     out = compiled(*args)
             except Exception as exc:            # noqa: BLE001 (any backend failure)
                 if self.mode == "true" or not self.active:
