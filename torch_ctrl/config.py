@@ -228,6 +228,8 @@ def check_common(cfg: DictConfig) -> None:
     if seed + population > INT64:
         raise ConfigError(f"seed={seed} is invalid: learner i's seed + i must fit in 64 bits "
                           f"(seed + population <= 2**63 with population={population})")
+    if select(cfg, "model.trials") is not None:   # trials may be read from it (a preset's
+        require_positive_int(cfg, "model.trials")  # ${oc.select:model.trials,...}): named first
     require_positive_int(cfg, "trials")
     require_choice(cfg, "dtype", ("float32", "float64"))
     require_int(cfg, "threads", ge=0, what="0: torch's default")

@@ -77,13 +77,12 @@ def _covers(groups, in_dim: int) -> bool:
 
 def validate_model(cfg: DictConfig, state_dim: int, action_dim: int) -> None:
     """Checks of the ``model`` group: ``known``, ``full`` (over (x, u)) or ``affine``, and the
-    noise default of its ``exploration`` node (read through ``policy.exploration``) and its
-    ``trials`` (the pendulum preset's default, read through ``trials``)."""
+    noise default of its ``exploration`` node (read through ``policy.exploration``; its
+    ``trials``, the pendulum preset's default read through ``trials``, is checked with the
+    common keys)."""
     kind = require_choice(cfg, "model.kind", ("known", "full", "affine"))
     if select(cfg, "model.exploration") is not None:
         require_choice(cfg, "model.exploration.discretisation", DISCRETISATIONS)
-    if select(cfg, "model.trials") is not None:
-        require_positive_int(cfg, "model.trials")
     if kind == "known":
         return
     require_nonnegative(cfg, "model.eta_m")
