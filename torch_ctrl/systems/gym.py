@@ -216,7 +216,7 @@ class GymPlant:
         for key in ("state_dim", "action_dim"):
             if getattr(model, key) != getattr(self, key):
                 raise misfit(key, getattr(model, key))
-        theirs = getattr(model, "periodic")
+        theirs = model.periodic
         if not (isinstance(theirs, (tuple, list)) and tuple(theirs) == self.periodic):
             raise misfit("periodic", theirs)
         dt = getattr(model, "dt", self.dt)
