@@ -17,6 +17,11 @@ sys.path.insert(0, str(ROOT))
 from torch_ctrl.experiments.ct import (build_run, first_success,  # noqa: E402
                                              median_first_success)
 
+# the docking's uniform 1 s rates (docs/docking.md): the controller, sensor and learner steps all
+# 1 s, the exact integrator and unit-variance exploration that such a step needs
+DOCKING_ONE_S = ("env.controller_dt=1", "learner.integrator=exact",
+                 "policy.exploration.discretisation=unit")
+
 
 def compose_cfg(overrides: list[str]):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):

@@ -21,11 +21,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _common import DOCKING_ONE_S  # noqa: E402
 from tests.conftest import make_cfg  # noqa: E402
 from torch_ctrl.experiments import ct, docking  # noqa: E402
 
-ONE_S = ("env.controller_dt=1", "learner.integrator=exact",
-         "policy.exploration.discretisation=unit")
 QUIET = ("logger.tensorboard=false", "logger.figures=false", "logger.progress_every=0",
          "logger.checkpoint_every=0")
 
@@ -40,7 +39,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--every", type=int, default=10)
-    ap.add_argument("overrides", nargs="*", default=["experiment=docking_ctrl", *ONE_S])
+    ap.add_argument("overrides", nargs="*", default=["experiment=docking_ctrl", *DOCKING_ONE_S])
     args = ap.parse_args()
     torch.set_num_threads(1)
     eager, comp = trainer(args.overrides, "false"), trainer(args.overrides, "true")

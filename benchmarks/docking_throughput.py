@@ -38,15 +38,14 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _common import DOCKING_ONE_S  # noqa: E402
 from tests.conftest import make_cfg  # noqa: E402
 from torch_ctrl.experiments.docking import build_run  # noqa: E402
 
 SLOW = ("policy.c=1.35", "learner.tau_v=30", "learner.eta_v=0.1")
-ONE_S = ("env.controller_dt=1", "learner.integrator=exact",
-         "policy.exploration.discretisation=unit")
 SETTINGS = {   # name: (overrides, warm-up steps, steps per timing block)
     "thesis rates": (("experiment=docking_ctrl",), 120, 1000),
-    "uniform 1 s": (("experiment=docking_ctrl", *SLOW, *ONE_S), 5, 200),
+    "uniform 1 s": (("experiment=docking_ctrl", *SLOW, *DOCKING_ONE_S), 5, 200),
     "MIMO 9^4, 1 s": (("experiment=docking_mimo",), 5, 200),
 }
 

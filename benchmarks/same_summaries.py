@@ -25,17 +25,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _common import DOCKING_ONE_S, ROOT
+
 WALL_CLOCK = {"wall_s", "steps_per_second", "learner_steps_per_s", "compile_s"}
 QUIET = ("logger.tensorboard=false", "logger.figures=false")
-ONE_S = ("env.controller_dt=1", "learner.integrator=exact",
-         "policy.exploration.discretisation=unit")
 RUNS = {   # name: overrides (the docking's at shortened durations: the same code, fewer steps)
     "pendulum 32 float64": ("population=32", "dtype=float64", *QUIET),
     "docking_pd": ("experiment=docking_pd", *QUIET),
     "docking_lqg": ("experiment=docking_lqg", *QUIET),
     "docking_neurofuzzy": ("experiment=docking_neurofuzzy", *QUIET),
-    "docking_ctrl 1 s": ("experiment=docking_ctrl", *ONE_S, *QUIET),
+    "docking_ctrl 1 s": ("experiment=docking_ctrl", *DOCKING_ONE_S, *QUIET),
     "docking_ctrl thesis rates, 1,200 s": ("experiment=docking_ctrl", "env.duration=1200",
                                            *QUIET),
     "docking_mimo": ("experiment=docking_mimo", "env.duration=4000", *QUIET),
