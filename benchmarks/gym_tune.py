@@ -9,7 +9,9 @@ Each variant (``--variant name key=value ...``; ``base``: none) trains one popul
 contract), and after every trial tests every learner greedily on ``gym_vs_sac.py``'s 10
 deterministic episodes. Reported per variant: each learner's environment steps to the first test
 whose mean return reaches ``--threshold`` (``never`` within ``--trials``), their median, and the
-last test's returns. ``--episodes`` (default 10, the benchmark's) fewer test episodes make the
+last test's returns (a table after every variant has run; each trial's tests print as they
+come), then per variant the share of all (learner, trial) tests at or above the threshold, the
+best test and the mean test of the last 5 trials. ``--episodes`` (default 10, the benchmark's) fewer test episodes make the
 tests cheaper; they never change the training (the tests draw nothing from the learners'
 generators), but a mean over fewer episodes reaches a threshold at other steps than
 ``gym_vs_sac.py``'s. Last line: ``gym_tune_best: <variant> <median steps>``.
@@ -59,12 +61,14 @@ def run_variant(args, overrides: list[str]) -> dict:
                        "seed=0", f"trials={args.trials}", "learner.test_trial=false",
                        "trainer.compile=false", "logger=none", *overrides])
     first: list[int | None] = [None] * args.population
-    last = np.full(args.population, np.nan)
+    tests: list[np.ndarray] = []            # (P,) per trial
 
     def after_trial(trainer, k: int) -> None:
-        nonlocal last
         last = population_test(trainer, args.env, args.episodes)
+        tests.append(last)
         steps = trainer.learner_steps // trainer.P       # trials of equal length (no ends)
+        print(f"  trial {k + 1}, {steps} steps: tests {', '.join(f'{v:.0f}' for v in last)}",
+              flush=True)
         for i, ret in enumerate(last):
             if first[i] is None and ret >= args.threshold:
                 first[i] = steps
@@ -75,8 +79,11 @@ def run_variant(args, overrides: list[str]) -> dict:
     t = time.perf_counter()
     trainer.run()
     med = statistics.median([float("inf") if f is None else f for f in first])
-    return {"first": first, "median": med, "last": last.round().tolist(),
-            "wall_s": time.perf_counter() - t}
+    every = np.stack(tests)                                  # (trials, P)
+    return {"first": first, "median": med, "last": every[-1].round().tolist(),
+            "wall_s": time.perf_counter() - t, "best": float(every.max()),
+            "share": float((every >= args.threshold).mean()),
+            "last5": float(every[-5:].mean())}
 
 
 def main() -> None:
@@ -94,18 +101,22 @@ def main() -> None:
         p.error(f"--episodes {args.episodes}: at least 1 test episode per learner")
     setup(threads=1)
     variants = args.variant or [["base"]]
-    print("| variant | overrides | steps to threshold per learner | median | last test returns |"
-          " wall s |\n| --- | --- | --- | --- | --- | --- |", flush=True)
-    best = None
+    rows, stats, best = [], [], None
     for name, *overrides in variants:
+        print(f"variant {name}:", flush=True)
         out = run_variant(args, overrides)
         steps = ", ".join("never" if f is None else str(f) for f in out["first"])
         med = "never" if out["median"] == float("inf") else f"{out['median']:.0f}"
-        print(f"| {name} | {' '.join(overrides) or '-'} | {steps} | {med} | "
-              f"{', '.join(f'{v:.0f}' for v in out['last'])} | {out['wall_s']:.0f} |",
-              flush=True)
+        rows.append(f"| {name} | {' '.join(overrides) or '-'} | {steps} | {med} | "
+                    f"{', '.join(f'{v:.0f}' for v in out['last'])} | {out['wall_s']:.0f} |")
+        stats.append(f"{name}: {out['share']:.2f} of the (learner, trial) tests at or above "
+                     f"{args.threshold:g}; best test {out['best']:.0f}; mean test of the last "
+                     f"5 trials {out['last5']:.0f}")
         if best is None or out["median"] < best[1]:
             best = (name, out["median"])
+    print("| variant | overrides | steps to threshold per learner | median | last test returns |"
+          " wall s |\n| --- | --- | --- | --- | --- | --- |")
+    print("\n".join(rows), "", "\n".join(stats), sep="\n")
     print(f"gym_tune_best: {best[0]} {best[1]}")
 
 
