@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
 import shutil
 import sys
 from collections.abc import Iterator
@@ -29,9 +30,10 @@ from typing import TextIO
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from torch_ctrl import experiments, interrupt
+from torch_ctrl.config import leaves, nearest_keys
 from torch_ctrl.errors import CheckpointError, ConfigError, DivergenceError
 from torch_ctrl.io import resume_command
 
@@ -134,12 +136,58 @@ def hydra_errors_exit_2() -> Iterator[None]:
         if line is None:
             raise
         sys.stderr = real
-        print(f"config error: {line}", file=real)
+        print(f"config error: {misspelt_key(line, sys.argv[1:]) or line}", file=real)
         raise SystemExit(2) from None
     finally:
         if sys.stderr is held:
             held.release()
             sys.stderr = real
+
+
+NOT_IN_STRUCT = re.compile(r"Could not override '([^']+)'\..* is not in struct")
+
+
+def misspelt_key(line: str, argv: list[str]) -> str | None:
+    """Hydra's refusal of a key the config lacks (``learner.eta_vv=5``), told with the nearest
+    keys of the config this command composes (``did you mean learner.eta_v?``) and the keys of
+    its node; ``None`` for any other message (or a key of Hydra's own)."""
+    found = NOT_IN_STRUCT.search(line)
+    if found is None or found.group(1).split(".")[0] == "hydra":
+        return None
+    key = found.group(1)
+    given = next((a for a in argv if a.split("=", 1)[0] == key), key)
+    cfg = compose_without(argv, given)
+    if cfg is None:
+        return None
+    keys = [*leaves(cfg)]
+    nodes = {".".join(k.split(".")[:i]) for k in keys for i in range(1, k.count(".") + 1)}
+    near = nearest_keys(key, [*keys, *nodes])
+    parent = key.rsplit(".", 1)[0] if "." in key else ""
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    if not isinstance(node, DictConfig):
+        parent, node = "", cfg
+    listed = f"{parent + ' ' if parent else 'top-level '}keys: {', '.join(sorted(node))}"
+    if near:
+        return f"{given}: no such key; did you mean {' or '.join(near)}? ({listed})"
+    return f"{given}: no such key ({listed}; a key the config lacks is added with +{given})"
+
+
+def compose_without(argv: list[str], dropped: str) -> DictConfig | None:
+    """The config ``argv``'s overrides compose to, ``dropped`` and Hydra's own left out (a
+    sweep's values or anything else compose refuses: the groups chosen only; ``None`` where
+    even that fails)."""
+    from hydra import compose, initialize_config_dir
+
+    overrides = [a for a in argv if "=" in a and not a.startswith("-") and a != dropped
+                 and not a.lstrip("+~").startswith("hydra")]
+    for chosen in (overrides, [a for a in overrides if "." not in a.split("=", 1)[0]
+                               and "," not in a]):
+        try:
+            with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+                return compose("config", overrides=chosen)
+        except Exception:             # noqa: BLE001 - another error of the command: fall back
+            continue
+    return None
 
 
 def release_stderr() -> None:

@@ -4,6 +4,7 @@ labelled. ``main`` runs in-process (Hydra parses ``sys.argv``); one test runs a 
 
 from __future__ import annotations
 
+import os
 import re
 import runpy
 import subprocess
@@ -164,13 +165,74 @@ def test_mismatching_checkpoint_names_both_values_and_the_command(monkeypatch, c
     assert "population 2, 4 trials" in out
 
 
-def test_hydras_own_errors_exit_2_in_one_line_with_its_hint(tmp_path):
-    hint = "To append to your config use +populaton=8"      # bad syntax takes the same path
+def test_hydras_own_errors_exit_2_in_one_line_with_the_nearest_key(tmp_path):
+    """A key the config lacks: Hydra's refusal in one line, answered with the nearest key on
+    the first try (Hydra's own hint was to append it with ``+``, which the task then refuses;
+    bad override syntax takes the same path)."""
     out = subprocess.run([sys.executable, "train.py", "populaton=8", f"hydra.run.dir={tmp_path}"],
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert out.returncode == 2
-    assert out.stderr.startswith("config error: ") and hint in out.stderr
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.startswith("config error: populaton=8: no such key; did you mean "
+                                 "population? (top-level keys: ")
     assert out.stderr.count("\n") == 1 and "HYDRA_FULL_ERROR" not in out.stderr
+
+
+def hydra_cli(monkeypatch, capsys, run_dir: Path, *args: str) -> tuple[int, str]:
+    """``python train.py *args`` in-process through ``train.py``'s ``__main__`` handling of
+    Hydra's own errors: (exit code, stderr)."""
+    monkeypatch.setattr(sys, "argv", ["train.py", *args, f"hydra.run.dir={run_dir}",
+                                      "hydra/job_logging=disabled",
+                                      "hydra/hydra_logging=disabled"])
+    with pytest.raises(SystemExit) as exc, train.hydra_errors_exit_2():
+        train.main()
+    return exc.value.code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, said", [
+    (["learner.eta_vv=5"], "learner.eta_vv=5: no such key; did you mean learner.eta_v? "
+                           "(learner keys: early_stop, eta_v, "),
+    (["experiment=cartpole_swingup", "env.polemass=2"],
+     "env.polemass=2: no such key; did you mean env.pole_mass? (env keys: "),
+    (["learnr.eta_v=5"], "learnr.eta_v=5: no such key; did you mean learner.eta_v? (top-level"),
+    (["-m", "learner.eta_v=25,50", "learner.zzz=5"],
+     "learner.zzz=5: no such key (learner keys: early_stop, eta_v, integrator, kappa, "),
+])
+def test_a_misspelt_key_is_answered_with_the_nearest_keys(monkeypatch, capsys, tmp_path, args,
+                                                          said):
+    code, err = hydra_cli(monkeypatch, capsys, tmp_path, *args)
+    assert code == 2 and err.startswith(f"config error: {said}") and err.count("\n") == 1, err
+    if "did you mean" in said:                   # only the nearest, not every key alike
+        assert " or " not in err.split("?")[0]
+    else:                                        # nothing near: how a new key is added
+        assert err.endswith("a key the config lacks is added with +learner.zzz=5)\n")
+
+
+def test_a_missing_mandatory_key_is_one_line_naming_it(monkeypatch, capsys, tmp_path):
+    code, _, err = cli(monkeypatch, capsys, tmp_path, "experiment=evaluate")
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith("config error: evaluate.checkpoint is required (the path of a "
+                          "checkpoint.pt): set it on the command line, evaluate.checkpoint=...")
+
+
+@pytest.mark.slow     # a subprocess each; the fast tests check the texts in-process
+@pytest.mark.parametrize("args, said", [
+    (["experiment=evaluate"], "evaluate.checkpoint is required"),
+    (["learner.eta_vv=5"], "did you mean learner.eta_v?"),
+    (["env=custom", "env._target_=no_such_module_34.Plant"], "no module named no_such_module_34"),
+    (["env=custom", "env._target_=torch_ctrl.systems.pendulum.Nope"],
+     "has no class Nope (its classes: "),
+    (["env=custom", "env._target_=broken_34.Plant"], "it imports not_installed_dependency_34"),
+    (["experiment=gym_pendulum", "env.design=broken_34.Design"],
+     "env.design=broken_34.Design: the module broken_34"),
+])
+def test_each_message_is_one_line_and_exit_2_in_a_process(tmp_path, args, said):
+    (tmp_path / "broken_34.py").write_text("import not_installed_dependency_34\n")
+    out = subprocess.run([sys.executable, str(ROOT / "train.py"), *args,
+                          f"hydra.run.dir={tmp_path / 'run'}"], cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(tmp_path)},
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and out.stdout == "" and out.stderr.count("\n") == 1, out
+    assert out.stderr.startswith("config error: ") and said in out.stderr
 
 
 def test_a_slurm_sweep_without_a_scheduler_exits_2_in_one_line(monkeypatch, capsys):

@@ -52,3 +52,25 @@ def test_every_approximator_option_composes_and_validates():
 def test_mlp_boolean_key_is_checked_at_compose_time():
     with pytest.raises(ConfigError, match=r"approximator\.skip='yes' is invalid"):
         experiments.validate(make_cfg("approximator=mlp", "approximator.skip=yes"))
+
+
+def test_nearest_keys_answer_a_typo_with_the_closest_keys_only():
+    from torch_ctrl.config import nearest_keys
+    keys = ["learner.eta_v", "learner.tau_v", "learner.kappa", "learner", "population"]
+    assert nearest_keys("learner.eta_vv", keys) == ["learner.eta_v"]        # not tau_v too
+    assert nearest_keys("learnr.eta_v", keys) == ["learner.eta_v"]
+    assert nearest_keys("populaton", keys) == ["population"]
+    assert nearest_keys("learner.zzz", keys) == []                          # not its parent
+
+
+def test_a_mandatory_key_left_unset_is_named_in_one_line():
+    from omegaconf import OmegaConf
+    from torch_ctrl.config import require, select
+    cfg = OmegaConf.create({"evaluate": {"checkpoint": "???"}})
+    with pytest.raises(ConfigError) as exc:
+        select(cfg, "evaluate.checkpoint")
+    assert str(exc.value) == ("evaluate.checkpoint is required: it has no value; set it on the "
+                              "command line, evaluate.checkpoint=...")
+    with pytest.raises(ConfigError, match=r"^evaluate.checkpoint is required \(a path\): set "
+                                          r"it on the command line, evaluate.checkpoint=...$"):
+        require(cfg, "evaluate.checkpoint", lambda v: True, "a path")

@@ -17,14 +17,20 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import difflib
+import importlib
+import importlib.util
+import inspect
 import math
-from collections.abc import Callable, Iterator, Mapping
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue
 
-from torch_ctrl.errors import ConfigError
+from torch_ctrl.errors import ConfigError, first_line
 
 BOOLEAN = "true or false"   # the documented domain of every boolean key
 
@@ -55,15 +61,23 @@ def is_integer(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+class _MissingValue(ConfigError):
+    """A mandatory key (``???``) that the command did not set."""
+
+
 def select(cfg: DictConfig, key: str) -> Any:
-    """Value at dotted ``key`` (``None`` when absent); ``ConfigError`` if it cannot be resolved.
-    The key counts as read (``track_reads``)."""
+    """Value at dotted ``key`` (``None`` when absent); ``ConfigError`` if it cannot be resolved
+    (one line: a mandatory key left unset is named with the override that sets it). The key
+    counts as read (``track_reads``)."""
     for reads in _reads.get():
         reads.add(key)
     try:
         return OmegaConf.select(cfg, key, throw_on_missing=True)
+    except MissingMandatoryValue:
+        raise _MissingValue(f"{key} is required: it has no value; set it on the command line, "
+                            f"{key}=...") from None
     except Exception as exc:  # omegaconf raises several kinds; all mean "cannot read this key"
-        raise ConfigError(f"{key}: {exc}") from exc
+        raise ConfigError(f"{key}: {first_line(exc)}") from exc
 
 
 def _refused(value: Any, booleans: bool) -> bool:
@@ -108,7 +122,11 @@ def require(cfg: DictConfig, key: str, test: Callable[[Any], bool], what: str) -
     booleans fail unless ``what`` starts with ``true or false`` (``BOOLEAN``); numeric extremes
     (``_extreme``: past 64 bits, beyond 1e100 or below 1e-100) fail with their own reason.
     """
-    value = select(cfg, key)
+    try:
+        value = select(cfg, key)
+    except _MissingValue:
+        raise ConfigError(f"{key} is required ({what}): set it on the command line, "
+                          f"{key}=...") from None
     if value is None:
         raise ConfigError(f"{key} is required ({what})")
     extreme = _extreme(value)
@@ -288,3 +306,81 @@ def flatten(cfg: Mapping | DictConfig, prefix: str = "") -> dict[str, Any]:
         else:
             out[key] = v
     return out
+
+
+def nearest_keys(key: str, keys: Iterable[str], n: int = 3) -> list[str]:
+    """The (at most ``n``) dotted ``keys`` closest to the misspelt ``key``, best first and
+    nearly as close as the best (``learner.eta_v`` for ``learner.eta_vv``, not also
+    ``learner.tau_v``); ``key``'s own parents are no answer; empty where none is close."""
+    def score(k: str) -> float:          # the whole path's likeness and its last name's
+        last = difflib.SequenceMatcher(None, key.rsplit(".", 1)[-1], k.rsplit(".", 1)[-1])
+        return (difflib.SequenceMatcher(None, key, k).ratio() + last.ratio()) / 2
+
+    candidates = sorted(k for k in set(keys) if not key.startswith(k + "."))
+    scored = sorted(((score(k), k) for k in candidates), key=lambda s: -s[0])
+    best = scored[0][0] if scored else 0.0
+    return [k for r, k in scored[:n] if r >= max(0.75, best - 0.1)]
+
+
+def import_class(target: str, key: str, what: str) -> type:
+    """The class ``target`` (``module.Class``, a module on the Python path) names, for the key
+    ``key`` (``env._target_``) naming ``what`` (``the plant``). A failure is a one-line
+    ``ConfigError`` that tells the real cause apart: no such module, a module without that
+    class, or the module's own import failing (the dependency it misses named)."""
+    parts = target.split(".")
+    if len(parts) < 2 or not all(p.isidentifier() for p in parts):
+        raise ConfigError(f"{key}={target!r} is invalid: must be {what}'s class, module.Class")
+    module, missing = None, parts[0]
+    for i in range(len(parts) - 1, 0, -1):
+        name = ".".join(parts[:i])
+        try:
+            module = importlib.import_module(name)
+            break
+        except ModuleNotFoundError as exc:
+            if exc.name and (name == exc.name or name.startswith(exc.name + ".")):
+                missing = exc.name                   # this prefix is not a module: shorter
+                continue
+            raise ConfigError(f"{key}={target}: the module {name}{_origin(name)} was found "
+                              f"but its own import fails: it imports {exc.name}, which is not "
+                              f"installed") from None
+        except Exception as exc:                     # the module's own code raised
+            raise ConfigError(f"{key}={target}: the module {name}{_origin(name)} was found "
+                              f"but its own import fails: {type(exc).__name__}: "
+                              f"{first_line(exc)}{_where(exc)}") from None
+    if module is None:
+        raise ConfigError(f"{key}={target}: no module named {missing} on the Python path (a "
+                          f"module of your own: put its folder on PYTHONPATH, docs/plants.md)")
+    obj, path = module, ".".join(parts[:i])
+    for j, part in enumerate(parts[i:], start=i):
+        if not hasattr(obj, part):
+            classes = sorted(n for n, c in vars(obj).items() if inspect.isclass(c)
+                             and getattr(c, "__module__", None) == getattr(obj, "__name__", ""))
+            kind = "module" if inspect.ismodule(obj) else "class"
+            listed = f" (its classes: {', '.join(classes[:8])})" if classes else ""
+            where = _origin(path) if kind == "module" else ""
+            member = "class" if j == len(parts) - 1 else "module or class"
+            raise ConfigError(f"{key}={target}: the {kind} {path}{where} has no {member} "
+                              f"{part}{listed}")
+        obj, path = getattr(obj, part), f"{path}.{part}"
+    if not inspect.isclass(obj):
+        raise ConfigError(f"{key}={target}: {path} is a {type(obj).__name__}, not a class "
+                          f"(must be {what}'s class, module.Class)")
+    return obj
+
+
+def _origin(module: str) -> str:
+    """`` (<its file>)`` of an importable module, else nothing."""
+    try:
+        spec = importlib.util.find_spec(module)
+    except Exception:       # noqa: BLE001 - a parent package whose import fails, a non-module
+        return ""
+    return f" ({spec.origin})" if spec is not None and spec.origin not in (None, "built-in",
+                                                                          "frozen") else ""
+
+
+def _where(exc: BaseException) -> str:
+    """`` (file:line)`` where an import's error was raised (a syntax error: its own line)."""
+    if isinstance(exc, SyntaxError) and exc.filename:
+        return f" ({exc.filename}:{exc.lineno})"
+    frames = traceback.extract_tb(exc.__traceback__)
+    return f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""

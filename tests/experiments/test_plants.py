@@ -180,7 +180,8 @@ def bad_plants(tmp_path, monkeypatch):
                              r"f\(goal_state, 0\)=\[0.5, 0.0\]"),
     ("Valley", ["init=lqr"], r"plant bad_plants.Valley: goal_state admits no LQR value: the "
                              r"reward's Hessian at the goal is not negative semidefinite"),
-    ("Nope", [], r"env._target_='bad_plants.Nope': cannot import the plant"),
+    ("Nope", [], r"env._target_=bad_plants.Nope: the module bad_plants \(.*bad_plants.py\) "
+                 r"has no class Nope \(its classes: "),
 ])
 def test_a_bad_plant_is_refused_naming_the_plant_and_member(bad_plants, target, extra, message):
     cfg = make_cfg("env=custom", f"env._target_=bad_plants.{target}", *extra)
@@ -191,14 +192,48 @@ def test_a_bad_plant_is_refused_naming_the_plant_and_member(bad_plants, target, 
         experiments.validate(cfg)
 
 
+BROKEN = "import not_installed_dependency_34\n\n\nclass Plant:\n    pass\n"
+NEEDS_DEP = r"it imports not_installed_dependency_34, which is not installed$"
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["env=custom", "env._target_=no_such_module_34.Plant"],
+     r"^env._target_=no_such_module_34.Plant: no module named no_such_module_34 on the Python "
+     r"path"),
+    (["env=custom", "env._target_=torch_ctrl.systems.no_such_34.Plant"],
+     r"the module torch_ctrl.systems \(.*\) has no module or class no_such_34$"),
+    (["env=custom", "env._target_=broken_plants.Plant"],
+     r"^env._target_=broken_plants.Plant: the module broken_plants \(.*broken_plants.py\) was "
+     r"found but its own import fails: " + NEEDS_DEP),
+    (["env=custom", "env._target_=bad_plants.torch"],
+     r"bad_plants.torch is a module, not a class"),
+    (["experiment=gym_pendulum", "env.design=broken_plants.Plant"],
+     r"^env.design=broken_plants.Plant: the module broken_plants .* " + NEEDS_DEP),
+    (["experiment=gym_pendulum", "env.design=bad_plants.NoDesign"],
+     r"^env.design=bad_plants.NoDesign: the module bad_plants .* has no class NoDesign"),
+])
+def test_a_plant_or_design_that_cannot_be_imported_is_told_by_its_cause(bad_plants, overrides,
+                                                                        message):
+    """No such module, no such class in it, the module's own import failing (the dependency it
+    misses named), in one line (issue 34)."""
+    (bad_plants / "broken_plants.py").write_text(BROKEN)
+    with pytest.raises(ConfigError) as exc:
+        experiments.validate(make_cfg(*overrides))
+    assert re.search(message, str(exc.value)) and "\n" not in str(exc.value), str(exc.value)
+
+
 def test_a_bad_plant_exits_2_with_one_line(bad_plants):
+    """A plant that cannot be imported: exit 2, one line on stderr naming the cause, nothing on
+    stdout (Hydra's own timestamped ERROR record of the import was printed there, issue 34)."""
     out = subprocess.run([sys.executable, str(ROOT / "train.py"), "env=custom",
-                          "env._target_=bad_plants.WrongF"], cwd=bad_plants,
+                          "env._target_=bad_plants.Nope"], cwd=bad_plants,
                          env={**__import__("os").environ, "PYTHONPATH": str(bad_plants)},
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
-    assert out.stderr.strip().splitlines()[-1].endswith("expected shape (2, 2) "
-                                                        "(docs/plants.md, the protocol)")
+    assert out.stdout == ""
+    assert out.stderr.count("\n") == 1
+    assert re.fullmatch(r"config error: env._target_=bad_plants.Nope: the module bad_plants "
+                        r"\(.*\) has no class Nope \(its classes: .*Good.*\)\n", out.stderr)
 
 
 def test_the_good_plant_of_another_folder_trains(bad_plants, tmp_path):

@@ -8,12 +8,13 @@ import math
 from dataclasses import fields, is_dataclass
 
 import torch
-from hydra.utils import get_class, instantiate
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from torch_ctrl.config import (is_finite_number, require, require_choice, require_nonnegative,
-                               require_number, require_positive, require_positive_int,
-                               require_positive_list, select)
+from torch_ctrl.config import (import_class, is_finite_number, nearest_keys, require,
+                               require_choice, require_nonnegative, require_number,
+                               require_positive, require_positive_int, require_positive_list,
+                               select)
 from torch_ctrl.classic import lqr
 from torch_ctrl.errors import ConfigError
 
@@ -31,11 +32,21 @@ def plant_class(cfg: DictConfig) -> type:
                           "env._target_=my_module.MyPlant (docs/plants.md)")
     target = require(cfg, "env._target_", lambda v: isinstance(v, str) and "." in v,
                      "the plant's class, as module.Class")
-    try:
-        return get_class(target)
-    except Exception as exc:   # hydra wraps import failures of every kind
-        raise ConfigError(f"env._target_={target!r}: cannot import the plant ({exc}); a plant "
-                          f"of your own must be on the Python path (docs/plants.md)") from exc
+    return import_class(target, "env._target_", "the plant")
+
+
+# env keys that name a class (module.Class) a plant makes: imported here first, so that a
+# failure names its real cause in one line (``import_class``) before the plant is made
+CLASS_KEYS = {"design": "the design model"}
+
+
+def import_class_keys(cfg: DictConfig, rules: dict) -> None:
+    """Import each class an ``env`` key of ``CLASS_KEYS`` names (``env.design`` of a Gymnasium
+    plant), where the plant reads that key; ``none`` or null name no class."""
+    for key, what in CLASS_KEYS.items():
+        value = cfg.env.get(key) if key in rules else None
+        if isinstance(value, str) and value != "none" and "." in value:
+            import_class(value, f"env.{key}", what)
 
 
 def validate_keys(cfg: DictConfig, cls: type) -> None:
@@ -64,8 +75,10 @@ def validate_keys(cfg: DictConfig, cls: type) -> None:
     extra = [key for key in cfg.env if key not in ("_target_", "grids") and key not in rules]
     if extra:
         raise ConfigError("keys the run would ignore:\n  " + "\n  ".join(
-            f"env.{key}={cfg.env[key]!r}: task {cfg.task} does not read this key (misspelt, or "
-            f"appended with +? env keys it reads: {', '.join(rules)})" for key in extra))
+            f"env.{key}={cfg.env[key]!r}: task {cfg.task} does not read this key "
+            f"({_near(key, rules)}misspelt, or appended with +? env keys it reads: "
+            f"{', '.join(rules)})"
+            for key in extra))
     if is_dataclass(cls):
         missing = {f.name for f in fields(cls) if f.init} - set(rules)
         if missing:
@@ -73,10 +86,17 @@ def validate_keys(cfg: DictConfig, cls: type) -> None:
                               f"field(s) {sorted(missing)}")
 
 
+def _near(key: str, rules: dict) -> str:
+    """``did you mean env.dt? `` for a misspelt plant key, else nothing."""
+    near = nearest_keys(f"env.{key}", [f"env.{k}" for k in rules])
+    return f"did you mean {' or '.join(near)}? " if near else ""
+
+
 def build_plant(cfg: DictConfig):
     """The plant of ``cfg.env``, instantiated and probed (``check``)."""
     cls = plant_class(cfg)
     validate_keys(cfg, cls)
+    import_class_keys(cfg, cls.RULES)
     try:
         plant = instantiate({k: v for k, v in cfg.env.items() if k != "grids"})
     except Exception as exc:
