@@ -2,7 +2,8 @@
 
 A file is written to a temporary file, synced, renamed into place, and its directory synced, so
 a crash (or power loss) never leaves a half-written file under the real name nor loses the
-rename. A checkpoint's payload carries a SHA-256 digest of the tensors and the resolved config, so
+rename. The file's mode is what ``open`` would give it, 0666 less the umask (0644 under 022),
+so teammates and a shared TensorBoard can read it where the umask allows. A checkpoint's payload carries a SHA-256 digest of the tensors and the resolved config, so
 a damaged file or one from another configuration is refused, not loaded; both are read with
 ``torch.load(weights_only=True)``: a checkpoint holds only tensors and plain data, and loading one
 never runs code.
@@ -14,8 +15,8 @@ import hashlib
 import io
 import json
 import os
+import secrets
 import shlex
-import tempfile
 from pathlib import Path
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -41,10 +42,26 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _create_temporary(path: Path) -> tuple[int, str]:
+    """A new, empty file beside ``path`` (``.<name>.<random>.tmp``), open for writing: its
+    mode is 0666 less the umask, as ``open`` would make it (``tempfile.mkstemp`` makes 0600,
+    which teammates and a shared TensorBoard cannot read)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name beside {path}")
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (docstring of the module); the file's mode follows
+    the umask (0644 under 022)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _create_temporary(path)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
