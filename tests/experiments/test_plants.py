@@ -2,6 +2,7 @@
 package through ``env._target_``, clear errors for bad plants, the one-off terminal penalty, and
 the population and kill-and-resume contracts on the cart-pole."""
 
+import importlib
 import re
 import shlex
 import subprocess
@@ -109,6 +110,21 @@ class WrongReward(Good):
         return x[..., :1]
 
 
+class TransposedF(Good):
+    def f(self, x, u):
+        return torch.stack([x[..., 1], u[..., 0]])            # no dim=-1: (2, B), not (B, 2)
+
+
+class TransposedReward(Good):
+    def reward(self, x, u):
+        return -(torch.stack([x[..., 0], x[..., 1]]) ** 2).sum(-1)   # (2,): summed over B
+
+
+class FlatOnly(Good):
+    def f(self, x, u):
+        return torch.cat([x[:, 1:], u[:, :1]], 1)            # (B, n) only, not (..., n)
+
+
 class Infinite(Good):
     state_high = (math.inf, 1.0)
 
@@ -158,9 +174,11 @@ def bad_plants(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("target, extra, message", [
-    ("WrongF", [], r"plant bad_plants.WrongF: f returned \(2, 3\) for a batch of 2 states: "
-                   r"expected shape \(2, 2\)"),
-    ("WrongReward", [], r"plant bad_plants.WrongReward: reward returned \(2, 1\)"),
+    ("WrongF", [], r"plant bad_plants.WrongF: f returned \(3, 3\) for a batch of 3 states: "
+                   r"expected shape \(3, 2\) \(docs"),
+    ("WrongReward", [], r"plant bad_plants.WrongReward: reward returned \(3, 1\)"),
+    ("FlatOnly", [], r"plant bad_plants.FlatOnly: f fails on a batch of states of shape "
+                     r"\(2, 3\) \(RuntimeError: "),
     ("Infinite", [], r"plant bad_plants.Infinite: state_high=\[inf, 1.0\] must be 2 finite"),
     ("ExtraPeriodic", [], r"plant bad_plants.ExtraPeriodic: periodic=\(False, False, True\) "
                           r"must give one true/false per state dimension \(state_dim=2\)"),
@@ -190,6 +208,32 @@ def test_a_bad_plant_is_refused_naming_the_plant_and_member(bad_plants, target, 
         return
     with pytest.raises(ConfigError, match=message):
         experiments.validate(cfg)
+
+
+@pytest.mark.parametrize("target, member, got, hint", [
+    ("TransposedF", "f", "(2, 3)", "the batch on the wrong axis? stack or concatenate along "
+                                   "dim=-1"),
+    ("TransposedReward", "reward", "(2,)", "no axis of the batch's 3: reduced over the batch, "
+                                           "not the state? reduce along dim=-1")])
+def test_a_transposed_f_or_reward_is_refused_before_training_at_every_population(
+        bad_plants, tmp_path, target, member, got, hint):
+    """``torch.stack([v, u[..., 0]])`` without ``dim=-1`` gives ``(2, B)``: on a batch of 2
+    states of this 2-D plant that is the expected shape, so a probe of 2 states let it through
+    (population 4 then failed deep in ct/model.py, population 2 trained on transposed dynamics;
+    issue 34). The probe's 3 states refuse it, naming the plant and member, at every size."""
+    plant = getattr(importlib.import_module("bad_plants"), target)()   # the fixture's module
+    x2, u2 = torch.zeros(2, 2, dtype=torch.float64), torch.zeros(2, 1, dtype=torch.float64)
+    out = getattr(plant, member)(x2, u2)
+    assert tuple(out.shape) == ((2, 2) if member == "f" else (2,))   # what fooled 2 states
+    expected = "(3, 2)" if member == "f" else "(3,)"
+    message = (rf"^plant bad_plants.{target}: {member} returned {re.escape(got)} for a batch of 3 "
+               rf"states: expected shape {re.escape(expected)} \({re.escape(hint)}\)")
+    for population in (1, 2, 4, 3):
+        run = tmp_path / f"run{population}"
+        with pytest.raises(ConfigError, match=message):
+            train(make_cfg("env=custom", f"env._target_=bad_plants.{target}",
+                           f"population={population}", "trials=1", "logger=none"), run)
+        assert not (run / "summary.json").exists() and not (run / "checkpoint.pt").exists()
 
 
 BROKEN = "import not_installed_dependency_34\n\n\nclass Plant:\n    pass\n"

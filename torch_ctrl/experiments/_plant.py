@@ -114,9 +114,12 @@ def _finite_list(v, n: int) -> bool:
 
 
 def check(plant, name: str) -> None:
-    """Probe ``plant`` against the protocol: sizes, region, bound, step, ``f`` and ``reward``
-    shapes on a batch of two states, the trial time a whole number of steps, and what the ``ct``
-    task reports (``goal_name``, ``success_time``)."""
+    """Probe ``plant`` against the protocol: sizes, region, bound, step, the shapes ``f``,
+    ``reward``, ``failed`` and ``goal`` return on a batch of ``probe_batch`` states and on one of
+    two leading axes (``(..., n)``; a batch size no state or action dimension equals, so that
+    a transposed result is caught before training at every population size), the trial time a
+    whole number of steps, and what the ``ct`` task reports (``goal_name``,
+    ``success_time``)."""
     def bad(member: str, why: str) -> ConfigError:
         sep = "" if why.startswith("=") else " "
         return ConfigError(f"plant {name}: {member}{sep}{why} (docs/plants.md, the protocol)")
@@ -151,32 +154,62 @@ def check(plant, name: str) -> None:
         if not (math.isclose(low[j], -math.pi) and math.isclose(high[j], math.pi)):
             raise bad("state_low", f"/state_high of the periodic dimension {j} must be -pi, pi "
                                    f"(an angle in radians), not {low[j]}, {high[j]}")
-    x = torch.tensor([low, high], dtype=torch.float64) * 0.5
-    u = torch.full((2, m), 0.5 * plant.u_max, dtype=torch.float64)
-    if hasattr(plant, "f"):
-        _probe(bad, "f", lambda: plant.f(x, u), (2, n))
-    if hasattr(plant, "reward"):
-        _probe(bad, "reward", lambda: plant.reward(x, u), (2,))
-    if hasattr(plant, "initial_state"):                    # an ODEPlant's trial rules
-        _probe(bad, "initial_state", lambda: plant.initial_state(None), (n,))
-        for member in ("failed", "goal"):
-            _probe(bad, member, lambda: getattr(plant, member)(x), (2,), torch.bool)
+    b = probe_batch(n, m)
+    for batch in ((b,), (2, b)):             # a flat batch, and one with two leading axes
+        x, u = _probe_states(low, high, batch), torch.full((*batch, m), 0.5 * plant.u_max,
+                                                           dtype=torch.float64)
+        if hasattr(plant, "f"):
+            _probe(bad, "f", lambda: plant.f(x, u), batch, (*batch, n))
+        if hasattr(plant, "reward"):
+            _probe(bad, "reward", lambda: plant.reward(x, u), batch, batch)
+        if hasattr(plant, "initial_state"):                # an ODEPlant's trial rules
+            for member in ("failed", "goal"):
+                _probe(bad, member, lambda: getattr(plant, member)(x), batch, batch,
+                       torch.bool)
+    if hasattr(plant, "initial_state"):
+        _probe(bad, "initial_state", lambda: plant.initial_state(None), (), (n,))
 
 
-def _probe(bad, member: str, call, shape: tuple[int, ...], dtype: torch.dtype | None = None
-           ) -> None:
-    """Call ``member`` on the probe batch: a tensor of ``shape`` (and ``dtype``), finite."""
+def probe_batch(n: int, m: int) -> int:
+    """The probe's batch size: the first of 3, 5, 7, ... that is neither the state nor the
+    action dimension, so that an ``f`` or ``reward`` that puts the batch on the wrong axis
+    (``torch.stack([v, a])`` without ``dim=-1``: ``(n, B)`` for ``(B, n)``) cannot return the
+    expected shape by coincidence, whatever the population."""
+    return next(b for b in range(3, 2 * (n + m) + 5, 2) if b not in (n, m))
+
+
+def _probe_states(low: list[float], high: list[float], batch: tuple[int, ...]) -> torch.Tensor:
+    """``batch`` states spread inside the plant's region (from a quarter to three quarters of
+    each dimension's span, all distinct)."""
+    count = math.prod(batch)
+    t = torch.linspace(0.25, 0.75, count, dtype=torch.float64)[:, None]
+    lo, hi = torch.tensor(low, dtype=torch.float64), torch.tensor(high, dtype=torch.float64)
+    return (lo + t * (hi - lo)).reshape(*batch, len(low))
+
+
+def _probe(bad, member: str, call, batch: tuple[int, ...], shape: tuple[int, ...],
+           dtype: torch.dtype | None = None) -> None:
+    """Call ``member`` on the probe states of shape ``(*batch, n)`` (none: ``batch`` is
+    ``()``): a tensor of ``shape`` (and ``dtype``), finite."""
+    states = ("a call with generator None" if not batch else f"a batch of {batch[0]} states" if len(batch) == 1
+              else f"a batch of states of shape {batch}")
     try:
         out = call()
     except Exception as exc:
-        raise bad(member, f"fails on a batch of 2 states ({type(exc).__name__}: {exc})") from exc
+        raise bad(member, f"fails on {states} ({type(exc).__name__}: {exc})") from exc
     if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape:
         got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
-        raise bad(member, f"returned {got} for a batch of 2 states: expected shape {shape}")
+        hint = ""
+        if isinstance(got, tuple) and sorted(got) == sorted(shape):
+            hint = " (the batch on the wrong axis? stack or concatenate along dim=-1)"
+        elif isinstance(got, tuple) and batch and batch[-1] not in got:
+            hint = (f" (no axis of the batch's {batch[-1]}: reduced over the batch, not the "
+                    f"state? reduce along dim=-1)")
+        raise bad(member, f"returned {got} for {states}: expected shape {shape}{hint}")
     if dtype is not None and out.dtype != dtype:
-        raise bad(member, f"returned {out.dtype} for a batch of 2 states: expected {dtype}")
+        raise bad(member, f"returned {out.dtype} for {states}: expected {dtype}")
     if out.dtype != torch.bool and not torch.isfinite(out).all():
-        raise bad(member, "returned a non-finite value on the probe batch")
+        raise bad(member, f"returned a non-finite value on {states}")
 
 
 def require_known_model(cfg: DictConfig, plant) -> None:
