@@ -2,6 +2,7 @@
 name: value_gradient  # which lateral controller a docking run uses (the pendulum reads only the keys below)
 c: 0.1                # action cost weight of eq. 3.19
 squash: atan          # atan: the thesis's sigmoid s; clip: plain saturation (thesis 7.3, the PD-shaped start)
+action_cost: false    # subtract h(u) of eq. 3.19 from the reward (docs/fvi.md#the-action-cost; the thesis: false)
 exploration:
   enabled: true
   tau_n: 0.5          # noise filter time constant, s

@@ -6,11 +6,12 @@ filled in here from the plant (``torch_ctrl.systems.plant``), not typed twice in
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig, ListConfig
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.approximators.additive import check_groups
@@ -20,6 +21,7 @@ from torch_ctrl.config import (domain, in_range, require, require_bool, require_
                                select)
 from torch_ctrl.classic import lqr
 from torch_ctrl.ct import shaping
+from torch_ctrl.ct.action_cost import action_cost
 from torch_ctrl.ct.exploration import SCHEDULES, FilteredNoise
 from torch_ctrl.ct.learned_model import ControlAffineModel, FullModel
 from torch_ctrl.ct.model import KnownModel
@@ -31,7 +33,9 @@ from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 APPROXIMATORS = ("torch_ctrl.approximators.NRBF", "torch_ctrl.approximators.MLP",
                  "torch_ctrl.approximators.scattered_nrbf.ScatteredNRBF",
-                 "torch_ctrl.approximators.additive.AdditiveNRBF")
+                 "torch_ctrl.approximators.additive.AdditiveNRBF",
+                 "torch_ctrl.approximators.goal_peaked.GoalPeaked")
+GOAL_PEAKED = "torch_ctrl.approximators.goal_peaked.GoalPeaked"
 NORMALISE = ("none", "vario_eta")
 DISCRETISATIONS = ("euler", "unit")
 
@@ -50,6 +54,12 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
         if in_dim != 2:
             raise ConfigError(f"{key}._target_={target}: SOM-placed NRBF supports 2-D inputs only")
         placement.validate(cfg, key)
+    elif target == GOAL_PEAKED:
+        require_positive_list(cfg, f"{key}.hidden", integer=True)
+        require_nonnegative(cfg, f"{key}.eps")
+        peak = select(cfg, f"{key}.peak")
+        if peak is not None:
+            require_number(cfg, f"{key}.peak")
     elif target.endswith("NRBF"):
         require_positive_list(cfg, f"{key}.counts", length=in_dim, integer=True)
         require_number_or_list(cfg, f"{key}.width", length=in_dim, gt=0)
@@ -115,6 +125,8 @@ def validate_learner(cfg: DictConfig) -> None:
     require_choice(cfg, "learner.normalise", NORMALISE)
     require_number(cfg, "learner.vario_decay", gt=0, lt=1)
     require_positive(cfg, "policy.c")
+    if select(cfg, "policy.action_cost") is not None:       # older configs: absent, false
+        require_bool(cfg, "policy.action_cost")
     ex = "policy.exploration"
     require_positive(cfg, f"{ex}.tau_n")
     require_nonnegative(cfg, f"{ex}.sigma_0")
@@ -144,13 +156,53 @@ def validate_noise_filter(cfg: DictConfig, dt: float) -> None:
 def build_approximator(node: DictConfig, population: int, low: Sequence[float],
                        high: Sequence[float], periodic: Sequence[bool], out_dim: int,
                        gens: Sequence[torch.Generator], dtype: torch.dtype,
-                       device: torch.device) -> Approximator:
-    """Instantiate an approximator group, initialise it per learner and move it."""
+                       device: torch.device, goal: dict | None = None) -> Approximator:
+    """Instantiate an approximator group, initialise it per learner and move it; ``goal``
+    (``goal_of``) gives a goal-peaked value its goal and peak."""
     node = {k: v for k, v in node.items() if k != "learning"}   # learner defaults, not kwargs
+    if node["_target_"] == GOAL_PEAKED:
+        if goal is None:
+            raise ConfigError(f"{node['_target_']} is a value that peaks at the plant's goal: "
+                              f"it cannot serve here (a model network)")
+        node = {**node, **{k: v for k, v in goal.items() if node.get(k) is None}}
     approx = instantiate(node, population=population, low=list(low), high=list(high),
                          periodic=list(periodic), out_dim=out_dim)
     approx.reset_parameters(gens)
     return approx.to(dtype=dtype, device=device)
+
+
+def require_goal(cfg: DictConfig, plant) -> None:
+    """``approximator=goal_peaked`` needs the plant's ``goal_state`` (its design model's, for a
+    Gymnasium plant): a clear refusal where it has none."""
+    if select(cfg, "approximator._target_") != GOAL_PEAKED:
+        return
+    goal = getattr(lqr.design_model(plant), "goal_state", None)
+    if goal is None or len(goal) != plant.state_dim:
+        raise ConfigError(f"approximator=goal_peaked peaks at the plant's goal_state: "
+                          f"env._target_={cfg.env._target_} has none of {plant.state_dim} "
+                          f"entries (give the plant a goal_state, docs/plants.md, or use "
+                          f"approximator=mlp)")
+
+
+def reward_rate(cfg: DictConfig, design, u_max: float):
+    """``rho(x, u) = r(x, u) - h(u)`` of ``design``'s reward where ``policy.action_cost`` is true
+    (``ct.action_cost``), else its ``r(x, u)``."""
+    if not OmegaConf.select(cfg, "policy.action_cost", default=False):
+        return design.reward
+    c, squash = float(cfg.policy.c), cfg.policy.squash
+    return lambda x, u: design.reward(x, u) - action_cost(u, u_max, c, squash)
+
+
+def goal_of(cfg: DictConfig, plant) -> dict | None:
+    """A goal-peaked value's ``goal`` (the plant's ``goal_state``) and, unless the config gives
+    it, its start ``peak``: ``tau_v rho(goal, 0)``, the value of resting at the goal forever."""
+    if cfg.approximator._target_ != GOAL_PEAKED:
+        return None
+    design = lqr.design_model(plant)
+    rho = reward_rate(cfg, design, plant.u_max)
+    goal = torch.tensor([list(design.goal_state)], dtype=torch.float64)
+    rate = float(rho(goal, torch.zeros(1, plant.action_dim, dtype=torch.float64))[0])
+    return {"goal": list(design.goal_state), "peak": float(cfg.learner.tau_v) * rate}
 
 
 def lqr_start(cfg: DictConfig, plant, value: Approximator) -> float:
@@ -229,7 +281,17 @@ def build_trainer(cfg: DictConfig, env, learner: ValueLearner | None, policy,
     learner_cfg = cfg.get("learner")
     on_divergence = learner_cfg.on_divergence if learner_cfg is not None else "freeze"
     return CTTrainer(env, learner, policy, noise, on_divergence=on_divergence,
-                     compile=cfg.trainer.compile, **run)
+                     compile=cfg.trainer.compile, action_cost=action_cost_of(cfg, policy),
+                     **run)
+
+
+def action_cost_of(cfg: DictConfig, policy):
+    """``u -> h(u)`` of eq. 3.19 for ``policy``'s squash where ``policy.action_cost`` is true
+    (``ct.action_cost``), else ``None``."""
+    if not OmegaConf.select(cfg, "policy.action_cost", default=False):
+        return None
+    return functools.partial(action_cost, u_max=policy.u_max, c=float(cfg.policy.c),
+                             squash=cfg.policy.squash)
 
 
 def build_noise(cfg: DictConfig, population: int, action_dim: int, dt: float,

@@ -26,6 +26,8 @@ from torch_ctrl.config import (flatten, require_bool, require_choice, require_in
                                require_number, require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
+from torch_ctrl.experiments import _final_test as final
+from torch_ctrl.experiments import _fvi
 from torch_ctrl.experiments import _plant
 from torch_ctrl.experiments import _som_build as som_build
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
@@ -44,12 +46,16 @@ NOISE_BLOCK_S = 20.0     # s of exploration draws a block, for a plant without a
 
 def validate(cfg: DictConfig) -> None:
     """The plant's own key checks and protocol probe, then every learner key; each failure
-    names its key (or the plant and its member)."""
+    names its key (or the plant and its member). ``learner=fvi``: ``_fvi.validate``."""
+    if select(cfg, "learner.kind") == "fvi":
+        _fvi.validate(cfg)
+        return
     plant = _plant.build_plant(cfg)
     build.validate_model(cfg, state_dim=plant.state_dim, action_dim=plant.action_dim)
     _plant.require_known_model(cfg, plant)
     _plant.require_resumable(cfg, plant)
     build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
+    build.require_goal(cfg, plant)
     build.validate_learner(cfg)
     build.validate_noise_filter(cfg, float(plant.dt))
     if require_choice(cfg, "init.kind", ("zero", "lqr")) == "lqr":
@@ -91,7 +97,8 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False,
     gens = build.generators(cfg.seed, P)
     model = build.build_model(cfg, plant, P, gens, dtype, device)
     value = build.build_approximator(cfg.approximator, P, plant.state_low, plant.state_high,
-                                     plant.periodic, 1, gens, dtype, device)
+                                     plant.periodic, 1, gens, dtype, device,
+                                     goal=build.goal_of(cfg, plant))
     if cfg.init.kind == "lqr" and shaped_start:
         err = build.lqr_start(cfg, plant, value)
         goal = list(lqr.design_model(plant).goal_state)
@@ -218,6 +225,8 @@ def plant_name(cfg: DictConfig) -> str:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
+    if cfg.learner.get("kind") == "fvi":
+        return _fvi.run(cfg, run_dir)
     logger = RunLogger(run_dir, tensorboard=cfg.logger.tensorboard, save_png=cfg.logger.figures)
     monitored = cfg.get("monitor") is not None
     trainer, gens = build_run(cfg, record_trajectory=monitored,
@@ -274,6 +283,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         test = run_test_trial(trainer)
         summary[f"test_{goal}"] = test.history[goal][:, 0].tolist()
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
+        summary.update(final.summary(plant, test))
         logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), cfg.trials)
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
     summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
@@ -288,21 +298,17 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def result_line(summary: dict, compile_s: float) -> str:
-    """The run's last line: success, median first success, the overall rate (with the compile
-    time it includes), wall time, and how far an interrupted run got."""
+    """The run's last line: the end-of-training test (``_final_test.headline``) where there is
+    one, then success, median first success, the overall rate (with the compile time it
+    includes), wall time, and how far an interrupted run got."""
     med = summary["first_success_trial_median"]
     compiled = f", incl. {compile_s:.1f} s compile" if compile_s else ""
     interrupted = (f" (interrupted after {summary['trials_run']}/{summary['trials']} trials)"
                    if summary["status"] == "interrupted" else "")
-    return (f"success_rate {summary['success_rate']:.2f} | median first success trial "
+    lead = f"{final.headline(summary)} | " if "final_held" in summary else ""
+    return (f"{lead}success_rate {summary['success_rate']:.2f} | median first success trial "
             f"{'none' if med is None else f'{med:g}'} | {summary['learner_steps_per_s']:,.0f} "
             f"learner-steps/s overall{compiled} | {summary['wall_s']:.1f} s{interrupted}")
-
-
-def test_steps(test: CTTrainer, learner: int, dt: float) -> int:
-    """The steps of ``learner``'s test trial (it may end early, at a failure; the batch runs on
-    until every learner's has ended)."""
-    return max(1, round(float(test.history["duration"][learner, 0]) / dt))
 
 
 def gain_row(plant) -> int:
@@ -320,7 +326,7 @@ def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
     test trial, the time in the goal per trial, the test trial's states and actions, and a
     learned model's gain against the plant's own."""
     plant = trainer.plant
-    steps = test_steps(test, learner, plant.dt)
+    steps = final.test_steps(test, learner, plant.dt)
     states = torch.stack([x[learner] for x, _ in test.trajectory[:steps]])
     actions = torch.stack([u[learner] for _, u in test.trajectory[:steps]])
     goal = plant.goal_name

@@ -134,19 +134,22 @@ class CTTrainer:
             graphs (``torch_ctrl.trainers.compiled``).
         plant: the plant ``env`` runs (``torch_ctrl.systems.plant``), kept for those who draw
             or test the trained learners (the ``ct`` task's test trial and figures); unused here.
+        action_cost: ``u -> h(u)`` ``(P,)`` subtracted from each step's reward rate (eq. 3.19,
+            ``ct.action_cost``; not from a one-off terminal penalty), or ``None``.
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
                  trials: int | None, learn: bool = True, early_stop: bool = False,
                  record_trajectory: bool = False, max_steps: int | None = None,
                  on_divergence: str = "freeze", fallback=None, compile: str = "false",
-                 plant=None) -> None:
+                 plant=None, action_cost: Callable[[torch.Tensor], torch.Tensor] | None = None
+                 ) -> None:
         if (trials is None) == (max_steps is None):
             raise ValueError("give exactly one of trials and max_steps")
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         self.env, self.learner, self.policy, self.noise = env, learner, policy, noise
-        self.fallback, self.plant = fallback, plant
+        self.fallback, self.plant, self.action_cost = fallback, plant, action_cost
         self.model = getattr(policy, "model", None)
         self.trials, self.max_steps = trials, max_steps
         self.learn, self.early_stop, self.on_divergence = learn, early_stop, on_divergence
@@ -354,6 +357,9 @@ class CTTrainer:
         the rest where the environment allows); returns the transition, the restart mask (a
         restart that is not a failure) and ``(any restarted, any ended)``."""
         tr = self.env.step(u, active)
+        if self.action_cost is not None:           # the reward less h(u) of eq. 3.19
+            tr = tr._replace(reward=torch.where(tr.terminated, tr.reward,
+                                                tr.reward - self.action_cost(u)))
         restart = tr.restarted & ~tr.terminated
         self.has_prev = torch.where(active, ~restart, self.has_prev)
         self.terminal = torch.where(active, tr.terminated, self.terminal)

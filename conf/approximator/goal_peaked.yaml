@@ -1,0 +1,9 @@
+# Value that peaks at the plant's goal_state by construction (cFVI, Lutter et al. 2021; docs/fvi.md):
+# V(x) = V* - (z - z*)^T (L(z) L(z)^T + eps I) (z - z*), L(z) lower-triangular from a tanh MLP.
+_target_: torch_ctrl.approximators.goal_peaked.GoalPeaked
+hidden: [64, 64]      # widths of the tanh layers that output L(z)
+eps: 0.001            # the definite part: a strict peak for every weight
+peak: null            # V* at the start (null: tau_v x the reward rate at the goal at rest)
+learning:             # learner=ct_td settings this approximator works with (learner.* defaults)
+  eta_v: 0.3
+  normalise: vario_eta
