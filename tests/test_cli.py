@@ -283,6 +283,12 @@ def test_sweep_jobs_are_labelled_and_keep_their_own_output(tmp_path):
     for job in (0, 1):
         log = (tmp_path / str(job) / "train.log").read_text()
         assert "final RMS error" in log and "[job" not in log
+    # the basic launcher's sweep ends with its table too (tests/test_sweeps.py: joblib's)
+    table = (tmp_path / "sweep_summary.csv").read_text().splitlines()
+    assert table[0] == "job,learner.alpha,objective,status,overrides,dir"
+    assert [row.split(",")[:2] + row.split(",")[3:4] for row in table[1:]] == [
+        ["0", "0.1", "ok"], ["1", "0.3", "ok"]]
+    assert f"sweep summary: {tmp_path / 'sweep_summary.csv'}\n" in out.stdout
 
 
 def test_a_single_run_keeps_its_console_output_in_train_log(monkeypatch, capsys, tmp_path):

@@ -1,4 +1,4 @@
-"""Atomic, verified files: ``summary.json`` and checkpoints.
+"""Atomic, verified files: ``summary.json``, checkpoints, a sweep's ``sweep_summary.csv``.
 
 A file is written to a temporary file, synced, renamed into place, and its directory synced, so
 a crash (or power loss) never leaves a half-written file under the real name nor loses the
@@ -11,6 +11,7 @@ never runs code.
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import io
 import json
@@ -78,6 +79,15 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
 def write_json(path: Path, obj: Any) -> None:
     """Write ``obj`` as indented JSON, atomically."""
     _atomic_write_bytes(Path(path), (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode())
+
+
+def write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+    """Write ``rows`` under ``header`` as CSV (``None`` an empty cell), atomically."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([["" if v is None else v for v in row] for row in rows])
+    _atomic_write_bytes(Path(path), buf.getvalue().encode())
 
 
 def config_digest(config: dict) -> str:

@@ -1,5 +1,10 @@
 # python train.py --help: what the program does, the groups and their options, the most used keys,
 # where the docs are (issue 14). Hydra fills in $APP_CONFIG_GROUPS.
+# The defaults list holds what every run of train.py adds to Hydra's own config, since
+# conf/config.yaml selects this help config on every run: the sweep summary callback.
+defaults:
+  - /hydra/torch_ctrl_callbacks: sweep_summary
+
 app_name: torch_ctrl
 
 header: |
@@ -41,6 +46,7 @@ template: |
     docking_lqg           ATV-ISS docking, LQG lateral control (the best linear controller)
     docking_mimo          ATV-ISS docking, one continuous-time learner for both lateral axes (thesis 8.2)
     pendulum_tuned        pendulum swing-up with learning parameters tuned by a population search
+    pendulum_fvi          pendulum swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
     cartpole_swingup      cart-pole swing-up (Doya 2000), 4-D NRBF, 16 learners (docs/plants.md)
     gym_pendulum          Gymnasium's Pendulum-v1 with a learned model (docs/gym.md)
     gym_mountaincar       Gymnasium's MountainCarContinuous-v0 with a learned model (docs/gym.md)
@@ -53,10 +59,10 @@ template: |
     experiment     a preset of groups and keys reproducing one experiment (the list above)
     env            the plant: pendulum, cartpole, custom (env._target_=your_module.YourPlant,
                    docs/plants.md), random_walk, docking
-    approximator   value function: nrbf (grid, appendix B), nrbf_4d (9^4 grid), mlp (appendix C), nrbf_som (SOM-placed), nrbf_additive (a sum of grids over groups of dimensions)
+    approximator   value function: nrbf (grid, appendix B), nrbf_4d (9^4 grid), mlp (appendix C), nrbf_som (SOM-placed), nrbf_additive (a sum of grids over groups of dimensions), goal_peaked (a value that peaks at the goal, docs/fvi.md)
     model          dynamics model for the policy gain: known, nrbf, affine, mlp (learned, 3.3.2)
     policy         controller: value_gradient (eq. 3.20), pd, lqg, neurofuzzy (docking)
-    learner        ct_td (continuous-time TD, eq. 3.27-3.31) or a tabular learner
+    learner        ct_td (continuous-time TD, eq. 3.27-3.31), fvi (fitted value iteration, docs/fvi.md) or a tabular learner
     init           initial value weights: zero, random (thesis 7.2), pd (PD-shaped, thesis 7.3)
     controller     docking's learning controller layout: per_axis (one learner per lateral axis), mimo (one for both)
     logger         tensorboard (events, figures, checkpoints, progress) or none
