@@ -48,6 +48,9 @@ DOMAIN = {
     "policy.exploration.enabled": {"True"}, "*.skip": {"True"}, "*.warm_start": {"True"},
     "monitor.include_value": {"True"},
     "trainer.compile": {"True"},                                            # auto, true, false
+    "policy.action_cost": {"True"},                                         # boolean
+    # learner=fvi (conf/learner/fvi.yaml): shares in [0, 1]; test_every 0: after the last only
+    "learner.goal_fraction": {"0"}, "learner.rollout_fraction": {"0"}, "learner.test_every": {"0"},
     # docking (docs/docking.md)
     "env.sensor.position_noise": {"0"}, "env.sensor.angle_noise": {"0"},     # >= 0
     "env.sensor.beta": {"0"}, "env.disturbance.random_phase": {"True"},     # [0, 2), boolean
