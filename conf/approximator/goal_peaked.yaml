@@ -2,7 +2,8 @@
 # V(x) = V* - (z - z*)^T (L(z) L(z)^T + eps I) (z - z*), L(z) lower-triangular from a tanh MLP.
 _target_: torch_ctrl.approximators.goal_peaked.GoalPeaked
 hidden: [64, 64]      # widths of the tanh layers that output L(z)
-eps: 0.001            # the definite part: a strict peak for every weight
+eps: 0.001            # the definite part: a strict peak for every weight (0: a maximum, maybe not strict)
+offset: 1.0           # l_0 added to L's diagonal: every learner starts at the bowl V* - (l_0^2 + eps)|z - z*|^2
 peak: null            # V* at the start (null: tau_v x the reward rate at the goal at rest)
 learning:             # learner=ct_td settings this approximator works with (learner.* defaults)
   eta_v: 0.3

@@ -331,11 +331,6 @@ def test_goal_peaked_on_a_plant_without_goal_state_is_refused():
         experiments.validate(make_cfg(*NO_GOAL, "approximator=goal_peaked"))
 
 
-@pytest.mark.xfail(strict=True, raises=AttributeError,
-                   reason="_fvi.StateSampler reads the plant's goal_state unconditionally "
-                          "(torch_ctrl/experiments/_fvi.py:128, StateSampler.__init__): a plant "
-                          "without one passes validate with approximator=mlp, then the run "
-                          "fails with AttributeError")
 def test_fvi_with_an_mlp_value_runs_on_a_plant_without_goal_state(tmp_path):
     cfg = make_cfg(*NO_GOAL, "approximator=mlp", "approximator.hidden=[8]",
                    "learner.iterations=1", "learner.samples=64", "learner.horizon=3",

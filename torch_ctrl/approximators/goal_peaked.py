@@ -2,6 +2,11 @@
 
     V(x) = V* - (z - z*)^T (L(z) L(z)^T + eps I) (z - z*)
 
+``L(z) = N(z) + l_0 I``, ``N`` the lower-triangular output of a tanh MLP and ``l_0`` a fixed
+diagonal offset: ``N`` starts small, and at ``L = 0`` the form has a saddle (its gradient in ``L``
+is ``2 (z - z*) (z - z*)^T L``), where a learner would start stuck; with ``l_0 > 0`` every learner
+starts at the bowl ``V* - (l_0^2 + eps) |z - z*|^2``.
+
 ``z`` are the input features (``(cos theta, sin theta)`` for a periodic dimension, the others
 scaled to ``[-1, 1]``: ``MLP.encode``), ``z*`` those of the plant's ``goal_state``, ``L(z)`` a
 lower-triangular matrix that a tanh MLP outputs (its ``d (d + 1) / 2`` entries), ``V*`` a learned
@@ -33,12 +38,13 @@ class GoalPeaked(Approximator):
         periodic: per dimension, whether it is an angle (encoded as cos/sin).
         eps: the definite part of the quadratic form (a strict peak for every weight).
         peak: the initial ``V*`` of every learner (learned from there).
+        offset: ``l_0``, added to ``L``'s diagonal (module docstring).
     """
 
     def __init__(self, population: int, low: Sequence[float], high: Sequence[float],
                  goal: Sequence[float], out_dim: int = 1, hidden: Sequence[int] = (64, 64),
                  periodic: Sequence[bool] | None = None, eps: float = 1e-3,
-                 peak: float = 0.0) -> None:
+                 peak: float = 0.0, offset: float = 1.0) -> None:
         super().__init__()
         n = len(low)
         if out_dim != 1:
@@ -53,7 +59,7 @@ class GoalPeaked(Approximator):
         self.features = d
         self.factor = MLP(population, low, high, out_dim=d * (d + 1) // 2, hidden=hidden,
                           periodic=self.periodic, output_init="uniform")
-        self.eps, self.initial_peak = float(eps), float(peak)
+        self.eps, self.initial_peak, self.offset = float(eps), float(peak), float(offset)
         self.peak = nn.Parameter(torch.full((population, 1), self.initial_peak,
                                             dtype=torch.float64))
         self.register_buffer("goal", torch.tensor([float(g) for g in goal], dtype=torch.float64))
@@ -69,11 +75,11 @@ class GoalPeaked(Approximator):
             self.peak.fill_(self.initial_peak)
 
     def lower(self, x: torch.Tensor) -> torch.Tensor:
-        """``L(z)``: ``(P, B, d, d)``, lower-triangular."""
+        """``L(z) = N(z) + l_0 I``: ``(P, B, d, d)``, lower-triangular."""
         entries = self.factor(x)
         L = entries.new_zeros(*entries.shape[:-1], self.features, self.features)
         L[..., self.rows, self.cols] = entries
-        return L
+        return L + self.offset * torch.eye(self.features, dtype=L.dtype, device=L.device)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)

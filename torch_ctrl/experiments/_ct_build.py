@@ -57,6 +57,7 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
     elif target == GOAL_PEAKED:
         require_positive_list(cfg, f"{key}.hidden", integer=True)
         require_nonnegative(cfg, f"{key}.eps")
+        require_nonnegative(cfg, f"{key}.offset")
         peak = select(cfg, f"{key}.peak")
         if peak is not None:
             require_number(cfg, f"{key}.peak")

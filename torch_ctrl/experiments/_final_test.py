@@ -11,11 +11,12 @@ without trial rules (a Gymnasium environment) holds where its test succeeds.
 from __future__ import annotations
 
 import statistics
+from dataclasses import dataclass, field
 
 import torch
 
 from torch_ctrl.approximators import Approximator
-from torch_ctrl.ct.value import ValueLearner
+from torch_ctrl.ct.fvi import value_and_gradient
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.trainers.ct_trainer import CTTrainer, History
 from torch_ctrl.viz import fvi as viz_fvi
@@ -24,44 +25,74 @@ from torch_ctrl.viz import plant as viz
 HOLD_SHARE = 0.75     # of trial_time in the goal that make a final test hold, by default
 
 
-def greedy_test(plant, value: Approximator, policy, P: int, tau_v: float, dtype: torch.dtype,
-                device: torch.device) -> CTTrainer:
-    """One trial per learner from the plant's nominal start, learning and exploration off
-    (figure 5.4), the trajectory recorded."""
-    learner = ValueLearner(value, dt=plant.dt, tau_v=tau_v, kappa=tau_v, eta_v=0.0)
+@dataclass
+class TestRun:
+    """One greedy trial per learner: each learner's trial metrics ``(P,)`` (the plant trials'
+    ``metrics``) and the states and actions of every step ``(P, n)``, ``(P, m)`` (a learner
+    whose trial ended early repeats nothing: read its own ``test_steps``)."""
+
+    P: int
+    metrics: dict[str, torch.Tensor]
+    states: list[torch.Tensor] = field(default_factory=list)
+    actions: list[torch.Tensor] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, test: CTTrainer) -> TestRun:
+        """The test trial a ``CTTrainer`` ran (the TD learner's, ``ct.run_test_trial``)."""
+        return cls(test.P, {k: v[:, 0] for k, v in test.history.data.items()},
+                   [x for x, _ in test.trajectory], [u for _, u in test.trajectory])
+
+
+def greedy_test(plant, value: Approximator, policy, P: int, dtype: torch.dtype,
+                device: torch.device) -> TestRun:
+    """One trial per learner from the plant's nominal start, greedy (eq. 3.20 on ``value``'s
+    gradient, no exploration, no learning; figure 5.4)."""
     env = plant.trials(P, [], dtype, device, fixed_start=True)
-    test = CTTrainer(env, learner, policy, None, trials=1, learn=False, record_trajectory=True)
-    test.run()
-    return test
+    ended = torch.zeros(P, dtype=torch.bool, device=device)
+    metrics = {name: torch.full((P,), float("nan"), dtype=torch.float64) for name in env.metrics}
+    run = TestRun(P, metrics)
+    while not bool(ended.all()):
+        x = env.x
+        _, g = value_and_gradient(value, x[:, None, :])
+        u = policy.act(x, g[:, 0]).detach()
+        run.states.append(x)
+        run.actions.append(u)
+        tr = env.step(u, ~ended)
+        new = (tr.ended & ~ended).cpu()
+        for name in env.metrics:
+            metrics[name] = torch.where(new, tr.metrics[name].detach().cpu().double(),
+                                        metrics[name])
+        ended = ended | tr.ended
+    return run
 
 
-def test_steps(test: CTTrainer, learner: int, dt: float) -> int:
+def test_steps(test: TestRun, learner: int, dt: float) -> int:
     """The steps of ``learner``'s test trial (it may end early, at a failure; the batch runs on
     until every learner's has ended)."""
-    return max(1, round(float(test.history["duration"][learner, 0]) / dt))
+    return max(1, round(float(test.metrics["duration"][learner]) / dt))
 
 
-def held(plant, test: CTTrainer) -> torch.Tensor:
+def held(plant, test: TestRun) -> torch.Tensor:
     """``(P,)`` bool: the learners whose test holds (module docstring)."""
-    h = test.history
+    m = test.metrics
     trial_time = getattr(plant, "trial_time", None)
     if trial_time is None or not callable(getattr(plant, "goal", None)):
-        return h["success"][:, 0] == 1
+        return m["success"] == 1
     steps = [test_steps(test, i, plant.dt) for i in range(test.P)]
-    last = torch.stack([test.trajectory[s - 1][0][i].cpu() for i, s in enumerate(steps)])
-    full = (h["duration"][:, 0] - trial_time).abs() < plant.dt / 2
+    last = torch.stack([test.states[s - 1][i].cpu() for i, s in enumerate(steps)])
+    full = (m["duration"] - trial_time).abs() < plant.dt / 2
     hold = getattr(plant, "hold_time", HOLD_SHARE * trial_time)
-    return full & plant.goal(last.double()).cpu() & (h[plant.goal_name][:, 0] >= hold)
+    return full & plant.goal(last.double()).cpu() & (m[plant.goal_name] >= hold)
 
 
-def results(plant, test: CTTrainer) -> dict[str, torch.Tensor]:
+def results(plant, test: TestRun) -> dict[str, torch.Tensor]:
     """Per learner ``(P,)``: the goal metric, the return, and whether it holds (as float)."""
-    h = test.history
-    return {plant.goal_name: h[plant.goal_name][:, 0], "return": h["return"][:, 0],
+    m = test.metrics
+    return {plant.goal_name: m[plant.goal_name], "return": m["return"],
             "held": held(plant, test).double()}
 
 
-def summary(plant, test: CTTrainer) -> dict:
+def summary(plant, test: TestRun) -> dict:
     """The ``summary.json`` keys of the final test: ``final_test_<goal>``, ``final_test_return``
     and ``final_held`` per learner, ``final_held_rate``."""
     goal = plant.goal_name
@@ -81,13 +112,13 @@ def headline(summary: dict) -> str:
             f"tests hold) | final {goal} median {med:.2f}")
 
 
-def figures(logger: RunLogger, plant, value: Approximator, test: CTTrainer, history: History,
+def figures(logger: RunLogger, plant, value: Approximator, test: TestRun, history: History,
             completed: int, learner: int = 0) -> None:
     """The value over the plant's value plane with learner ``learner``'s final test on it, the
     test's states and actions, and the held rate per iteration."""
     steps = test_steps(test, learner, plant.dt)
-    states = torch.stack([x[learner] for x, _ in test.trajectory[:steps]])
-    actions = torch.stack([u[learner] for _, u in test.trajectory[:steps]])
+    states = torch.stack([x[learner] for x in test.states[:steps]])
+    actions = torch.stack([u[learner] for u in test.actions[:steps]])
     logger.figure("figures/value_function", viz.value_function(value, learner, plant, states),
                   completed)
     logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant), completed)

@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 
 from torch_ctrl import interrupt
 from torch_ctrl.classic import lqr
-from torch_ctrl.config import (flatten, require_bool, require_choice, require_int,
+from torch_ctrl.config import (flatten, require, require_bool, require_choice, require_int,
                                require_number, require_positive, require_positive_int, select,
                                torch_dtype)
 from torch_ctrl.ct.fvi import FittedValueIteration
@@ -42,15 +42,19 @@ ROLLOUT_STARTS = 16          # greedy roll-outs per learner for learner.states=r
 def validate(cfg: DictConfig) -> None:
     """Every key ``learner=fvi`` reads; each failure names its key."""
     plant = _plant.build_plant(cfg)
-    if require_choice(cfg, "model.kind", ("known",)) == "known":
-        design = lqr.design_model(plant)
-        if not (callable(getattr(design, "f", None)) and callable(getattr(design, "reward",
-                                                                          None))):
-            raise ConfigError(f"learner=fvi plans on the plant's model: {plant_id(cfg)} has no "
-                              f"f(x, u) and reward(x, u) (nor an env.design with them)")
+    require(cfg, "model.kind", lambda v: v == "known",
+            "known: learner=fvi plans on the plant's own model (a fitted one: issue 32)")
+    design = lqr.design_model(plant)
+    if not (callable(getattr(design, "f", None)) and callable(getattr(design, "reward", None))):
+        raise ConfigError(f"learner=fvi plans on the plant's model: {plant_id(cfg)} has no "
+                          f"f(x, u) and reward(x, u) (nor an env.design with them)")
     build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
     build.require_goal(cfg, plant)
     validate_learner(cfg)
+    if float(cfg.learner.goal_fraction) > 0 and getattr(lqr.design_model(plant), "goal_state",
+                                                        None) is None:
+        raise ConfigError(f"learner.goal_fraction={cfg.learner.goal_fraction} samples near the "
+                          f"plant's goal_state: {plant_id(cfg)} has none (set it to 0)")
     require_choice(cfg, "init.kind", ("zero",))
     for key in ("checkpoint_every", "progress_every"):
         require_int(cfg, f"logger.{key}", ge=0)
@@ -70,10 +74,11 @@ def validate_learner(cfg: DictConfig) -> None:
     for key in ("iterations", "samples", "horizon", "epochs", "batch", "rollout_steps"):
         require_positive_int(cfg, f"learner.{key}")
     require_choice(cfg, "learner.states", STATES)
+    require_choice(cfg, "learner.failures", ("ignore", "absorb"))
     require_number(cfg, "learner.goal_fraction", ge=0, le=1)
     require_number(cfg, "learner.goal_spread", gt=0, le=1)
-    if require_number(cfg, "learner.rollout_fraction", ge=0, le=1) + float(
-            cfg.learner.goal_fraction) > 1:
+    rollouts = require_number(cfg, "learner.rollout_fraction", ge=0, le=1)
+    if cfg.learner.states == "rollouts" and rollouts + float(cfg.learner.goal_fraction) > 1:
         raise ConfigError(f"learner.goal_fraction={cfg.learner.goal_fraction} + "
                           f"learner.rollout_fraction={cfg.learner.rollout_fraction} exceed 1")
     require_number(cfg, "learner.lam", ge=0, le=1)
@@ -125,7 +130,9 @@ class StateSampler:
         self.dtype, self.device = dtype, device
         self.low = torch.tensor(list(plant.state_low), dtype=torch.float64)
         self.high = torch.tensor(list(plant.state_high), dtype=torch.float64)
-        self.goal = torch.tensor(list(lqr.design_model(plant).goal_state), dtype=torch.float64)
+        goal = getattr(lqr.design_model(plant), "goal_state", None)   # goal_fraction > 0 only
+        self.goal = torch.tensor(list(goal if goal is not None else plant.state_low),
+                                 dtype=torch.float64)
         self.start = torch.as_tensor(plant.initial_state(None), dtype=torch.float64)
         N = int(ln.samples)
         self.n_goal = round(float(ln.goal_fraction) * N)
@@ -167,7 +174,7 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
                                      goal=build.goal_of(cfg, plant))
     policy = ValueGradientPolicy(KnownModel(design), u_max=plant.u_max, c=cfg.policy.c,
                                  squash=cfg.policy.squash)
-    failed = getattr(design, "failed", None)
+    failed = getattr(design, "failed", None) if ln.failures == "absorb" else None
     objective = FittedValueIteration(
         policy, model_step(design, plant.dt), rho, plant.dt, float(ln.tau_v), int(ln.horizon),
         float(ln.lam), failed=failed if callable(failed) else None,
@@ -176,8 +183,8 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
     sampler = StateSampler(cfg, plant, objective, value, gens, dtype, device)
 
     def test(trainer: FVITrainer) -> dict[str, torch.Tensor]:
-        return final.results(plant, final.greedy_test(plant, trainer.value, policy, P,
-                                                      float(ln.tau_v), dtype, device))
+        return final.results(plant, final.greedy_test(plant, trainer.value, policy, P, dtype,
+                                                      device))
     trainer = FVITrainer(objective, value, optimizer, sampler, gens, int(ln.iterations),
                          int(ln.epochs), int(ln.batch), polyak=float(ln.polyak), test=test,
                          test_every=int(ln.test_every), on_divergence=ln.on_divergence,
@@ -249,8 +256,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     finally:
         logger.flush()
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)
-    test = final.greedy_test(plant, trainer.value, policy, P, float(cfg.learner.tau_v),
-                             torch_dtype(cfg), torch.device(cfg.device))
+    test = final.greedy_test(plant, trainer.value, policy, P, torch_dtype(cfg),
+                             torch.device(cfg.device))
     summary = {"task": "ct", "learner": "fvi", "plant": str(cfg.env._target_),
                "population": P, "iterations": cfg.learner.iterations,
                "iterations_run": trainer.completed,

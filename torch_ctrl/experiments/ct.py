@@ -47,7 +47,8 @@ NOISE_BLOCK_S = 20.0     # s of exploration draws a block, for a plant without a
 def validate(cfg: DictConfig) -> None:
     """The plant's own key checks and protocol probe, then every learner key; each failure
     names its key (or the plant and its member). ``learner=fvi``: ``_fvi.validate``."""
-    if select(cfg, "learner.kind") == "fvi":
+    if select(cfg, "learner.kind") is not None:        # learner=fvi (learner=ct_td has none)
+        require_choice(cfg, "learner.kind", ("fvi",))
         _fvi.validate(cfg)
         return
     plant = _plant.build_plant(cfg)
@@ -283,7 +284,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         test = run_test_trial(trainer)
         summary[f"test_{goal}"] = test.history[goal][:, 0].tolist()
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
-        summary.update(final.summary(plant, test))
+        summary.update(final.summary(plant, final.TestRun.of(test)))
         logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), cfg.trials)
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
     summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
@@ -326,7 +327,7 @@ def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
     test trial, the time in the goal per trial, the test trial's states and actions, and a
     learned model's gain against the plant's own."""
     plant = trainer.plant
-    steps = final.test_steps(test, learner, plant.dt)
+    steps = final.test_steps(final.TestRun.of(test), learner, plant.dt)
     states = torch.stack([x[learner] for x, _ in test.trajectory[:steps]])
     actions = torch.stack([u[learner] for _, u in test.trajectory[:steps]])
     goal = plant.goal_name
