@@ -17,7 +17,7 @@ env:
   track_cost: 0.5   # r = cos(theta) - 0.5 (x / track)^2: the LQR start then holds the cart mid-track
 learner:
   kappa: 0.5
-  early_stop: true   # stop once every learner has succeeded (the targets count first successes)
+  early_stop: false  # train all 300 trials: the headline is the greedy test after training (docs/fvi.md)
 policy:
   c: 0.03
   exploration:

@@ -1,0 +1,91 @@
+"""End-of-training results of both learners on the pendulum and the cart-pole (docs/fvi.md).
+
+    python benchmarks/fvi_table.py [--only NAME ...] [--population 16] [--seed 0]
+        [--out outputs/fvi_table.json]
+
+Each row is one ``python train.py`` preset (the overrides printed beside it), run through the
+library's own task on 16 learners (seeds ``seed .. seed + 15``). Printed per row: the final
+greedy test of every learner (``t_up`` of a 20 s trial from the standard start, ``*`` where it
+holds: to the time limit, upright at the end, at least 15 s up), the number that hold, the
+interquartile mean of the final ``t_up`` over learners with its 95% stratified-bootstrap interval
+(rliable, ``.[bench]``), the training seconds, and for fitted value iteration the share of the
+greedy tests of the last 20 iterations that hold. The JSON file keeps every summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from rliable import library as rly
+from rliable import metrics
+
+from torch_ctrl import experiments
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+ROWS = {
+    "pendulum TD (thesis)": ["experiment=pendulum_thesis"],
+    "pendulum FVI": ["experiment=pendulum_fvi"],
+    "cart-pole TD (LQR start)": ["experiment=cartpole_swingup"],
+    "cart-pole TD, goal-peaked": ["experiment=cartpole_swingup", "approximator=goal_peaked",
+                                  "init=zero"],
+    "cart-pole FVI": ["experiment=cartpole_fvi"],
+}
+LAST = 20         # iterations over which FVI's keeping is measured
+
+
+def run(overrides: list[str]) -> dict:
+    """The summary of ``python train.py <overrides>`` (no figures, no TensorBoard)."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=[*overrides, "logger.figures=false",
+                                           "logger.tensorboard=false", "logger.progress_every=0",
+                                           "logger.checkpoint_every=0"])
+    with tempfile.TemporaryDirectory() as run_dir:
+        return experiments.run(cfg, run_dir)
+
+
+def iqm_interval(scores: np.ndarray) -> tuple[float, float, float]:
+    """The interquartile mean of ``scores`` (one per learner) and its 95% bootstrap interval."""
+    point, interval = rly.get_interval_estimates(
+        {"row": scores[:, None]}, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=2000)
+    return float(point["row"][0]), float(interval["row"][0, 0]), float(interval["row"][1, 0])
+
+
+def keeping(summary: dict) -> str:
+    """FVI: the share of the last ``LAST`` iterations' greedy tests that hold."""
+    held = [h for h in summary.get("held_per_iteration", [])[-LAST:] if h is not None]
+    return f"{np.mean(held):.2f}" if held else "-"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", default=list(ROWS), choices=list(ROWS))
+    ap.add_argument("--population", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="outputs/fvi_table.json")
+    args = ap.parse_args()
+    print("| row | final t_up per learner [s] (* holds) | hold | IQM t_up [95% CI] | "
+          "training [s] | last-20 tests held |")
+    print("| --- | --- | ---: | --- | ---: | ---: |")
+    results = {}
+    for name in args.only:
+        overrides = [*ROWS[name], f"population={args.population}", f"seed={args.seed}"]
+        s = results[name] = {"overrides": overrides, "summary": run(overrides)}["summary"]
+        t_up = np.array(s["final_test_t_up"])
+        cells = " ".join(f"{t:.1f}{'*' if h else ''}" for t, h in zip(t_up, s["final_held"]))
+        iqm, lo, hi = iqm_interval(t_up)
+        train = s.get("train_s", s.get("wall_s"))
+        print(f"| {name} | {cells} | {sum(s['final_held'])}/{len(t_up)} | {iqm:.1f} "
+              f"[{lo:.1f}, {hi:.1f}] | {train:.0f} | {keeping(s)} |", flush=True)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps({k: {"overrides": [*ROWS[k]], "summary": v}
+                                          for k, v in results.items()}, indent=1))
+    print(f"summaries: {args.out}")
+
+
+if __name__ == "__main__":
+    main()
