@@ -20,7 +20,7 @@ def shaken(plant, P: int, seed: int, eps: float = 1e-3) -> GoalPeaked:
     """Random weights: the default start, then each weight moved by a normal draw (scale 1, so
     that ``L(z)`` is far from anything the start would give), and a random peak per learner."""
     value = GoalPeaked(P, plant.state_low, plant.state_high, plant.goal_state, hidden=(16, 16),
-                       periodic=plant.periodic, eps=eps)
+                       periodic=plant.periodic, eps=eps, learn_peak=True)
     value.reset_parameters([torch.Generator().manual_seed(seed + i) for i in range(P)])
     g = torch.Generator().manual_seed(10_000 + seed)
     with torch.no_grad():

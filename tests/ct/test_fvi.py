@@ -23,7 +23,7 @@ def random_value(plant, population: int, seed: int, hidden=(8, 8)) -> GoalPeaked
     """A goal-peaked value with random weights (the default start, then a random shake so that
     no weight keeps its start's structure) and a random peak per learner, float64."""
     value = GoalPeaked(population, plant.state_low, plant.state_high, plant.goal_state,
-                       hidden=hidden, periodic=plant.periodic)
+                       hidden=hidden, periodic=plant.periodic, learn_peak=True)
     gens = [torch.Generator().manual_seed(seed + i) for i in range(population)]
     value.reset_parameters(gens)
     g = torch.Generator().manual_seed(1000 + seed)
@@ -37,7 +37,7 @@ def one_learner(value: GoalPeaked, i: int, plant) -> GoalPeaked:
     """Learner ``i`` of ``value`` as a population of one (its own copy of the weights)."""
     single = GoalPeaked(1, plant.state_low, plant.state_high, plant.goal_state,
                         hidden=[w.shape[-1] for w in value.factor.weights][:-1],
-                        periodic=plant.periodic, eps=value.eps).double()
+                        periodic=plant.periodic, eps=value.eps, learn_peak=True).double()
     params = dict(value.named_parameters())
     single.load_state_dict({k: (params[k][i:i + 1].detach().clone() if k in params else t)
                             for k, t in value.state_dict().items()})
@@ -254,7 +254,7 @@ def gens(P, seed=7):
 def test_fit_lowers_the_error_and_an_inactive_learner_keeps_its_weights(opt):
     plant, value, x, target = fit_setup()
     make = {"adam": lambda ps: torch.optim.Adam(ps, lr=0.02),
-            "sgd": lambda ps: torch.optim.SGD(ps, lr=0.005, momentum=0.9)}[opt]
+            "sgd": lambda ps: torch.optim.SGD(ps, lr=0.001, momentum=0.9)}[opt]
     optimizer = make(value.parameters())
     obj = objective(plant, 0.5)
     generators = gens(3)

@@ -2,10 +2,11 @@
 
     V(x) = V* - (z - z*)^T (L(z) L(z)^T + eps I) (z - z*)
 
-``L(z) = N(z) + l_0 I``, ``N`` the lower-triangular output of a tanh MLP and ``l_0`` a fixed
-diagonal offset: ``N`` starts small, and at ``L = 0`` the form has a saddle (its gradient in ``L``
-is ``2 (z - z*) (z - z*)^T L``), where a learner would start stuck; with ``l_0 > 0`` every learner
-starts at the bowl ``V* - (l_0^2 + eps) |z - z*|^2``.
+``L(z)`` is the lower-triangular output of a tanh MLP whose output bias starts at ``l_0`` on the
+diagonal: a network started near ``L = 0`` starts at the form's saddle (its gradient in ``L`` is
+``2 (z - z*) (z - z*)^T L``), where a learner can stay stuck; with ``l_0 > 0`` every learner starts
+near the bowl ``V* - (l_0^2 + eps) |z - z*|^2``, and the bias stays free to learn (a value whose
+ridge runs far from the goal, the pendulum's, needs ``L^T (z - z*)`` near 0 along it).
 
 ``z`` are the input features (``(cos theta, sin theta)`` for a periodic dimension, the others
 scaled to ``[-1, 1]``: ``MLP.encode``), ``z*`` those of the plant's ``goal_state``, ``L(z)`` a
@@ -37,14 +38,16 @@ class GoalPeaked(Approximator):
         hidden: widths of the tanh layers that output ``L(z)``.
         periodic: per dimension, whether it is an angle (encoded as cos/sin).
         eps: the definite part of the quadratic form (a strict peak for every weight).
-        peak: the initial ``V*`` of every learner (learned from there).
-        offset: ``l_0``, added to ``L``'s diagonal (module docstring).
+        peak: ``V*`` of every learner at the start.
+        learn_peak: learn ``V*`` (``False``: it stays at ``peak``, the exact value where the
+            goal is an equilibrium of the largest reward rate: ``tau_v rho(goal, 0)``).
+        offset: ``l_0``, the start of ``L``'s diagonal (module docstring).
     """
 
     def __init__(self, population: int, low: Sequence[float], high: Sequence[float],
                  goal: Sequence[float], out_dim: int = 1, hidden: Sequence[int] = (64, 64),
                  periodic: Sequence[bool] | None = None, eps: float = 1e-3,
-                 peak: float = 0.0, offset: float = 1.0) -> None:
+                 peak: float = 0.0, offset: float = 1.0, learn_peak: bool = False) -> None:
         super().__init__()
         n = len(low)
         if out_dim != 1:
@@ -60,30 +63,30 @@ class GoalPeaked(Approximator):
         self.factor = MLP(population, low, high, out_dim=d * (d + 1) // 2, hidden=hidden,
                           periodic=self.periodic, output_init="uniform")
         self.eps, self.initial_peak, self.offset = float(eps), float(peak), float(offset)
-        self.peak = nn.Parameter(torch.full((population, 1), self.initial_peak,
-                                            dtype=torch.float64))
+        peak_start = torch.full((population, 1), self.initial_peak, dtype=torch.float64)
+        if learn_peak:
+            self.peak = nn.Parameter(peak_start)
+        else:
+            self.register_buffer("peak", peak_start)
         self.register_buffer("goal", torch.tensor([float(g) for g in goal], dtype=torch.float64))
         rows, cols = torch.tril_indices(d, d)
         self.register_buffer("rows", rows)
-        self.register_buffer("cols", cols)
+        self.register_buffer("scatter", torch.nn.functional.one_hot(cols, d).to(torch.float64))
+        self.diagonal = (rows == cols).nonzero().flatten().tolist()   # entries of L_ii
 
     def reset_parameters(self, generators: Sequence[torch.Generator]) -> None:
-        """The factor network as ``MLP.reset_parameters`` (uniform, PyTorch's bounds), ``V*`` at
-        ``peak``."""
+        """The factor network as ``MLP.reset_parameters`` (uniform, PyTorch's bounds) with
+        ``offset`` added to the output bias of ``L``'s diagonal entries, ``V*`` at ``peak``."""
         self.factor.reset_parameters(generators)
         with torch.no_grad():
+            self.factor.biases[-1][:, self.diagonal] += self.offset
             self.peak.fill_(self.initial_peak)
-
-    def lower(self, x: torch.Tensor) -> torch.Tensor:
-        """``L(z) = N(z) + l_0 I``: ``(P, B, d, d)``, lower-triangular."""
-        entries = self.factor(x)
-        L = entries.new_zeros(*entries.shape[:-1], self.features, self.features)
-        L[..., self.rows, self.cols] = entries
-        return L + self.offset * torch.eye(self.features, dtype=L.dtype, device=L.device)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self.check_input(x)
         diff = self.factor.encode(x) - self.factor.encode(self.goal.to(x.dtype))
-        y = (self.lower(x).transpose(-1, -2) @ diff[..., None])[..., 0]     # L^T (z - z*)
+        # L^T (z - z*) from L's entries without forming L: entry t = (i, j) adds L_ij d_i to
+        # component j (a (P, B, d, d) matrix per state made the value 8x slower)
+        y = (self.factor(x) * diff[..., self.rows]) @ self.scatter.to(x.dtype)
         quad = (y ** 2).sum(-1) + self.eps * (diff ** 2).sum(-1)
         return (self.peak[:, None, :] - quad[..., None])

@@ -58,6 +58,7 @@ def validate_approximator(cfg: DictConfig, key: str, in_dim: int) -> None:
         require_positive_list(cfg, f"{key}.hidden", integer=True)
         require_nonnegative(cfg, f"{key}.eps")
         require_nonnegative(cfg, f"{key}.offset")
+        require_bool(cfg, f"{key}.learn_peak")
         peak = select(cfg, f"{key}.peak")
         if peak is not None:
             require_number(cfg, f"{key}.peak")
