@@ -7,8 +7,10 @@ Each row is one ``python train.py`` preset (the overrides printed beside it), ru
 library's own task on 16 learners (seeds ``seed .. seed + 15``). Printed per row: the final
 greedy test of every learner (``t_up`` of a 20 s trial from the standard start, ``*`` where it
 holds: to the time limit, upright at the end, at least 15 s up), the number that hold, the
-interquartile mean of the final ``t_up`` over learners with its 95% stratified-bootstrap interval
-(rliable, ``.[bench]``), the training seconds, and for fitted value iteration the share of the
+interquartile mean of the final ``t_up`` over learners with its 95% percentile-bootstrap interval
+(rliable's ``aggregate_iqm`` and interval, written out here: rliable 1.2 pins arch 5.3, whose
+import fails under pandas >= 2.2; one task, so its stratified bootstrap is the plain one), the
+training seconds, and for fitted value iteration the share of the
 greedy tests of the last 20 iterations that hold. The JSON file keeps every summary.
 """
 
@@ -21,8 +23,6 @@ from pathlib import Path
 
 import numpy as np
 from hydra import compose, initialize_config_dir
-from rliable import library as rly
-from rliable import metrics
 
 from torch_ctrl import experiments
 
@@ -30,9 +30,9 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 ROWS = {
     "pendulum TD (thesis)": ["experiment=pendulum_thesis"],
     "pendulum FVI": ["experiment=pendulum_fvi"],
-    "cart-pole TD (LQR start)": ["experiment=cartpole_swingup"],
-    "cart-pole TD, goal-peaked": ["experiment=cartpole_swingup", "approximator=goal_peaked",
-                                  "init=zero"],
+    "cart-pole TD (LQR start), 100 trials": ["experiment=cartpole_swingup", "trials=100"],
+    "cart-pole TD, goal-peaked, 100 trials": ["experiment=cartpole_swingup", "trials=100",
+                                              "approximator=goal_peaked", "init=zero"],
     "cart-pole FVI": ["experiment=cartpole_fvi"],
 }
 LAST = 20         # iterations over which FVI's keeping is measured
@@ -48,11 +48,21 @@ def run(overrides: list[str]) -> dict:
         return experiments.run(cfg, run_dir)
 
 
-def iqm_interval(scores: np.ndarray) -> tuple[float, float, float]:
-    """The interquartile mean of ``scores`` (one per learner) and its 95% bootstrap interval."""
-    point, interval = rly.get_interval_estimates(
-        {"row": scores[:, None]}, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=2000)
-    return float(point["row"][0]), float(interval["row"][0, 0]), float(interval["row"][1, 0])
+def iqm(scores: np.ndarray) -> float:
+    """The interquartile mean: the mean of the middle half, a quarter cut from each end
+    (rliable's ``aggregate_iqm``, ``scipy.stats.trim_mean(scores, 0.25)``)."""
+    cut = int(0.25 * len(scores))
+    return float(np.sort(scores)[cut:len(scores) - cut].mean())
+
+
+def iqm_interval(scores: np.ndarray, reps: int = 2000, seed: int = 0
+                 ) -> tuple[float, float, float]:
+    """The IQM of ``scores`` (one per learner) and its 95% percentile-bootstrap interval over
+    learners (``reps`` resamples)."""
+    rng = np.random.default_rng(seed)
+    boot = [iqm(rng.choice(scores, size=len(scores))) for _ in range(reps)]
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return iqm(scores), float(lo), float(hi)
 
 
 def keeping(summary: dict) -> str:

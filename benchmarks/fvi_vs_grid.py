@@ -63,9 +63,7 @@ def main() -> None:
         cfg = compose("config", overrides=overrides)
     experiments.validate(cfg)
     trainer, _, _ = _fvi.build_run(cfg)
-    start = time.perf_counter()
     trainer.run()
-    train_s = time.perf_counter() - start
     plant, c = trainer.plant, float(cfg.policy.c)
 
     def rho(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -78,7 +76,9 @@ def main() -> None:
     grid_s = time.perf_counter() - start
     top, mid, mean, (v0, ref0, theta, omega) = compare(trainer.value, grid,
                                                        plant.omega_max - args.margin)
-    print(f"{' '.join(overrides)}: {train_s:.1f} s training; grid {args.points[0]} x "
+    held = trainer.history["held"][:, trainer.completed - 1]
+    print(f"{' '.join(overrides)}: {trainer.train_s:.1f} s training ({trainer.test_s:.1f} s of "
+          f"greedy tests beside), final tests held {int(held.sum())}/{trainer.P}; grid {args.points[0]} x "
           f"{args.points[1]} over |omega| <= {2 * plant.omega_max:g} in {grid_s:.1f} s")
     print(f"compared over |theta| <= pi, |omega| <= {plant.omega_max - args.margin:g} "
           f"(shares of the grid value's range there)")

@@ -82,7 +82,8 @@ def test_learner_i_of_a_population_equals_a_single_run_with_seed_s_plus_i(tmp_pa
             assert batch[key][i] == single[key][0], (i, key)
     # the learners really differ (the comparison above could fail)
     assert batch["final_test_return"][0] != batch["final_test_return"][1]
-    assert not torch.allclose(batch_state["value"]["peak"][0], batch_state["value"]["peak"][1])
+    last = [v for k, v in batch_state["value"].items() if k.startswith("factor.biases")][-1]
+    assert not torch.allclose(last[0], last[1])
 
 
 # ---- 5. resumes -------------------------------------------------------------------------------
@@ -112,7 +113,7 @@ def test_a_state_taken_after_an_iteration_continues_exactly():
     assert fresh.completed == 3
     assert_same_training(trainer.state_dict(), fresh.state_dict())
     # the frozen value is not the value (polyak < 1): its state mattered
-    assert not torch.equal(trainer.frozen_value.peak, trainer.value.peak)
+    assert not torch.equal(trainer.frozen_value.factor.biases[-1], trainer.value.factor.biases[-1])
 
 
 def test_resume_from_a_shorter_runs_checkpoint_equals_the_uninterrupted_run(tmp_path):
@@ -313,7 +314,8 @@ def test_the_tiny_config_is_accepted():
      r"learner\.goal_fraction=0\.7 \+ learner\.rollout_fraction=0\.5 exceed 1"),
     (["policy.exploration={enabled:true,sigma_0:0.5}"],
      r"policy\.exploration: learner=fvi acts greedily"),
-    (["model=affine"], r"model\.kind='affine' is invalid: must be one of \['known'\]"),
+    (["model=affine"], r"model\.kind='affine' is invalid: must be known: learner=fvi plans on "
+                       r"the plant's own model"),
     (["learner.horizon=0"], r"learner\.horizon"),
     (["learner.polyak=0"], r"learner\.polyak"),
     (["learner.states=grid"], r"learner\.states"),

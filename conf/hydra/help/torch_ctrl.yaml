@@ -47,6 +47,7 @@ template: |
     docking_mimo          ATV-ISS docking, one continuous-time learner for both lateral axes (thesis 8.2)
     pendulum_tuned        pendulum swing-up with learning parameters tuned by a population search
     pendulum_fvi          pendulum swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
+    cartpole_fvi          cart-pole swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
     cartpole_swingup      cart-pole swing-up (Doya 2000), 4-D NRBF, 16 learners (docs/plants.md)
     gym_pendulum          Gymnasium's Pendulum-v1 with a learned model (docs/gym.md)
     gym_mountaincar       Gymnasium's MountainCarContinuous-v0 with a learned model (docs/gym.md)
