@@ -25,7 +25,7 @@ from hydra import compose, initialize_config_dir
 
 from torch_ctrl import experiments
 from torch_ctrl.classic import hjb_grid
-from torch_ctrl.ct.action_cost import action_cost
+from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _fvi
 from torch_ctrl.viz import fvi as viz_fvi
 
@@ -64,11 +64,8 @@ def main() -> None:
     experiments.validate(cfg)
     trainer, _, _ = _fvi.build_run(cfg)
     trainer.run()
-    plant, c = trainer.plant, float(cfg.policy.c)
-
-    def rho(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        return plant.reward(x, u) - action_cost(u, plant.u_max, c, cfg.policy.squash)
-
+    plant = trainer.plant
+    rho = build.reward_rate(cfg, plant, plant.u_max)      # the learner's own reward rate
     start = time.perf_counter()
     grid = hjb_grid.solve(plant.f, rho, [-math.pi, -2 * plant.omega_max],
                           [math.pi, 2 * plant.omega_max], plant.periodic, plant.u_max,

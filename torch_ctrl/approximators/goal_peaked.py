@@ -10,8 +10,8 @@ ridge runs far from the goal, the pendulum's, needs ``L^T (z - z*)`` near 0 alon
 
 ``z`` are the input features (``(cos theta, sin theta)`` for a periodic dimension, the others
 scaled to ``[-1, 1]``: ``MLP.encode``), ``z*`` those of the plant's ``goal_state``, ``L(z)`` a
-lower-triangular matrix that a tanh MLP outputs (its ``d (d + 1) / 2`` entries), ``V*`` a learned
-peak per learner. The quadratic form is positive semi-definite for every weight, and definite
+lower-triangular matrix that a tanh MLP outputs (its ``d (d + 1) / 2`` entries), ``V*`` the peak
+(fixed, or learned per learner: ``learn_peak``). The quadratic form is positive semi-definite for every weight, and definite
 with ``eps > 0``, so ``V <= V* = V(goal)`` everywhere and ``dV/dx = 0`` at the goal: the peak
 cannot drift off the goal whatever the learner does to the weights (docs/fvi.md).
 """

@@ -60,6 +60,8 @@ from dataclasses import dataclass
 
 import torch
 
+from torch_ctrl.systems.plant import rk4
+
 Dynamics = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]   # (..., n), (..., 1) -> (..., n)
 RewardRate = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (..., n), (..., 1) -> (...)
 
@@ -111,15 +113,6 @@ def _stencil(x: torch.Tensor, axes: Sequence[torch.Tensor], periodic: Sequence[b
                          for d, c in enumerate(corner)))
         weight.append(math.prod((frac[d] if c else 1 - frac[d]) for d, c in enumerate(corner)))
     return torch.stack(index, -1), torch.stack(weight, -1)
-
-
-def _rk4(f: Dynamics, x: torch.Tensor, u: torch.Tensor, h: float) -> torch.Tensor:
-    """One Runge-Kutta 4 step of ``x_dot = f(x, u)`` over ``h``, ``u`` held."""
-    k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _check(low: Sequence[float], high: Sequence[float], periodic: Sequence[bool],
@@ -187,7 +180,7 @@ def solve(f: Dynamics, rho: RewardRate, low: Sequence[float], high: Sequence[flo
         """Step reward ``(N, A)`` and stencil ``(N, A, 2^n)`` of the actions ``u (N, A)``."""
         xs = x[:, None, :].expand(*u.shape, x.shape[-1])
         us = u[..., None]
-        x_next = _rk4(f, xs, us, step)
+        x_next = rk4(f, xs, us, step)
         reward = w0 * rho(xs, us) + w1 * rho(x_next, us)
         return (reward, *_stencil(x_next, axes, periodic))
 

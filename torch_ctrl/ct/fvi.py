@@ -71,7 +71,7 @@ class FittedValueIteration:
         if not 0.0 <= lam <= 1.0:
             raise ValueError(f"lambda must be in [0, 1], got {lam}")
         self.policy, self.step, self.reward_rate = policy, step, reward_rate
-        self.dt, self.tau_v, self.horizon, self.lam = dt, tau_v, horizon, lam
+        self.tau_v, self.horizon, self.lam = tau_v, horizon, lam
         self.gamma = math.exp(-dt / tau_v)
         self.weight = tau_v * (1 - self.gamma)
         self.failed, self.penalty = failed, penalty
@@ -144,4 +144,4 @@ class FittedValueIteration:
         with torch.no_grad():                 # Adam's momentum moves a masked learner: undo it
             for p, k in zip(params, kept):
                 p.copy_(torch.where(active.view((-1,) + (1,) * (p.dim() - 1)), p, k))
-        return loss_sum / max(per_epoch, 1)
+        return loss_sum / per_epoch

@@ -5,7 +5,8 @@ learner.
 A learner's final test *holds* when its trial ran to the time limit (no failure, no penalty),
 ended in the goal region, and spent at least ``hold_time`` s there (the plant's ``hold_time``,
 else three quarters of its ``trial_time``: 15 of the pendulum's and cart-pole's 20 s). A plant
-without trial rules (a Gymnasium environment) holds where its test succeeds.
+without these trial metrics (``failed``, ``goal_at_end``: ``ODETrials``'; a Gymnasium
+environment's) holds where its test succeeds.
 """
 
 from __future__ import annotations
@@ -76,13 +77,11 @@ def held(plant, test: TestRun) -> torch.Tensor:
     """``(P,)`` bool: the learners whose test holds (module docstring)."""
     m = test.metrics
     trial_time = getattr(plant, "trial_time", None)
-    if trial_time is None or not callable(getattr(plant, "goal", None)):
+    if trial_time is None or not {"failed", "goal_at_end"} <= set(m):
         return m["success"] == 1
-    steps = [test_steps(test, i, plant.dt) for i in range(test.P)]
-    last = torch.stack([test.states[s - 1][i].cpu() for i, s in enumerate(steps)])
     full = (m["duration"] - trial_time).abs() < plant.dt / 2
     hold = getattr(plant, "hold_time", HOLD_SHARE * trial_time)
-    return full & plant.goal(last.double()).cpu() & (m[plant.goal_name] >= hold)
+    return full & (m["failed"] == 0) & (m["goal_at_end"] == 1) & (m[plant.goal_name] >= hold)
 
 
 def results(plant, test: TestRun) -> dict[str, torch.Tensor]:

@@ -11,6 +11,7 @@ figures, ``checkpoint.pt`` (every ``logger.checkpoint_every`` iterations and at 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -31,6 +32,7 @@ from torch_ctrl.experiments import _final_test as final
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
+from torch_ctrl.systems.plant import rk4
 from torch_ctrl.trainers.fvi_trainer import FVITrainer
 
 RESUMABLE = ("trials", "learner.iterations", "resume", "logger.", "trainer.")
@@ -49,8 +51,16 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(f"learner=fvi plans on the plant's model: {plant_id(cfg)} has no "
                           f"f(x, u) and reward(x, u) (nor an env.design with them)")
     build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
+    if str(cfg.approximator._target_).endswith("ScatteredNRBF"):
+        raise ConfigError("approximator=nrbf_som places its centres over the TD learner's "
+                          "visited states: learner=fvi has no trials (use nrbf, mlp or "
+                          "goal_peaked)")
     build.require_goal(cfg, plant)
     validate_learner(cfg)
+    if cfg.learner.failures == "absorb" and float(getattr(design, "penalty_time", 1.0)) == 0:
+        raise ConfigError("learner.failures=absorb reads env.penalty_reward as a rate kept "
+                          "forever: with env.penalty_time=0 it is a one-off reward (use "
+                          "learner.failures=ignore, or a penalty_time > 0)")
     if float(cfg.learner.goal_fraction) > 0 and getattr(lqr.design_model(plant), "goal_state",
                                                         None) is None:
         raise ConfigError(f"learner.goal_fraction={cfg.learner.goal_fraction} samples near the "
@@ -101,19 +111,13 @@ def plant_id(cfg: DictConfig) -> str:
     return f"env._target_={cfg.env._target_}"
 
 
-def model_step(design, dt: float):
+def model_step(design, dt: float) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """The state after ``dt`` under a constant action: the plant's own ``integrate`` where it
     has one and its step is ``dt``, else one Runge-Kutta 4 step of its ``f``."""
-    if callable(getattr(design, "integrate", None)) and abs(design.dt - dt) < 1e-12:
+    own = getattr(design, "dt", None)
+    if callable(getattr(design, "integrate", None)) and own is not None and abs(own - dt) < 1e-12:
         return design.integrate
-
-    def rk4(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        k1 = design.f(x, u)
-        k2 = design.f(x + 0.5 * dt * k1, u)
-        k3 = design.f(x + 0.5 * dt * k2, u)
-        k4 = design.f(x + dt * k3, u)
-        return x + (dt / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return rk4
+    return lambda x, u: rk4(design.f, x, u, dt)
 
 
 class StateSampler:
@@ -131,14 +135,15 @@ class StateSampler:
         self.low = torch.tensor(list(plant.state_low), dtype=torch.float64)
         self.high = torch.tensor(list(plant.state_high), dtype=torch.float64)
         goal = getattr(lqr.design_model(plant), "goal_state", None)   # goal_fraction > 0 only
-        self.goal = torch.tensor(list(goal if goal is not None else plant.state_low),
-                                 dtype=torch.float64)
+        self.goal = None if goal is None else torch.tensor(list(goal), dtype=torch.float64)
         self.start = torch.as_tensor(plant.initial_state(None), dtype=torch.float64)
         N = int(ln.samples)
         self.n_goal = round(float(ln.goal_fraction) * N)
         self.n_roll = round(float(ln.rollout_fraction) * N) if ln.states == "rollouts" else 0
         self.n_uniform = N - self.n_goal - self.n_roll
         self.spread = float(ln.goal_spread) * (self.high - self.low) / 2
+        if self.n_goal and self.goal is None:
+            raise ValueError("goal_fraction > 0 needs the plant's goal_state")
         self.rollout_steps = int(ln.rollout_steps)
 
     def _box(self, g: torch.Generator, n: int, low: torch.Tensor,
@@ -146,9 +151,10 @@ class StateSampler:
         return low + (high - low) * torch.rand(n, len(low), generator=g, dtype=torch.float64)
 
     def __call__(self, iteration: int) -> torch.Tensor:
+        goal = self.goal if self.goal is not None else self.low        # n_goal = 0 then
         parts = [torch.stack([torch.cat([
             self._box(g, self.n_uniform, self.low, self.high),
-            self._box(g, self.n_goal, self.goal - self.spread, self.goal + self.spread)])
+            self._box(g, self.n_goal, goal - self.spread, goal + self.spread)])
             for g in self.gens]).to(self.dtype).to(self.device)]
         if self.n_roll:
             starts = torch.stack([torch.cat([self.start[None], self._box(
@@ -159,6 +165,22 @@ class StateSampler:
                                 for g in self.gens]).to(self.device)
             parts.append(visited.gather(1, pick[..., None].expand(-1, -1, visited.shape[2])))
         return torch.cat(parts, 1)
+
+
+class GreedyTest:
+    """The trainer's ``test``: the greedy test of every learner (``_final_test.greedy_test``),
+    the latest kept with the number of iterations it followed, for the run's final test."""
+
+    def __init__(self, plant, policy: ValueGradientPolicy, dtype: torch.dtype,
+                 device: torch.device) -> None:
+        self.plant, self.policy, self.dtype, self.device = plant, policy, dtype, device
+        self.latest: tuple[int, final.TestRun] | None = None
+
+    def __call__(self, trainer: FVITrainer) -> dict[str, torch.Tensor]:
+        run = final.greedy_test(self.plant, trainer.value, self.policy, trainer.P, self.dtype,
+                                self.device)
+        self.latest = (trainer.completed, run)
+        return final.results(self.plant, run)
 
 
 def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], ValueGradientPolicy]:
@@ -182,11 +204,9 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
     optimizer = OPTIMIZERS[ln.optimizer](value.parameters(), lr=float(ln.lr))
     sampler = StateSampler(cfg, plant, objective, value, gens, dtype, device)
 
-    def test(trainer: FVITrainer) -> dict[str, torch.Tensor]:
-        return final.results(plant, final.greedy_test(plant, trainer.value, policy, P, dtype,
-                                                      device))
     trainer = FVITrainer(objective, value, optimizer, sampler, gens, int(ln.iterations),
-                         int(ln.epochs), int(ln.batch), polyak=float(ln.polyak), test=test,
+                         int(ln.epochs), int(ln.batch), polyak=float(ln.polyak),
+                         test=GreedyTest(plant, policy, dtype, device),
                          test_every=int(ln.test_every), on_divergence=ln.on_divergence,
                          plant=plant)
     return trainer, gens, policy
@@ -256,8 +276,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     finally:
         logger.flush()
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)
-    test = final.greedy_test(plant, trainer.value, policy, P, torch_dtype(cfg),
-                             torch.device(cfg.device))
+    latest = trainer.test.latest                   # the last iteration's test, where it ran
+    if latest is not None and latest[0] == trainer.completed:
+        test = latest[1]
+    else:
+        test = final.greedy_test(plant, trainer.value, policy, P, torch_dtype(cfg),
+                                 torch.device(cfg.device))
     summary = {"task": "ct", "learner": "fvi", "plant": str(cfg.env._target_),
                "population": P, "iterations": cfg.learner.iterations,
                "iterations_run": trainer.completed,

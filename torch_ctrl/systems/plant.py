@@ -81,6 +81,15 @@ class Plant(Protocol):
         ...
 
 
+def rk4(f, x: torch.Tensor, u: torch.Tensor, h: float) -> torch.Tensor:
+    """One Runge-Kutta 4 step of ``x_dot = f(x, u)`` over ``h`` s, ``u`` held."""
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def wrap(angle: torch.Tensor) -> torch.Tensor:
     """``angle`` mapped onto ``[-pi, pi)``."""
     return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
@@ -146,13 +155,8 @@ class ODEPlant:
 
     def integrate(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Advance ``x`` by ``dt`` under constant ``u``: ``substeps`` Runge-Kutta 4 steps."""
-        h = self.dt / self.substeps
         for _ in range(self.substeps):
-            k1 = self.f(x, u)
-            k2 = self.f(x + 0.5 * h * k1, u)
-            k3 = self.f(x + 0.5 * h * k2, u)
-            k4 = self.f(x + h * k3, u)
-            x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            x = rk4(self.f, x, u, self.dt / self.substeps)
         return x
 
     @property
@@ -177,7 +181,8 @@ class ODEPlant:
 class ODETrials:
     """A population of ``ODEPlant`` trials stepping in lockstep, each resetting on its own
     (architecture: the population contract). Metrics: the goal time (named by the plant's
-    ``goal_name``), ``duration``, ``success`` and ``return``."""
+    ``goal_name``), ``duration``, ``success``, ``return``, ``failed`` (1 where the trial
+    failed) and ``goal_at_end`` (1 where its last state is in the goal region)."""
 
     def __init__(self, plant: ODEPlant, population: int, generators: Sequence[torch.Generator],
                  dtype: torch.dtype, device: torch.device | str = "cpu",
@@ -185,12 +190,13 @@ class ODETrials:
         self.plant, self.P, self.generators = plant, population, generators
         self.random = plant.random_start and not fixed_start
         self.dtype, self.device = dtype, torch.device(device)
-        self.metrics = (plant.goal_name, "duration", "success", "return")
+        self.metrics = (plant.goal_name, "duration", "success", "return", "failed",
+                        "goal_at_end")
         z = lambda: torch.zeros(population, dtype=dtype, device=self.device)  # noqa: E731
         self.x = torch.zeros(population, plant.state_dim, dtype=dtype, device=self.device)
         self.steps = torch.zeros(population, dtype=torch.long, device=self.device)
         self.penalty_left = torch.zeros(population, dtype=torch.long, device=self.device)
-        self.t_goal, self.ret = z(), z()
+        self.t_goal, self.ret, self.failed = z(), z(), z()
         self._fixed_start = None          # fixed starts: every learner's, for torch.where
         if not self.random:
             self._fixed_start = self.start_states(torch.arange(population, device=self.device))
@@ -216,6 +222,7 @@ class ODETrials:
         self.penalty_left = torch.where(mask, 0, self.penalty_left)
         self.t_goal = torch.where(mask, 0, self.t_goal)
         self.ret = torch.where(mask, 0, self.ret)
+        self.failed = torch.where(mask, 0, self.failed)
         if self._fixed_start is not None:
             start = self._fixed_start
         elif torch.compiler.is_compiling():      # outside the graph (dynamo imported only then)
@@ -252,6 +259,7 @@ class ODETrials:
             terminated = torch.zeros_like(fail)
         else:
             terminated = fail
+        self.failed = torch.where(fail, 1.0, self.failed)
         in_penalty = (self.penalty_left > 0) | terminated
         reward = torch.where(in_penalty, torch.full_like(self.t_goal, plant.penalty_reward),
                              plant.reward(self.x, u))
@@ -264,13 +272,14 @@ class ODETrials:
                       | (~in_penalty & (self.steps >= plant.trial_steps)))
         record = {plant.goal_name: self.t_goal, "duration": self.steps.to(self.dtype) * plant.dt,
                   "success": (self.t_goal > plant.success_time).to(self.dtype),
-                  "return": self.ret}
-        self.reset(done)                  # rebinds t_goal and ret: the record keeps these
-        return Transition(reward, done, terminated, done, record)
+                  "return": self.ret, "failed": self.failed,
+                  "goal_at_end": plant.goal(self.x).to(self.dtype)}
+        self.reset(done)                  # rebinds the metrics: the record keeps these
+        return Transition(reward, done, terminated, done, record, penalised=in_penalty)
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {"x": self.x, "steps": self.steps, "penalty_left": self.penalty_left,
-                "t_goal": self.t_goal, "ret": self.ret}
+                "t_goal": self.t_goal, "ret": self.ret, "failed": self.failed}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         for k, v in state.items():

@@ -28,3 +28,6 @@ class Transition(NamedTuple):
     restarted: torch.Tensor     # the learner starts over: ``env.x`` holds its new start state
     metrics: dict[str, torch.Tensor]  # the environment's trial metrics, each (P,)
     info: Any = None            # the environment's own record of the step (module docstring)
+    # (P,) bool where the reward is a penalty (a failed trial's penalty rate or one-off), not
+    # the plant's reward rate; None: nowhere (the learner adds its action cost elsewhere)
+    penalised: torch.Tensor | None = None

@@ -84,6 +84,10 @@ class History:
     def _empty(self, n: int) -> torch.Tensor:
         return torch.full((self.population, n), float("nan"), dtype=torch.float64)
 
+    def add(self, name: str) -> None:
+        """A new metric ``name``, NaN everywhere (kept if it exists)."""
+        self.data.setdefault(name, self._empty(self.trials))
+
     def ensure(self, k: int) -> None:
         """Make room for trial index ``k``."""
         if k < self.trials:
@@ -135,7 +139,8 @@ class CTTrainer:
         plant: the plant ``env`` runs (``torch_ctrl.systems.plant``), kept for those who draw
             or test the trained learners (the ``ct`` task's test trial and figures); unused here.
         action_cost: ``u -> h(u)`` ``(P,)`` subtracted from each step's reward rate (eq. 3.19,
-            ``ct.action_cost``; not from a one-off terminal penalty), or ``None``.
+            ``ct.action_cost``; not from a penalty: a terminal one-off or a penalty second,
+            ``Transition.penalised``), or ``None``.
     """
 
     def __init__(self, env, learner: ValueLearner | None, policy, noise: FilteredNoise | None,
@@ -358,7 +363,8 @@ class CTTrainer:
         restart that is not a failure) and ``(any restarted, any ended)``."""
         tr = self.env.step(u, active)
         if self.action_cost is not None:           # the reward less h(u) of eq. 3.19
-            tr = tr._replace(reward=torch.where(tr.terminated, tr.reward,
+            penalty = tr.terminated if tr.penalised is None else tr.penalised | tr.terminated
+            tr = tr._replace(reward=torch.where(penalty, tr.reward,
                                                 tr.reward - self.action_cost(u)))
         restart = tr.restarted & ~tr.terminated
         self.has_prev = torch.where(active, ~restart, self.has_prev)

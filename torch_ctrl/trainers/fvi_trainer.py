@@ -56,7 +56,8 @@ class FVITrainer:
                  optimizer: torch.optim.Optimizer, sample: Callable[[int], torch.Tensor],
                  generators: list[torch.Generator], iterations: int, epochs: int, batch: int,
                  polyak: float = 1.0, test: Callable[["FVITrainer"], dict] | None = None,
-                 test_every: int = 1, on_divergence: str = "freeze", plant=None) -> None:
+                 test_every: int = 1, on_divergence: str = "freeze", plant: object = None
+                 ) -> None:
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         if not 0.0 < polyak <= 1.0:
@@ -74,7 +75,6 @@ class FVITrainer:
         self.train_s, self.test_s = 0.0, 0.0      # sampling, targets, fits | greedy tests
         self.stop_reason: str | None = None
         self.hooks: dict[str, Hook] = {}
-        self.last_test: dict[str, torch.Tensor] | None = None
 
     def register(self, moment: str, hook: Hook, name: str | None = None) -> str:
         """Run ``hook(trainer, k)`` after every iteration (``moment="post_iteration"``)."""
@@ -135,10 +135,11 @@ class FVITrainer:
                                 for p in params]).all(0).cpu()
         bad = active & ~(finite_target & torch.isfinite(loss).cpu() & finite_w)
         if bool(bad.any()):
-            self._freeze(bad, good, k, loss)
+            self._freeze(bad, good, k, loss, finite_target)
         self.history.ensure(k)
         self.history["fit_loss"][:, k] = torch.where(self.frozen, torch.nan, loss.cpu().double())
-        self.history["target_mean"][:, k] = target.mean(1).cpu().double()
+        self.history["target_mean"][:, k] = torch.where(self.frozen, torch.nan,
+                                                        target.mean(1).cpu().double())
         self.completed = k + 1
         self.train_s += time.perf_counter() - start
         last = self.completed >= self.iterations or self.stop_reason is not None
@@ -154,24 +155,27 @@ class FVITrainer:
         results = self.test(self)
         self.test_s += time.perf_counter() - start
         for name, v in results.items():
-            self.history.data.setdefault(name, self.history._empty(self.history.trials))
+            self.history.add(name)
             self.history[name][:, k] = v.detach().cpu().double()
-        self.last_test = results
         return results
 
     def _freeze(self, bad: torch.Tensor, good: list[torch.Tensor], k: int,
-                loss: torch.Tensor) -> None:
-        """Put the learners in ``bad`` back at ``good`` and freeze them (module docstring)."""
+                loss: torch.Tensor, finite_target: torch.Tensor) -> None:
+        """Put the learners in ``bad`` back at ``good`` and freeze them (module docstring); the
+        record says whether the target or the fit failed."""
         with torch.no_grad():
             for p, g in zip(self.value.parameters(), good):
                 mask = bad.to(p.device).view((-1,) + (1,) * (p.dim() - 1))
                 p.copy_(torch.where(mask, g, p))
         for i in bad.nonzero().flatten().tolist():
-            rec = {"learner": i, "iteration": k + 1, "what": "fit",
-                   "value": str(float(loss[i]))}
+            what = "fit" if bool(finite_target[i]) else "target"
+            rec = {"learner": i, "iteration": k + 1, "what": what,
+                   "value": str(float(loss[i])) if what == "fit" else "nan"}
             self.diverged.append(rec)
-            print(f"learner {i} diverged in iteration {k + 1} (fit loss {float(loss[i]):.4g}); "
-                  f"frozen at its last finite weights", flush=True)
+            cause = (f"fit loss {float(loss[i]):.4g}" if what == "fit" else
+                     "a non-finite target: the model or the value gave NaN or inf")
+            print(f"learner {i} diverged in iteration {k + 1} ({cause}); frozen at its last "
+                  f"finite weights", flush=True)
         self.frozen |= bad
         if self.on_divergence == "stop":
             self.request_stop(f"learner {bad.nonzero()[0].item()} diverged")
@@ -192,7 +196,7 @@ class FVITrainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.history.ensure(state["history_trials"] - 1)
         for name, saved in state["history"].items():
-            self.history.data.setdefault(name, self.history._empty(self.history.trials))
+            self.history.add(name)
             k = min(saved.shape[1], self.history.trials)
             self.history[name][:, :k] = saved[:, :k]
         self.completed = int(state["completed"])

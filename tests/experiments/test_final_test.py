@@ -1,0 +1,95 @@
+"""The end-of-training test (experiments/_final_test.py) and the action cost of the TD learner:
+what counts as held, and where h(u) is charged."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import pytest
+import torch
+
+from torch_ctrl.ct.action_cost import action_cost
+from torch_ctrl.experiments import _final_test as final
+from torch_ctrl.systems.plant import ODEPlant
+from torch_ctrl.trainers.ct_trainer import CTTrainer
+
+
+@dataclass(frozen=True)
+class Drift(ODEPlant):
+    """``x_dot = 1``: always in the goal, failed beyond ``fail_at`` (a trial of 20 steps)."""
+
+    fail_at: float = 100.0
+    u_max: float = 1.0
+    dt: float = 1.0
+    trial_time: float = 20.0
+    success_time: float = 5.0
+    state_dim: ClassVar[int] = 1
+    action_dim: ClassVar[int] = 1
+    periodic: ClassVar[tuple[bool, ...]] = (False,)
+
+    @property
+    def state_low(self) -> list[float]:
+        return [0.0]
+
+    @property
+    def state_high(self) -> list[float]:
+        return [30.0]
+
+    def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return torch.ones_like(x)
+
+    def reward(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(x.shape[:-1], dtype=x.dtype)
+
+    def initial_state(self, generator: torch.Generator | None) -> torch.Tensor:
+        return torch.zeros(1, dtype=torch.float64)
+
+    def failed(self, x: torch.Tensor) -> torch.Tensor:
+        return x[..., 0] > self.fail_at
+
+    def goal(self, x: torch.Tensor) -> torch.Tensor:
+        return x[..., 0] < 1000
+
+
+class Constant:
+    """A value whose gradient is zero everywhere (the greedy action is 0)."""
+
+    population = 1
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        return (0 * x).sum(-1, keepdim=True)
+
+
+class Push:
+    """A policy acting ``u = 0.5`` whatever the value says."""
+
+    u_max, action_dim = 1.0, 1
+
+    def act(self, x, grad_x, noise=None):
+        return torch.full((x.shape[0], 1), 0.5, dtype=x.dtype)
+
+
+@pytest.mark.parametrize("penalty_time, fail_at", [(2.0, 18.5), (0.0, 19.5)])
+def test_a_trial_that_failed_near_its_end_does_not_hold(penalty_time, fail_at):
+    # the failure's penalty (or the one-off end) makes the trial last its 20 s exactly
+    plant = Drift(fail_at=fail_at, penalty_time=penalty_time)
+    run = final.greedy_test(plant, Constant(), Push(), 1, torch.float64, torch.device("cpu"))
+    assert abs(float(run.metrics["duration"][0]) - 20.0) < 1e-9
+    assert float(run.metrics["failed"][0]) == 1
+    assert not bool(final.held(plant, run)[0])
+    ok = final.greedy_test(Drift(), Constant(), Push(), 1, torch.float64, torch.device("cpu"))
+    assert bool(final.held(Drift(), ok)[0])          # the same trial without the failure holds
+
+
+def test_the_td_learner_charges_the_action_cost_outside_the_penalty_only():
+    plant = Drift(fail_at=3.5, penalty_time=3.0)
+    env = plant.trials(1, [], torch.float64, "cpu", fixed_start=True)
+    cost = action_cost(torch.tensor([[0.5]]), 1.0, 0.1, "atan")
+    trainer = CTTrainer(env, None, Push(), None, trials=1,
+                        action_cost=lambda u: action_cost(u, 1.0, 0.1, "atan"))
+    rewards = []
+    trainer.register("post_step", lambda t, tr: rewards.append(float(tr.reward[0])))
+    trainer.run()
+    assert rewards[:3] == pytest.approx([-float(cost)] * 3)       # the plant's 0, less h(u)
+    assert rewards[3:] == pytest.approx([plant.penalty_reward] * 3)   # the penalty, as it is
