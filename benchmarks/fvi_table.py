@@ -33,6 +33,9 @@ ROWS = {
     "cart-pole TD (LQR start), 100 trials": ["experiment=cartpole_swingup", "trials=100"],
     "cart-pole TD, goal-peaked, 100 trials": ["experiment=cartpole_swingup", "trials=100",
                                               "approximator=goal_peaked", "init=zero"],
+    "cart-pole TD, goal-peaked, eta_v 0.03, 100 trials": [
+        "experiment=cartpole_swingup", "trials=100", "approximator=goal_peaked", "init=zero",
+        "learner.eta_v=0.03"],
     "cart-pole FVI": ["experiment=cartpole_fvi"],
 }
 LAST = 20         # iterations over which FVI's keeping is measured
@@ -85,8 +88,10 @@ def main() -> None:
     for name in args.only:
         overrides = [*ROWS[name], f"population={args.population}", f"seed={args.seed}"]
         s = results[name] = {"overrides": overrides, "summary": run(overrides)}["summary"]
-        t_up = np.array(s["final_test_t_up"])
-        cells = " ".join(f"{t:.1f}{'*' if h else ''}" for t, h in zip(t_up, s["final_held"]))
+        t_up = np.array([np.nan if t is None else t for t in s["final_test_t_up"]])
+        cells = " ".join(("diverged" if np.isnan(t) else f"{t:.1f}") + ("*" if h else "")
+                         for t, h in zip(t_up, s["final_held"]))
+        t_up = np.nan_to_num(t_up, nan=0.0)          # a diverged learner's test: 0 s up
         iqm, lo, hi = iqm_interval(t_up)
         train = s.get("train_s", s.get("wall_s"))
         print(f"| {name} | {cells} | {sum(s['final_held'])}/{len(t_up)} | {iqm:.1f} "

@@ -11,6 +11,7 @@ environment's) holds where its test succeeds.
 
 from __future__ import annotations
 
+import math
 import statistics
 from dataclasses import dataclass, field
 
@@ -97,18 +98,23 @@ def summary(plant, test: TestRun) -> dict:
     goal = plant.goal_name
     r = results(plant, test)
     hold = [bool(v) for v in r["held"].tolist()]
-    return {f"final_test_{goal}": [round(v, 4) for v in r[goal].tolist()],
-            "final_test_return": [round(v, 4) for v in r["return"].tolist()],
+    return {f"final_test_{goal}": _json(r[goal]), "final_test_return": _json(r["return"]),
             "final_held": hold, "final_held_rate": sum(hold) / len(hold),
             "final_goal_name": goal}
+
+
+def _json(values: torch.Tensor) -> list[float | None]:
+    """Rounded, ``None`` where not finite (a diverged learner's test: JSON has no NaN)."""
+    return [round(v, 4) if math.isfinite(v) else None for v in values.tolist()]
 
 
 def headline(summary: dict) -> str:
     """``final_held_rate 1.00 (16/16 final tests hold) | final t_up median 16.6``."""
     hold, goal = summary["final_held"], summary["final_goal_name"]
-    med = statistics.median(summary[f"final_test_{goal}"])
+    finite = [v for v in summary[f"final_test_{goal}"] if v is not None]
+    med = f"{statistics.median(finite):.2f}" if finite else "none"
     return (f"final_held_rate {summary['final_held_rate']:.2f} ({sum(hold)}/{len(hold)} final "
-            f"tests hold) | final {goal} median {med:.2f}")
+            f"tests hold) | final {goal} median {med}")
 
 
 def figures(logger: RunLogger, plant, value: Approximator, test: TestRun, history: History,

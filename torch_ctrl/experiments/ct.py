@@ -282,7 +282,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         summary["interrupted_by"] = stop.signal
     if cfg.learner.test_trial:
         test = run_test_trial(trainer)
-        summary[f"test_{goal}"] = test.history[goal][:, 0].tolist()
+        summary[f"test_{goal}"] = [v if math.isfinite(v) else None
+                                    for v in test.history[goal][:, 0].tolist()]
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
         summary.update(final.summary(plant, final.TestRun.of(test)))
         logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), cfg.trials)
