@@ -37,6 +37,7 @@ ROWS = {
         "experiment=cartpole_swingup", "trials=100", "approximator=goal_peaked", "init=zero",
         "learner.eta_v=0.03"],
     "cart-pole FVI": ["experiment=cartpole_fvi"],
+    "cart-pole FVI, V* fixed": ["experiment=cartpole_fvi", "approximator.learn_peak=false"],
 }
 LAST = 20         # iterations over which FVI's keeping is measured
 

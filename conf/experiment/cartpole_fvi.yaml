@@ -18,6 +18,9 @@ learner:
   tau_v: 2.0            # the swing-up takes seconds: a longer horizon than the pendulum's 1 s
   iterations: 40
   goal_fraction: 0.25   # a quarter of the states near upright, where the balance is decided
+approximator:
+  learn_peak: true      # V* learned from tau_v rho(goal, 0) = 2: the last 20 iterations' tests
+                        # held 0.98 against 0.91 with V* fixed (seeds 0-15; docs/fvi.md)
 policy:
   c: 0.03               # the TD preset's action cost weight (experiment=cartpole_swingup)
 logger:

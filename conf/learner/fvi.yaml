@@ -1,5 +1,7 @@
 # @package _global_
 # Continuous fitted value iteration (Lutter et al., ICML 2021; docs/fvi.md, every key there).
+defaults:
+  - override /approximator: goal_peaked   # its value (approximator=... on the command line wins)
 learner:
   kind: fvi
   tau_v: 1.0            # discount time constant, s (as the TD learner's)
