@@ -45,6 +45,7 @@ template: |
     docking_ctrl          ATV-ISS docking, continuous-time RL on each lateral axis (thesis 7.2-7.3)
     docking_lqg           ATV-ISS docking, LQG lateral control (the best linear controller)
     docking_mimo          ATV-ISS docking, one continuous-time learner for both lateral axes (thesis 8.2)
+    docking_fvi           ATV-ISS docking, the lateral controller planned by fitted value iteration (docs/docking_beyond.md)
     pendulum_tuned        pendulum swing-up with learning parameters tuned by a population search
     pendulum_fvi          pendulum swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
     cartpole_fvi          cart-pole swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
