@@ -1,5 +1,5 @@
-"""The end-of-training test (experiments/_final_test.py) and the action cost of the TD learner:
-what counts as held, and where h(u) is charged."""
+"""The end-of-training test (experiments/_final_test.py), the action cost of the TD learner (what
+counts as held, where h(u) is charged), and fitted value iteration's learning rate per learner."""
 
 from __future__ import annotations
 
@@ -93,3 +93,27 @@ def test_the_td_learner_charges_the_action_cost_outside_the_penalty_only():
     trainer.run()
     assert rewards[:3] == pytest.approx([-float(cost)] * 3)       # the plant's 0, less h(u)
     assert rewards[3:] == pytest.approx([plant.penalty_reward] * 3)   # the penalty, as it is
+
+
+def test_a_learning_rate_per_learner_keeps_the_population_contract(tmp_path):
+    """``learner.lr=[a, b]``: learner ``i`` of the population equals a single run with seed
+    ``seed + i`` and ``learner.lr=[lr_i]``, and the two rates give two different learners."""
+    from tests.conftest import make_cfg
+    from torch_ctrl.experiments import _fvi
+
+    tiny = ("experiment=pendulum_fvi", "dtype=float64", "learner.iterations=2",
+            "learner.samples=128", "learner.horizon=4", "learner.epochs=2", "learner.batch=64",
+            "learner.test_every=0", "approximator.hidden=[8]")
+    both, _, _ = _fvi.build_run(make_cfg(*tiny, "population=2", "seed=3",
+                                         "learner.lr=[0.01,0.001]"))
+    both.run()
+    for i, lr in enumerate((0.01, 0.001)):
+        one, _, _ = _fvi.build_run(make_cfg(*tiny, "population=1", f"seed={3 + i}",
+                                            f"learner.lr=[{lr}]"))
+        one.run()
+        for a, b in zip(both.value.parameters(), one.value.parameters()):
+            assert torch.allclose(a[i], b[0], atol=1e-12, rtol=0)
+    slow = list(both.value.parameters())[0][1]
+    single, _, _ = _fvi.build_run(make_cfg(*tiny, "population=1", "seed=4", "learner.lr=0.01"))
+    single.run()            # seed 4 at the first learner's rate: not learner 1, the rate counts
+    assert not torch.allclose(list(single.value.parameters())[0][0], slow)

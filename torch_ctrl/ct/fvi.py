@@ -118,11 +118,14 @@ class FittedValueIteration:
 
     def fit(self, value: Approximator, x: torch.Tensor, target: torch.Tensor,
             optimizer: torch.optim.Optimizer, epochs: int, batch: int,
-            generators: Sequence[torch.Generator], active: torch.Tensor) -> torch.Tensor:
+            generators: Sequence[torch.Generator], active: torch.Tensor,
+            step_scale: torch.Tensor | None = None) -> torch.Tensor:
         """Regress ``value`` on ``target`` ``(P, N)`` at ``x`` for ``epochs`` passes of
         minibatches of ``batch`` states, each learner in its own order (its generator); learners
-        not ``active`` keep their weights. Returns each learner's mean squared error over the
-        last epoch ``(P,)``."""
+        not ``active`` keep their weights. ``step_scale`` ``(P,)``: each learner's step is the
+        optimizer's times its entry (a learning rate per learner, with the optimizer at
+        ``lr = 1``: Adam's and SGD's steps are linear in ``lr``). Returns each learner's mean
+        squared error over the last epoch ``(P,)``."""
         P, N, n = x.shape
         params = list(value.parameters())
         kept = [p.detach().clone() for p in params]
@@ -139,7 +142,12 @@ class FittedValueIteration:
                 err = ((value(xb)[..., 0] - tb) ** 2).mean(1)               # (P,)
                 optimizer.zero_grad(set_to_none=True)
                 torch.where(active, err, 0).sum().backward()
+                before = None if step_scale is None else [p.detach().clone() for p in params]
                 optimizer.step()
+                if before is not None:
+                    with torch.no_grad():
+                        for p, b in zip(params, before):
+                            p.copy_(b + (p - b) * step_scale.view((-1,) + (1,) * (p.dim() - 1)))
                 loss_sum += err.detach()
         with torch.no_grad():                 # Adam's momentum moves a masked learner: undo it
             for p, k in zip(params, kept):

@@ -15,13 +15,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, ListConfig
 
 from torch_ctrl import interrupt
 from torch_ctrl.classic import lqr
-from torch_ctrl.config import (flatten, require, require_bool, require_choice, require_int,
-                               require_number, require_positive, require_positive_int, select,
-                               torch_dtype)
+from torch_ctrl.config import (flatten, in_range, require, require_bool, require_choice,
+                               require_int, require_number, require_positive,
+                               require_positive_int, select, torch_dtype)
 from torch_ctrl.ct.fvi import FittedValueIteration
 from torch_ctrl.ct.model import KnownModel
 from torch_ctrl.ct.policy import ValueGradientPolicy
@@ -94,7 +94,12 @@ def validate_learner(cfg: DictConfig) -> None:
     require_number(cfg, "learner.lam", ge=0, le=1)
     require_number(cfg, "learner.polyak", gt=0, le=1)
     require_choice(cfg, "learner.optimizer", tuple(OPTIMIZERS))
-    require_positive(cfg, "learner.lr")
+    lr = require(cfg, "learner.lr", lambda v: in_range(v, gt=0) or (
+        isinstance(v, ListConfig) and len(v) > 0 and all(in_range(e, gt=0) for e in v)),
+        "a finite number > 0, or a list of them (one per learner)")
+    if isinstance(lr, ListConfig) and len(lr) != cfg.population:
+        raise ConfigError(f"learner.lr has {len(lr)} entries but population={cfg.population}: "
+                          f"give one per learner or a single number")
     require_int(cfg, "learner.test_every", ge=0)
     require_choice(cfg, "learner.on_divergence", ("freeze", "stop"))
     require_choice(cfg, "learner.kind", ("fvi",))
@@ -201,14 +206,18 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
         policy, model_step(design, plant.dt), rho, plant.dt, float(ln.tau_v), int(ln.horizon),
         float(ln.lam), failed=failed if callable(failed) else None,
         penalty=float(getattr(design, "penalty_reward", 0.0)))
-    optimizer = OPTIMIZERS[ln.optimizer](value.parameters(), lr=float(ln.lr))
+    per_learner = isinstance(ln.lr, ListConfig)     # a learning rate per learner: fit's scale
+    optimizer = OPTIMIZERS[ln.optimizer](value.parameters(),
+                                         lr=1.0 if per_learner else float(ln.lr))
+    step_scale = (torch.tensor([float(v) for v in ln.lr], dtype=dtype, device=device)
+                  if per_learner else None)
     sampler = StateSampler(cfg, plant, objective, value, gens, dtype, device)
 
     trainer = FVITrainer(objective, value, optimizer, sampler, gens, int(ln.iterations),
                          int(ln.epochs), int(ln.batch), polyak=float(ln.polyak),
                          test=GreedyTest(plant, policy, dtype, device),
                          test_every=int(ln.test_every), on_divergence=ln.on_divergence,
-                         plant=plant)
+                         plant=plant, step_scale=step_scale)
     return trainer, gens, policy
 
 

@@ -48,6 +48,8 @@ class FVITrainer:
         iterations, epochs, batch, polyak: module docstring.
         test: ``trainer -> {metric: (P,) tensor}``, the greedy test, or ``None``.
         test_every: iterations between tests (0: only after the last).
+        step_scale: ``(P,)`` learning rates, one per learner, with ``optimizer`` at ``lr = 1``
+            (``FittedValueIteration.fit``), or ``None``.
         on_divergence: ``"freeze"`` or ``"stop"``.
         plant: the plant, kept for those who draw or test the learners.
     """
@@ -56,8 +58,8 @@ class FVITrainer:
                  optimizer: torch.optim.Optimizer, sample: Callable[[int], torch.Tensor],
                  generators: list[torch.Generator], iterations: int, epochs: int, batch: int,
                  polyak: float = 1.0, test: Callable[["FVITrainer"], dict] | None = None,
-                 test_every: int = 1, on_divergence: str = "freeze", plant: object = None
-                 ) -> None:
+                 test_every: int = 1, on_divergence: str = "freeze", plant: object = None,
+                 step_scale: torch.Tensor | None = None) -> None:
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         if not 0.0 < polyak <= 1.0:
@@ -66,6 +68,7 @@ class FVITrainer:
         self.sample, self.generators, self.plant = sample, generators, plant
         self.iterations, self.epochs, self.batch, self.polyak = iterations, epochs, batch, polyak
         self.test, self.test_every, self.on_divergence = test, test_every, on_divergence
+        self.step_scale = step_scale
         self.P = value.population
         self.frozen_value = copy.deepcopy(value).requires_grad_(False)
         self.history = History(self.P, iterations, ITERATION_METRICS)
@@ -130,7 +133,7 @@ class FVITrainer:
         target = torch.where(finite_target.to(target.device)[:, None], target, 0)
         loss = self.objective.fit(self.value, x, target, self.optimizer, self.epochs,
                                   self.batch, self.generators,
-                                  (active & finite_target).to(x.device))
+                                  (active & finite_target).to(x.device), self.step_scale)
         finite_w = torch.stack([torch.isfinite(p.detach().flatten(1)).all(1)
                                 for p in params]).all(0).cpu()
         bad = active & ~(finite_target & torch.isfinite(loss).cpu() & finite_w)
