@@ -14,6 +14,7 @@ import torch
 from omegaconf import OmegaConf
 
 from tests.conftest import make_cfg
+from torch_ctrl import experiments
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import evaluate
 from torch_ctrl.experiments.ct import build_run
@@ -221,3 +222,32 @@ def test_export_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     assert exc.value.code == 2
     assert err.startswith("export error: ") and named in err and err.count("\n") == 1
     assert not (tmp_path / "out.pt").exists()
+
+
+def test_a_fitted_value_iteration_checkpoint_exports_its_greedy_controller(tmp_path):
+    """``learner=fvi``: the exported controller of learner 1 commands what the run's policy
+    commands on learner 1's value (the goal-peaked value, nested approximators and all), and
+    ``experiment=evaluate`` refuses the run in one line, naming the export."""
+    from torch_ctrl.ct.fvi import value_and_gradient
+    from torch_ctrl.experiments import _fvi
+
+    run_dir = tmp_path / "run"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sys, "argv", [
+            "train.py", "experiment=pendulum_fvi", "population=2", "dtype=float64", "logger=none",
+            "learner.iterations=2", "learner.samples=128", "learner.horizon=4",
+            "learner.epochs=1", "learner.batch=64", "learner.test_every=0",
+            "approximator.hidden=[8]", "env.trial_time=2.0", f"hydra.run.dir={run_dir}",
+            "hydra/job_logging=disabled", "hydra/hydra_logging=disabled"])
+        main_of_train()
+    ck = run_dir / "checkpoint.pt"
+    controller = export_pendulum(ck, learner=1)
+    trainer, _, policy = _fvi.build_run(evaluate.run_config(ck))
+    trainer.load_state_dict(evaluate.load_checkpoint(ck)["state"]["trainer"])
+    x = grid()
+    _, g = value_and_gradient(trainer.value, x[None].expand(trainer.P, -1, -1))
+    expected = policy.act(x[None].expand(trainer.P, -1, -1), g)[1]
+    assert torch.allclose(controller(x), expected, atol=1e-10, rtol=0)
+    cfg = make_cfg("experiment=evaluate", f"evaluate.checkpoint={ck}")
+    with pytest.raises(ConfigError, match="a learner=fvi run .*torch_ctrl.export"):
+        experiments.validate(cfg)

@@ -33,6 +33,7 @@ import warnings
 from pathlib import Path
 
 import torch
+from omegaconf import OmegaConf
 from torch import nn
 
 from torch_ctrl.approximators import Approximator
@@ -105,7 +106,9 @@ def one_learner(value: Approximator, learner: int) -> Approximator:
             module_name, _, attr = name.rpartition(".")
             owner = single.get_submodule(module_name) if module_name else single
             owner.register_buffer(attr, b[learner:learner + 1].clone())
-    single.population = 1
+    for module in single.modules():                  # nested approximators (GoalPeaked's MLP)
+        if isinstance(module, Approximator):
+            module.population = 1
     return single
 
 
@@ -123,7 +126,7 @@ def constant_gain(model, states: torch.Tensor, action_dim: int) -> torch.Tensor:
 
 def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
     """The greedy controller of learner ``learner`` of a pendulum checkpoint, scripted."""
-    from torch_ctrl.experiments import evaluate
+    from torch_ctrl.experiments import _fvi, evaluate
     from torch_ctrl.experiments.ct import build_run
 
     cfg = evaluate.run_config(Path(checkpoint))
@@ -132,24 +135,30 @@ def export_pendulum(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModul
     if not 0 <= learner < cfg.population:
         raise ConfigError(f"learner={learner} is invalid: the checkpoint has population "
                           f"{cfg.population}")
-    trainer, _ = build_run(cfg)
-    trainer.load_state_dict(evaluate.load_checkpoint(Path(checkpoint))["state"]["trainer"])
-    value = one_learner(trainer.learner.value, learner).eval()
+    state = evaluate.load_checkpoint(Path(checkpoint))["state"]["trainer"]
+    if OmegaConf.select(cfg, "learner.kind") == "fvi":         # fitted value iteration's run
+        trainer, _, policy = _fvi.build_run(cfg)
+        trainer.load_state_dict(state)
+        full, model = trainer.value, policy.model
+    else:
+        trainer, _ = build_run(cfg)
+        trainer.load_state_dict(state)
+        full, model, policy = trainer.learner.value, trainer.model, trainer.policy
+    value = one_learner(full, learner).eval()
     dtype = next(value.parameters()).dtype
     example = torch.zeros(1, 4, value.in_dim, dtype=dtype)
     with warnings.catch_warnings():   # the approximators' Python shape checks are constants here
         warnings.simplefilter("ignore", torch.jit.TracerWarning)
         warnings.simplefilter("ignore", DeprecationWarning)   # TorchScript, deprecated in 2.13
         traced = torch.jit.trace(value, example, check_trace=False)
-    system = trainer.model.system
+    system = model.system
     low, high = torch.tensor(system.state_low), torch.tensor(system.state_high)
     states = (low + (high - low) * torch.rand(64, len(low), generator=torch.Generator()
                                               .manual_seed(0))).to(dtype)
-    gain = constant_gain(trainer.model, states, system.action_dim)
+    gain = constant_gain(model, states, system.action_dim)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        return torch.jit.script(GreedyController(traced, gain, trainer.policy.u_max,
-                                                 trainer.policy.c))
+        return torch.jit.script(GreedyController(traced, gain, policy.u_max, policy.c))
 
 
 def export_docking(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:

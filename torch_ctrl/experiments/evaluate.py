@@ -81,6 +81,11 @@ def validate(cfg: DictConfig) -> None:
     if not (path.parent / ".hydra" / "config.yaml").is_file():
         raise ConfigError(f"evaluate.checkpoint={str(path)!r}: its run directory has no "
                           f".hydra/config.yaml to rebuild the run from")
+    if OmegaConf.select(OmegaConf.load(path.parent / ".hydra" / "config.yaml"),
+                        "learner.kind") == "fvi":
+        raise ConfigError(f"evaluate.checkpoint={str(path)!r}: a learner=fvi run (evaluate "
+                          f"replays the TD learner's): its summary.json holds the greedy test "
+                          f"after training, and python -m torch_ctrl.export exports it")
     start = select(cfg, "evaluate.start")
     if isinstance(start, str):
         require(cfg, "evaluate.start", lambda v: v in ("fixed", "random"),
