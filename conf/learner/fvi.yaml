@@ -15,7 +15,7 @@ learner:
   rollout_steps: 250    # states=rollouts: steps of each roll-out (x env.dt)
   horizon: 20           # model steps of the target's roll-out (x env.dt: 0.4 s for the pendulum)
   failures: ignore      # ignore: roll-outs run on through the plant's failures; absorb: a failed state
-                        # keeps env.penalty_reward forever (measured worse on the cart-pole: docs/fvi.md)
+                        # keeps env.penalty_reward forever (worse on the cart-pole: docs/fvi.md#choices-measured)
   lam: 0.9              # lambda of the target (0: one-step value iteration)
   polyak: 1.0           # frozen value V' <- polyak V + (1 - polyak) V' each iteration (1: a copy)
   optimizer: adam       # adam | sgd

@@ -272,6 +272,10 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         trainer.load_state_dict(state["trainer"])
         for g, s in zip(gens, state["generators"]):
             g.set_state(s)
+        if trainer.completed > int(cfg.learner.iterations):
+            raise ConfigError(f"learner.iterations={cfg.learner.iterations}: the checkpoint "
+                              f"{cfg.resume} has run {trainer.completed} already (a resume "
+                              f"continues a run; give at least {trainer.completed})")
         print(f"resumed from {cfg.resume} at iteration {trainer.completed}", flush=True)
     P = cfg.population
     print(f"{str(cfg.env._target_).rsplit('.', 1)[-1]}: population {P}, "
