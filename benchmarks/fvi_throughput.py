@@ -1,7 +1,7 @@
 """States per second of fitted value iteration at several sample sizes (docs/fvi.md).
 
     python benchmarks/fvi_throughput.py [--sizes 256 1024 4096 16384] [--population 1 16]
-        [--device cpu] [--threads 2] [--repeats 3] [--extra KEY=VALUE ...]
+        [--device cpu] [--threads 1] [--repeats 3] [--extra KEY=VALUE ...]
 
 One iteration of ``experiment=pendulum_fvi`` (its config, no greedy test): sampling, the
 lambda-return target (``learner.horizon`` model steps) and the fit (``learner.epochs`` passes),
@@ -53,7 +53,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[256, 1024, 4096, 16384])
     ap.add_argument("--population", type=int, nargs="+", default=[1, 16])
     ap.add_argument("--device", default="cpu")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--extra", nargs="*", default=[])
     args = ap.parse_args()
