@@ -2,7 +2,7 @@
 correctness independent of learning).
 
     python benchmarks/fvi_vs_grid.py [--population 16] [--points 256 257] [--margin 0.5]
-        [--figure docs/figures/fvi_pendulum_vs_grid.png] [--extra KEY=VALUE ...]
+        [--figure docs/figures/fvi_pendulum_vs_grid.png] [--extra KEY=VALUE ...] [--threads 1]
 
 Trains ``python train.py experiment=pendulum_fvi`` (its config, in-process), solves the same
 problem (reward ``cos(theta)`` less the action cost of ``policy.c``, ``tau_v``, the plant's
@@ -56,7 +56,10 @@ def main() -> None:
     ap.add_argument("--figure", default=str(ROOT / "docs" / "figures" /
                                             "fvi_pendulum_vs_grid.png"))
     ap.add_argument("--extra", nargs="*", default=[], help="more overrides of the run")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (2 thrash beside "
+                    "another process on a 2-core machine)")
     args = ap.parse_args()
+    torch.set_num_threads(args.threads)
     overrides = ["experiment=pendulum_fvi", f"population={args.population}",
                  "logger.figures=false", "logger.tensorboard=false", *args.extra]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
