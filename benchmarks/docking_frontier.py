@@ -4,12 +4,18 @@
     python benchmarks/docking_frontier.py --population 2 --duration 2000 --png /tmp/f.png
     python benchmarks/docking_frontier.py --bandwidths 0.15 0.2 --weights 1e-5 3e-5 --points NF
     python benchmarks/docking_frontier.py --json new.json --reuse old.json   # rerun only new points
+    python benchmarks/docking_frontier.py --reuse docs/figures/docking_frontier.json \
+        --json docs/figures/docking_frontier.json     # issue 31: runs only the new FVI points
 
 Two curves of linear controllers, each a sweep of its one design knob: PD (``policy.bandwidth``,
 damping 0.7) and LQG with the error weight alone (``policy.state_weight=error``, the frontier's
 weight per docs/lqg.md; a sweep of ``policy.control_weight`` R), and the points of the
 neuro-fuzzy controller and of the CT-RL controllers (PD init; known model and ``model=affine``;
-per axis and MIMO, ``experiment=docking_mimo``).
+per axis and MIMO, ``experiment=docking_mimo``), and of fitted value iteration
+(``experiment=docking_fvi``, issue 31: values planned offline on the known lateral model, flown
+with learning off) at ``policy.c`` 0.45, 1.35, 4.05 (LQG's ``R`` 1e-5, 3e-5, 9e-5 per N^2:
+``R = c / (2 thrust_max^2)``), with the docking learner's reward 7.5 and with the frontier's error
+weight (``learner.state_weight=error``).
 Every run is ``train.py``'s docking task through ``docking_table.run_row`` on the same seeds
 (float64, uniform ``--controller-dt``, ``learner.integrator=exact`` for CT-RL at 1 s: Euler is
 unstable at ``dt >= kappa = 0.1``, so it has no valid point at these rates). Both axes of the
@@ -18,7 +24,7 @@ over seeds. A point's "vs LQG" / "vs PD" is its RMS over the curve's RMS at the 
 interpolation along the curve; ``-`` outside its fuel range): below 1 is better than that linear
 controller. Prints the markdown table and, last, the best CT-RL point's RMS over LQG's at its
 fuel (``-`` if none lies within the LQG curve's fuel range): ``best_ctrl_rms_vs_lqg_at_equal_fuel:
-value``.
+value``; and the best FVI point's (``best_fvi_rms_vs_lqg_at_equal_fuel``).
 """
 
 from __future__ import annotations
@@ -62,6 +68,12 @@ POINTS = {
     "CT-RL-MIMO-affine": ("CT-RL MIMO, NRBF 9^4, model=affine, c 1.35, tau_v 30, eta_v 0.1",
                           ("experiment=docking_mimo", "model=affine",
                            "model.network.counts=[5,5,5,5]")),
+    **{f"FVI-{c}": (f"FVI planned, reward 7.5, c {c}", ("experiment=docking_fvi",
+                                                        f"policy.c={c}"))
+       for c in ("0.45", "1.35", "4.05")},
+    **{f"FVI-error-{c}": (f"FVI planned, error weight, c {c}",
+                          ("experiment=docking_fvi", "learner.state_weight=error",
+                           f"policy.c={c}")) for c in ("0.45", "1.35", "4.05")},
 }
 
 
@@ -69,9 +81,14 @@ def facts(s: dict) -> dict:
     """Mean and spread over seeds of the last 400 s, and the windows, of one run's summary."""
     last = s["last_400s_per_simulation"]
     rms, fuel = np.asarray(last["rms_e_p2p"]) * 1e3, np.asarray(last["fuel_per_400s"])
-    return {"rms": float(rms.mean()), "rms_std": float(rms.std()), "fuel": float(fuel.mean()),
-            "fuel_std": float(fuel.std()), "windows": s["windows_inside_bounds"],
-            "windows_last_2000s": s["windows_inside_bounds_last_2000s"], "status": s["status"]}
+    out = {"rms": float(rms.mean()), "rms_std": float(rms.std()), "fuel": float(fuel.mean()),
+           "fuel_std": float(fuel.std()), "windows": s["windows_inside_bounds"],
+           "windows_last_2000s": s["windows_inside_bounds_last_2000s"], "status": s["status"],
+           "rms_per_seed": [float(v) for v in rms], "fuel_per_seed": [float(v) for v in fuel],
+           "wall_s": s.get("bench_wall_s")}
+    if "fvi" in s:           # a planned point: its planning time and gains (``_docking_fvi``)
+        out["fvi"] = {k: s["fvi"][k] for k in ("train_s", "k_p", "k_d", "fixed_point")}
+    return out
 
 
 def at_fuel(curve: list[dict], fuel: float) -> float:
@@ -88,7 +105,24 @@ def ratio(point: dict, curve: list[dict]) -> float:
     return point["rms"] / at_fuel(curve, point["fuel"])
 
 
+def per_seed_ratios(points: dict[str, dict], curve: list[dict]) -> dict[str, list[float]]:
+    """Each point's per-seed RMS over the curve's at that seed's fuel, the curve drawn through
+    the same seed's runs (points and curve runs whose facts hold ``rms_per_seed``)."""
+    if not curve or not all("rms_per_seed" in c for c in curve):
+        return {}
+    out = {}
+    for name, p in points.items():
+        if "rms_per_seed" not in p:
+            continue
+        out[name] = [rms / at_fuel([{"fuel": c["fuel_per_seed"][i], "rms": c["rms_per_seed"][i]}
+                                    for c in curve], fuel)
+                     for i, (rms, fuel) in enumerate(zip(p["rms_per_seed"],
+                                                         p["fuel_per_seed"]))]
+    return out
+
+
 MARKERS = ("^", "D", "*", "P", "X", "v", "<", ">", "h", "p", "d", "8")
+COLOURS = plt.cm.tab20   # from its 5th colour: the curves are C0 and C1 (blue, orange)
 ZOOM = ((2000.0, 20000.0), (3.5, 25.0))   # fuel, RMS of the right panel: the linear curves
 
 
@@ -106,7 +140,7 @@ def plot(curves: dict[str, list[dict]], points: dict[str, dict], path: Path, tit
                             textcoords="offset points", xytext=(4, 4))
         for k, (name, p) in enumerate(points.items()):
             ax.errorbar([p["fuel"]], [p["rms"]], xerr=[p["fuel_std"]], yerr=[p["rms_std"]],
-                        fmt=MARKERS[k % len(MARKERS)], color=f"C{2 + k % 8}",  # C0, C1: curves
+                        fmt=MARKERS[k % len(MARKERS)], color=COLOURS(4 + k % 16),
                         markersize=8, capsize=2, label=name)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -196,9 +230,16 @@ def main() -> None:
               f"| {r['fuel']:.0f} ± {r['fuel_std']:.0f} | {r['windows']:.3f} "
               f"| {r['windows_last_2000s']:.3f} | {fmt_ratio(ratio(r, lqg_curve))} "
               f"| {fmt_ratio(ratio(r, pd_curve))} |")
-    ct = [ratio(p, lqg_curve) for name, p in points.items() if name.startswith("CT-RL")]
-    best = min((r for r in ct if not math.isnan(r)), default=math.nan)
-    print(f"\nbest_ctrl_rms_vs_lqg_at_equal_fuel: {fmt_ratio(best)}")
+    seeds = per_seed_ratios(points, lqg_curve)
+    if seeds:
+        print("\nPer seed (seed i's RMS over seed i's LQG curve at seed i's fuel; points and "
+              "curve runs that recorded their seeds):")
+        for name, rs in seeds.items():
+            print(f"- {name}: " + " ".join(fmt_ratio(r) for r in rs))
+    for prefix, key in (("CT-RL", "ctrl"), ("FVI", "fvi")):
+        ct = [ratio(p, lqg_curve) for name, p in points.items() if name.startswith(prefix)]
+        best = min((r for r in ct if not math.isnan(r)), default=math.nan)
+        print(f"\nbest_{key}_rms_vs_lqg_at_equal_fuel: {fmt_ratio(best)}")
 
 
 if __name__ == "__main__":

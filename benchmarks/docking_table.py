@@ -6,6 +6,7 @@
     python benchmarks/docking_table.py --rows thesis-7.4 thesis-7.5 thesis-7.6 \
         --extra trainer.compile=true --json out.json          # the thesis's own configuration
     python benchmarks/docking_table.py --rows nrbf-eta10-1s affine-1s --gain-figures docs/figures
+    python benchmarks/docking_table.py --rows PD LQG FVI FVI-error     # fitted value iteration
 
 Rows run eagerly unless ``--extra trainer.compile=true``; the rows at the thesis's rates
 (``*-thesis``, ``thesis-*``: 500,000 controller steps each) took 9-23 minutes each compiled on
@@ -59,6 +60,8 @@ THESIS_SETTING = ("init=random", "policy.squash=atan", "learner.integrator=euler
 THESIS = CT + THESIS_RATES + THESIS_SETTING
 THESIS_MODEL = ("model=nrbf",)   # the thesis's own 15x15x2 NRBF, eta_m 500 (docs/docking.md)
 REWARDS = {"7.4": "linear", "7.5": "saddle", "7.6": "sqrt"}
+FVI = ("experiment=docking_fvi",)   # planned offline on the known lateral model (issue 31)
+FVI_ERROR = FVI + ("learner.state_weight=error",)   # its reward -42 e^2: LQG's frontier Q
 # A row whose every learner diverges ends at the first divergence: with all learners frozen the
 # trainer's trial reports never end (CTTrainer._report, issue 21's report).
 STOP = "learner.on_divergence=stop"
@@ -89,6 +92,8 @@ ROWS = {
     "CT-RL PD init, NRBF model (eta_m 500), thesis rates": CT + THESIS_RATES + ("model=nrbf",),
     "CT-RL PD init, affine model, 1 s": CT + UNIFORM + ("model=affine",),
     "CT-RL PD init, affine model, thesis rates": CT + THESIS_RATES + ("model=affine",),
+    "FVI planned, goal-peaked value, reward 7.5, c 1.35": FVI,
+    "FVI planned, goal-peaked value, error weight, c 1.35": FVI_ERROR,
     **{f"thesis configuration, known model, reward {r}": THESIS + (f"env.reward={name}",)
        for r, name in REWARDS.items()},
     **{f"thesis configuration, learned model, reward {r}": THESIS + THESIS_MODEL
@@ -113,6 +118,8 @@ SHORT = {"PD": "PD", "LQG": "LQG", "NF": "neuro-fuzzy", "CT-RL-random":
          "nrbf-thesis": "CT-RL PD init, NRBF model (eta_m 500), thesis rates",
          "affine-1s": "CT-RL PD init, affine model, 1 s",
          "affine-thesis": "CT-RL PD init, affine model, thesis rates",
+         "FVI": "FVI planned, goal-peaked value, reward 7.5, c 1.35",
+         "FVI-error": "FVI planned, goal-peaked value, error weight, c 1.35",
          **{f"thesis-{r}": f"thesis configuration, known model, reward {r}" for r in REWARDS},
          **{f"thesis-model-{r}": f"thesis configuration, learned model, reward {r}"
             for r in REWARDS}}

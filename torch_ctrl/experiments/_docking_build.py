@@ -28,6 +28,8 @@ from torch_ctrl.ct.shaping import fit_command, sum_of_blocks
 from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.experiments import _ct_build as ct_build
 from torch_ctrl.experiments import _docking_config as docking_config
+from torch_ctrl.experiments import _docking_fvi as docking_fvi
+from torch_ctrl.experiments._docking_fvi import LateralPlan
 from torch_ctrl.experiments._docking_config import from_config, nrbf_block
 from torch_ctrl.fuzzy.fql import FuzzyQController
 from torch_ctrl.fuzzy.partition import TriangularGrid
@@ -36,6 +38,7 @@ from torch_ctrl.systems.docking.lateral import LateralErrorModel, LateralTrials
 from torch_ctrl.systems.docking.mimo import JointAxes, MimoErrorModel, MimoTrials
 from torch_ctrl.systems.docking.params import DockingParams, Loop
 from torch_ctrl.systems.docking.simulator import DockingSim
+from torch_ctrl.trainers.fvi_trainer import FVITrainer
 
 LOOP_DESIGNS = ("range", "lateral", "lateral", "attitude", "attitude", "attitude")
 NOISE_BLOCK_S = 400.0   # seconds of exploration noise drawn per learner at a time
@@ -53,6 +56,8 @@ class DockingParts:
     generators: list[torch.Generator] = field(default_factory=list)  # the learners' own draws,
     # saved with a checkpoint
     pd_fit_error: float | None = None   # init=pd: the largest command error on the fit grid
+    planner: FVITrainer | None = None   # learner=fvi: plans ``learner.value`` before the run
+    plan: LateralPlan | None = None     # learner=fvi: the planner's plant
 
     @property
     def params(self) -> DockingParams:
@@ -242,6 +247,8 @@ def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials) -> DockingPa
     """Value learner, value-gradient policy and exploration of ``policy=value_gradient``:
     per axis (``LateralTrials``, learner ``2 i + a``) or MIMO (``MimoTrials``, learner ``i``);
     frozen learners fly the lateral PD law."""
+    if docking_fvi.is_fvi(cfg):
+        return build_fvi(cfg, p, env)
     sim, n = env.sim, env.P
     dtype, device = sim.dtype, sim.device
     mimo = isinstance(env, MimoTrials)
@@ -264,6 +271,27 @@ def build_ct(cfg: DictConfig, p: DockingParams, env: LateralTrials) -> DockingPa
     fallback = lateral_pd(p, design.bandwidth, design.damping, 2 * cfg.population, dtype, device)
     return DockingParts(env, policy, learner, noise,
                         JointAxes(fallback, env.input_dim) if mimo else fallback, gens, fit_error)
+
+
+def build_fvi(cfg: DictConfig, p: DockingParams, env: LateralTrials) -> DockingParts:
+    """``learner=fvi``: the planner of every per-axis learner's value on the known lateral
+    error model (``_docking_fvi``), and the docking's learner on the same value with its
+    learning off (the trainer runs with ``learn=False``; no exploration): the run flies the
+    value-gradient law of the planned value. Frozen learners (none: nothing learns in the
+    docking) would fly the lateral PD law."""
+    sim = env.sim
+    system = LateralErrorModel(sim, env.input_dim)
+    rng = float(cfg.controller.value_range)
+    system.state_low, system.state_high = [-rng] * system.state_dim, [rng] * system.state_dim
+    gens = learner_generators(cfg.seed, cfg.population)
+    planner, policy, plan = docking_fvi.build_planner(cfg, p, system, gens)
+    tau_v = float(cfg.learner.tau_v)
+    learner = ValueLearner(planner.value, dt=p.controller_dt, tau_v=tau_v, kappa=tau_v,
+                           eta_v=0.0, integrator="exact")
+    design = p.loops["lateral"]
+    fallback = lateral_pd(p, design.bandwidth, design.damping, 2 * cfg.population, sim.dtype,
+                          sim.device)
+    return DockingParts(env, policy, learner, None, fallback, gens, planner=planner, plan=plan)
 
 
 def _build_noise(cfg: DictConfig, p: DockingParams, learners: int, action_dim: int,

@@ -18,7 +18,7 @@ from torch_ctrl.config import (is_finite_number, require, require_bool, require_
                                require_nonnegative, require_number, require_positive,
                                require_positive_int, require_positive_list, select)
 from torch_ctrl.errors import ConfigError
-from torch_ctrl.experiments import _ct_build
+from torch_ctrl.experiments import _ct_build, _docking_fvi
 from torch_ctrl.systems.docking.params import LOOPS, DockingParams, Loop, Mismatch
 from torch_ctrl.systems.docking.rewards import REWARDS
 
@@ -154,6 +154,10 @@ def _validate_ct(cfg: DictConfig) -> None:
             and math.isfinite(v), "a number >= 1 (the value grid's half-width in bounds)")
     if cfg.get("approximator") is None or cfg.get("learner") is None:
         raise ConfigError("policy=value_gradient needs the approximator and learner groups")
+    if select(cfg, "learner.kind") is not None:          # learner=fvi (learner=ct_td has none)
+        require_choice(cfg, "learner.kind", ("fvi",))
+        _docking_fvi.validate(cfg, layout, n)
+        return
     _ct_build.validate_approximator(cfg, "approximator", in_dim=n)
     _ct_build.validate_model(cfg, state_dim=n, action_dim=actions)
     ex = "policy.exploration"

@@ -3,7 +3,9 @@
 The chaser holds 40 m behind the ISS port; six decoupled loops (R-control): range and three
 attitude axes by PD, the y and z lateral loops by the controller under study (``policy``): ``pd``,
 ``lqg`` (the optimal linear controller, docs/lqg.md), ``neurofuzzy`` (7.1) or ``value_gradient``, the continuous-time learner of chapter 3 on each
-lateral axis (7.2; ``init=random`` is the thesis's start, ``init=pd`` section 7.3's proposal).
+lateral axis (7.2; ``init=random`` is the thesis's start, ``init=pd`` section 7.3's proposal;
+``learner=fvi``: each axis's value planned offline by fitted value iteration on the known
+lateral model, then flown with learning and exploration off, ``_docking_fvi``).
 All of them run through the one trainer (``CTTrainer``, Algorithm 3.1) on ``LateralTrials``:
 learner ``2 i + a`` is axis ``a`` (y, z) of simulation ``i``. Trials restart after a bound is
 crossed and succeed after 400 s inside the bounds; the run is time-based (``env.duration``).
@@ -11,6 +13,7 @@ crossed and succeed after 400 s inside the bounds; the run is time-based (``env.
     python train.py experiment=docking_pd
     python train.py experiment=docking_neurofuzzy
     python train.py experiment=docking_ctrl               # CT-RL, PD-shaped start
+    python train.py experiment=docking_fvi                # values planned by fitted value iteration
 
 Writes ``summary.json``, TensorBoard scalars per trial (``charts/l<j>/...``, x-axis: learner
 ``j``'s trial index) and per 400 s window (``charts/window_*``, x-axis: window index), figures
@@ -32,6 +35,7 @@ from torch_ctrl import interrupt
 from torch_ctrl.config import flatten
 from torch_ctrl.errors import DivergenceError
 from torch_ctrl.experiments import _ct_build, _docking_build
+from torch_ctrl.experiments import _docking_fvi as docking_fvi
 from torch_ctrl.experiments import _docking_config as docking_config
 from torch_ctrl.experiments._docking_build import DockingParts
 from torch_ctrl.experiments._docking_record import TAIL_S, DockingRecorder
@@ -40,6 +44,7 @@ from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.docking.lateral import TRIAL_METRICS
 from torch_ctrl.trainers.ct_trainer import CTTrainer
+from torch_ctrl.trainers.fvi_trainer import FVITrainer
 
 RESUMABLE = ("resume", "logger.", "trainer.")   # may differ between a checkpoint and its resume
 
@@ -65,15 +70,19 @@ def _checkpoint_config(cfg: DictConfig) -> dict:
 
 
 class Checkpointer:
-    """Interval hook: ``checkpoint.pt`` every ``logger.checkpoint_every`` windows."""
+    """Interval hook: ``checkpoint.pt`` every ``logger.checkpoint_every`` windows (with
+    ``learner=fvi`` also the planner's state: ``planner``)."""
 
-    def __init__(self, cfg: DictConfig, path: Path, gens: list[torch.Generator]) -> None:
-        self.cfg, self.path, self.gens = cfg, path, gens
+    def __init__(self, cfg: DictConfig, path: Path, gens: list[torch.Generator],
+                 planner: FVITrainer | None = None) -> None:
+        self.cfg, self.path, self.gens, self.planner = cfg, path, gens, planner
 
     def __call__(self, trainer: CTTrainer) -> None:
-        save_checkpoint(self.path, {"trainer": trainer.state_dict(),
-                                    "generators": [g.get_state() for g in self.gens]},
-                        _checkpoint_config(self.cfg))
+        state = {"trainer": trainer.state_dict(),
+                 "generators": [g.get_state() for g in self.gens]}
+        if self.planner is not None:
+            state["planner"] = self.planner.state_dict()
+        save_checkpoint(self.path, state, _checkpoint_config(self.cfg))
 
 
 class DockingRun(NamedTuple):
@@ -96,17 +105,36 @@ def build_run(cfg: DictConfig, logger: RunLogger | None = None, run_dir: Path | 
     trainer = _ct_build.build_trainer(cfg, env, parts.learner, parts.policy, parts.noise,
                                       trials=None,
                                       max_steps=round(p.duration / p.controller_dt),
-                                      fallback=parts.fallback)
+                                      fallback=parts.fallback,
+                                      learn=parts.planner is None)   # fvi: planned, not learned
     trainer.register("post_step", recorder, name="recorder")
     checkpointer = None
     if run_dir is not None:
-        checkpointer = Checkpointer(cfg, Path(run_dir) / "checkpoint.pt", parts.generators)
+        checkpointer = Checkpointer(cfg, Path(run_dir) / "checkpoint.pt", parts.generators,
+                                    parts.planner)
         if cfg.logger.checkpoint_every:
             trainer.register("interval", checkpointer, name="checkpoints",
                              every=steps_per_window * int(cfg.logger.checkpoint_every))
     if logger is not None:
         trainer.register("post_learner_trial", TrialLogger(logger), name="trial_scalars")
+    if parts.planner is not None:
+        parts.planner.register("post_iteration", docking_fvi.PlanningReporter(
+            int(cfg.logger.progress_every), logger), name="reporter")
     return DockingRun(trainer, recorder, checkpointer, parts)
+
+
+def plan(parts: DockingParts, trainer: CTTrainer) -> str | None:
+    """``learner=fvi``: run the planner to its end (``learner.iterations``; a resumed planner
+    goes on from where it stopped). A signal stops the planning and the run before the docking
+    starts; returns that signal's name, else ``None``."""
+    planner = parts.planner
+    if planner.done:
+        return None
+    with interrupt.stopping(planner) as stop:
+        planner.run()
+    if stop.signal is not None:
+        trainer.request_stop(stop.signal)
+    return stop.signal
 
 
 class TrialLogger:
@@ -138,6 +166,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             trainer.load_state_dict(state["trainer"])
             for g, s in zip(checkpointer.gens, state["generators"]):
                 g.set_state(s)
+            if parts.planner is not None:
+                parts.planner.load_state_dict(state["planner"])
             print(f"resumed from {cfg.resume} at t={trainer.env.time:.0f} s", flush=True)
         layout = ("1 MIMO learner" if trainer.env.learners_per_simulation == 1
                   else "2 lateral learners")
@@ -147,18 +177,26 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         if parts.pd_fit_error is not None:
             print(f"PD-shaped start: largest command error on the fit grid "
                   f"{parts.pd_fit_error:.2e} u_max", flush=True)
+        planned, planning = None, None
+        if parts.planner is not None:
+            planned = plan(parts, trainer)
+            planning = docking_fvi.planning_summary(cfg, parts.planner, parts.plan, p)
+            print(docking_fvi.planning_line(planning), flush=True)
         checkpointer(trainer)                       # a good state to fall back on
         error = None
         try:
             with interrupt.stopping(trainer) as stop:
-                trainer.run()
+                if planned is None:
+                    trainer.run()
         except DivergenceError as exc:             # a non-finite plant: keep what was computed
             error = str(exc)
             print(f"run stopped: {exc}", flush=True)
         else:
             checkpointer(trainer)
         summary = summarise(cfg, trainer, recorder, error, parts.pd_fit_error,
-                            interrupted=stop.signal)
+                            interrupted=stop.signal or planned)
+        if planning is not None:
+            summary["learner"], summary["fvi"] = "fvi", planning
         if cfg.logger.figures and error is None:
             _figures(cfg, logger, trainer, recorder)
         logger.scalar("perf/steps_per_second", summary["steps_per_second"], 0)
