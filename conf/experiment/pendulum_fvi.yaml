@@ -14,6 +14,6 @@ population: 16
 env:
   omega_max: 7.0        # the region the value covers and fitted value iteration samples: the
                         # swing-up passes |omega| ~ 6 rad/s (a region of 3.5 left its bootstraps
-                        # on an extrapolated value: 14% mean error against the HJB grid, docs/fvi.md)
+                        # on an extrapolated value: 16% mean error against the HJB grid, docs/fvi.md)
 learner:
   iterations: 12

@@ -126,12 +126,13 @@ class FittedValueIteration:
         optimizer's times its entry (a learning rate per learner, with the optimizer at
         ``lr = 1``: Adam's and SGD's steps are linear in ``lr``). Returns each learner's mean
         squared error over the last epoch ``(P,)``."""
+        if epochs < 1:
+            raise ValueError(f"epochs must be >= 1, got {epochs}")
         P, N, n = x.shape
         params = list(value.parameters())
         kept = [p.detach().clone() for p in params]
         batch = min(batch, N)
         per_epoch = N // batch
-        loss_sum = x.new_zeros(P)
         for _ in range(epochs):
             order = torch.stack([torch.randperm(N, generator=g) for g in generators]).to(x.device)
             loss_sum = x.new_zeros(P)

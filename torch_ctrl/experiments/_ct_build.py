@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
+from pathlib import Path
 
 import torch
 from hydra.utils import instantiate
@@ -16,8 +17,8 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.approximators.additive import check_groups
 from torch_ctrl.config import (domain, in_range, require, require_bool, require_choice,
-                               require_nonnegative, require_number, require_number_or_list,
-                               require_positive, require_positive_int, require_positive_list,
+                               require_int, require_nonnegative, require_number, require_number_or_list,
+                               require_positive, require_positive_list,
                                select)
 from torch_ctrl.classic import lqr
 from torch_ctrl.ct import shaping
@@ -138,6 +139,17 @@ def validate_learner(cfg: DictConfig) -> None:
             select(cfg, f"{ex}.decay_time") is not None or select(cfg, "env.duration") is None):
         require_positive(cfg, f"{ex}.decay_time")
     require_choice(cfg, f"{ex}.discretisation", DISCRETISATIONS)
+
+
+def validate_outputs(cfg: DictConfig) -> None:
+    """Checks of ``logger`` and ``resume``, shared by both continuous-time learners."""
+    for key in ("checkpoint_every", "progress_every"):
+        require_int(cfg, f"logger.{key}", ge=0)
+    for key in ("tensorboard", "figures"):
+        require_bool(cfg, f"logger.{key}")
+    resume = select(cfg, "resume")
+    if resume is not None and not (isinstance(resume, str) and Path(resume).is_file()):
+        raise ConfigError(f"resume={resume!r}: no such checkpoint file")
 
 
 def validate_noise_filter(cfg: DictConfig, dt: float) -> None:

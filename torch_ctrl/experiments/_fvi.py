@@ -61,21 +61,14 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError("learner.failures=absorb reads env.penalty_reward as a rate kept "
                           "forever: with env.penalty_time=0 it is a one-off reward (use "
                           "learner.failures=ignore, or a penalty_time > 0)")
-    if float(cfg.learner.goal_fraction) > 0 and getattr(lqr.design_model(plant), "goal_state",
-                                                        None) is None:
+    if float(cfg.learner.goal_fraction) > 0 and getattr(design, "goal_state", None) is None:
         raise ConfigError(f"learner.goal_fraction={cfg.learner.goal_fraction} samples near the "
                           f"plant's goal_state: {plant_id(cfg)} has none (set it to 0)")
     require_choice(cfg, "init.kind", ("zero",))
-    for key in ("checkpoint_every", "progress_every"):
-        require_int(cfg, f"logger.{key}", ge=0)
-    for key in ("tensorboard", "figures"):
-        require_bool(cfg, f"logger.{key}")
     if select(cfg, "monitor") is not None:
         raise ConfigError("monitor=som watches the TD learner's trials: learner=fvi has none "
                           "(drop monitor)")
-    resume = select(cfg, "resume")
-    if resume is not None and not (isinstance(resume, str) and Path(resume).is_file()):
-        raise ConfigError(f"resume={resume!r}: no such checkpoint file")
+    build.validate_outputs(cfg)
 
 
 def validate_learner(cfg: DictConfig) -> None:
@@ -156,11 +149,11 @@ class StateSampler:
         return low + (high - low) * torch.rand(n, len(low), generator=g, dtype=torch.float64)
 
     def __call__(self, iteration: int) -> torch.Tensor:
-        goal = self.goal if self.goal is not None else self.low        # n_goal = 0 then
-        parts = [torch.stack([torch.cat([
-            self._box(g, self.n_uniform, self.low, self.high),
-            self._box(g, self.n_goal, goal - self.spread, goal + self.spread)])
-            for g in self.gens]).to(self.dtype).to(self.device)]
+        boxes = [(self.n_uniform, self.low, self.high)]
+        if self.n_goal:
+            boxes.append((self.n_goal, self.goal - self.spread, self.goal + self.spread))
+        parts = [torch.stack([torch.cat([self._box(g, *box) for box in boxes])
+                              for g in self.gens]).to(self.dtype).to(self.device)]
         if self.n_roll:
             starts = torch.stack([torch.cat([self.start[None], self._box(
                 g, ROLLOUT_STARTS - 1, self.low, self.high)]) for g in self.gens])

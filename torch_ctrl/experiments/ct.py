@@ -65,15 +65,9 @@ def validate(cfg: DictConfig) -> None:
             require_positive_int(cfg, f"init.{key}")
         require_int(cfg, "init.fit_seed", ge=0)
         _plant.require_lqr_start(cfg, plant)
-    for key in ("checkpoint_every", "progress_every"):
-        require_int(cfg, f"logger.{key}", ge=0)
-    for key in ("tensorboard", "figures"):
-        require_bool(cfg, f"logger.{key}")
     if select(cfg, "monitor") is not None:
         validate_monitor(cfg)
-    resume = select(cfg, "resume")
-    if resume is not None and not (isinstance(resume, str) and Path(resume).is_file()):
-        raise ConfigError(f"resume={resume!r}: no such checkpoint file")
+    build.validate_outputs(cfg)
 
 
 def validate_monitor(cfg: DictConfig) -> None:

@@ -263,7 +263,8 @@ class ODETrials:
         in_penalty = (self.penalty_left > 0) | terminated
         reward = torch.where(in_penalty, torch.full_like(self.t_goal, plant.penalty_reward),
                              plant.reward(self.x, u))
-        goal = plant.goal(self.x) & ~in_penalty & act
+        in_goal = plant.goal(self.x)
+        goal = in_goal & ~in_penalty & act
         self.t_goal += goal.to(self.dtype) * plant.dt
         self.ret += torch.where(terminated, reward, reward * plant.dt) * act.to(self.dtype)
         self.penalty_left = torch.where(in_penalty & act, self.penalty_left - 1,
@@ -273,7 +274,7 @@ class ODETrials:
         record = {plant.goal_name: self.t_goal, "duration": self.steps.to(self.dtype) * plant.dt,
                   "success": (self.t_goal > plant.success_time).to(self.dtype),
                   "return": self.ret, "failed": self.failed,
-                  "goal_at_end": plant.goal(self.x).to(self.dtype)}
+                  "goal_at_end": in_goal.to(self.dtype)}
         self.reset(done)                  # rebinds the metrics: the record keeps these
         return Transition(reward, done, terminated, done, record, penalised=in_penalty)
 
