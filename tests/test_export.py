@@ -18,7 +18,7 @@ from torch_ctrl import experiments
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import evaluate
 from torch_ctrl.experiments.ct import build_run
-from torch_ctrl.export import GreedyController, export_pendulum, main
+from torch_ctrl.export import GreedyController, export_ct, main
 from train import main as main_of_train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,11 +51,11 @@ def grid() -> torch.Tensor:
 def library_policy(checkpoint: Path, learner: int, states: torch.Tensor) -> torch.Tensor:
     """The library's greedy command of ``learner`` at each state: ``ValueLearner.evaluate`` for
     dV/dx, then ``ValueGradientPolicy.act`` without noise (as the run's test trial acts)."""
-    trainer, _ = build_run(evaluate.run_config(checkpoint))
+    trainer, _ = build_run(evaluate.run_config(checkpoint), shaped_start=False)
     trainer.load_state_dict(evaluate.load_checkpoint(checkpoint)["state"]["trainer"])
     out = []
     for s in states:
-        x = s.expand(trainer.P, 2).clone()
+        x = s.expand(trainer.P, -1).clone()
         est = trainer.learner.evaluate(x, x)
         out.append(trainer.policy.act(x, est.grad_x)[learner])
     return torch.stack(out)
@@ -71,7 +71,7 @@ def test_exported_controller_equals_the_library_policy_in_a_fresh_interpreter(ch
             f"x = torch.load({str(tmp_path / 'states.pt')!r})\n")
     for learner in (0, 1):
         path = tmp_path / f"controller{learner}.pt"
-        export_pendulum(checkpoint, learner).save(str(path))
+        export_ct(checkpoint, learner).save(str(path))
         code += (f"c = torch.jit.load({str(path)!r})\n"
                  f"torch.save(c(x), {str(tmp_path / f'u{learner}.pt')!r})\n")
     # one fresh interpreter loads both controllers; -S: no site hooks (the editable install of
@@ -89,7 +89,7 @@ def test_exported_controller_equals_the_library_policy_in_a_fresh_interpreter(ch
 
 
 def test_exported_value_gradient_is_the_value_learners(checkpoint):
-    program = export_pendulum(checkpoint, 1)
+    program = export_ct(checkpoint, 1)
     states = grid()[:20]
     v, dv_dx = program.value(states)
     trainer, _ = build_run(evaluate.run_config(checkpoint))
@@ -101,15 +101,33 @@ def test_exported_value_gradient_is_the_value_learners(checkpoint):
         torch.testing.assert_close(vi, est.value[1], rtol=1e-12, atol=1e-12)
     with torch.no_grad(), pytest.raises(Exception, match="grad mode"):
         program(states)
+    assert program.gain.original_name == "ConstantGain"      # the pendulum's (0, 1/(m l^2))
 
 
-def test_export_refuses_a_learned_model_and_a_bad_learner(tmp_path, checkpoint):
-    with pytest.raises(ConfigError, match="learner=2"):
-        export_pendulum(checkpoint, 2)
-    # refused from the run's config, before the checkpoint is read (a stand-in: no run trained)
-    learned = _run_dir(tmp_path / "affine", *RUN, "model=affine")
-    with pytest.raises(ConfigError, match="model.kind"):
-        export_pendulum(learned, 0)
+def test_export_refuses_a_learner_the_checkpoint_lacks(checkpoint):
+    with pytest.raises(ConfigError, match="learner=2 is invalid: the checkpoint has population 2"):
+        export_ct(checkpoint, 2)
+
+
+@pytest.mark.parametrize("plant,overrides", [
+    ("pendulum", ["model=affine"]),                      # a learned control-affine model: b(x)
+    ("pendulum", ["model=nrbf", "model.network.counts=[5,5,2]"]),   # a learned full model
+    ("cartpole", ["env=cartpole", "approximator.counts=[3,3,5,5]"]),   # known, gain of theta
+])
+def test_a_learned_or_state_dependent_model_gain_goes_into_the_program(tmp_path, plant,
+                                                                       overrides):
+    """Every model kind exports: the program differentiates the learner's own model inside it
+    (its gain depends on the state) and commands what the library's policy commands."""
+    checkpoint = _train(tmp_path / "run", *overrides)
+    n = 4 if plant == "cartpole" else 2
+    states = torch.rand(40, n, generator=torch.Generator().manual_seed(1),
+                        dtype=torch.float64) * 4 - 2
+    for learner in (0, 1):
+        program = export_ct(checkpoint, learner)
+        assert program.gain.original_name == "ModelGain"       # the model, not a constant
+        expected = library_policy(checkpoint, learner, states)
+        assert expected.abs().max() > 1e-3
+        torch.testing.assert_close(program(states), expected, rtol=1e-10, atol=1e-12)
 
 
 @pytest.mark.slow
@@ -241,7 +259,7 @@ def test_a_fitted_value_iteration_checkpoint_exports_its_greedy_controller(tmp_p
             "hydra/job_logging=disabled", "hydra/hydra_logging=disabled"])
         main_of_train()
     ck = run_dir / "checkpoint.pt"
-    controller = export_pendulum(ck, learner=1)
+    controller = export_ct(ck, learner=1)
     trainer, _, policy = _fvi.build_run(evaluate.run_config(ck))
     trainer.load_state_dict(evaluate.load_checkpoint(ck)["state"]["trainer"])
     x = grid()

@@ -36,27 +36,25 @@ import math
 from dataclasses import is_dataclass, replace
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
-
-from torch_ctrl import experiments  # noqa: E402
-from torch_ctrl.config import require, require_bool, require_positive_int, select  # noqa: E402
-from torch_ctrl.errors import CheckpointError, ConfigError, first_line  # noqa: E402
-from torch_ctrl.experiments._docking_record import DockingRecorder  # noqa: E402
-from torch_ctrl.experiments._legacy import with_legacy_defaults  # noqa: E402
-from torch_ctrl.experiments.ct import build_run  # noqa: E402
-from torch_ctrl.io import load_checkpoint, write_json  # noqa: E402
-from torch_ctrl.logging import RunLogger  # noqa: E402
-from torch_ctrl.systems.pendulum import Pendulum  # noqa: E402
-from torch_ctrl.systems.plant import ODETrials  # noqa: E402
-from torch_ctrl.trainers.ct_trainer import CTTrainer  # noqa: E402
-from torch_ctrl.viz import plant as viz  # noqa: E402
+from torch_ctrl import experiments
+from torch_ctrl.config import require, require_bool, require_positive_int, select
+from torch_ctrl.errors import CheckpointError, ConfigError, first_line
+from torch_ctrl.experiments._docking_record import DockingRecorder
+from torch_ctrl.experiments._legacy import with_legacy_defaults
+from torch_ctrl.experiments.ct import build_run
+from torch_ctrl.io import load_checkpoint, write_json
+from torch_ctrl.logging import RunLogger
+from torch_ctrl.systems.cartpole import CartPole
+from torch_ctrl.systems.gym import GymPlant
+from torch_ctrl.systems.pendulum import Pendulum
+from torch_ctrl.systems.plant import ODETrials
+from torch_ctrl.trainers.ct_trainer import CTTrainer
+from torch_ctrl.viz import plant as viz
+from torch_ctrl.viz.replay import cartpole_gif, docking_gif, pendulum_gif, trace_gif
 
 TASKS = ("ct", "docking")
 USES = ("evaluate",)
@@ -123,8 +121,27 @@ def run_config(checkpoint: Path) -> DictConfig:
         raise ConfigError(f"evaluate.checkpoint: the run's task={cfg.get('task')!r} cannot be "
                           f"evaluated: must be one of {list(TASKS)}")
     cfg.resume = None                    # the state comes from the checkpoint named here
+    OmegaConf.update(cfg, "trainer.compile", False, force_add=True)   # nothing trains here
     experiments.validate(cfg)
     return cfg
+
+
+def load_trained(trainer: CTTrainer, state: dict, checkpoint: Path) -> None:
+    """The trained parts of a checkpoint's trainer ``state`` into ``trainer``: the value and its
+    learner, a learned model, the policy, the trial counts. Not the plant's trials (a Gymnasium
+    environment's cannot be saved, and a test starts its own), the noise or the history.
+    ``CheckpointError`` where the state does not fit the run config beside it."""
+    try:
+        trainer.learner.value.load_state_dict(state["value"])
+        trainer.learner.load_state_dict(state["learner"])
+        if trainer.model.learns:
+            trainer.model.load_state_dict(state["model"])
+        if state.get("policy") is not None and hasattr(trainer.policy, "load_state_dict"):
+            trainer.policy.load_state_dict(state["policy"])
+        trainer.completed = state["completed"].clone()
+    except (KeyError, RuntimeError, TypeError) as exc:
+        raise CheckpointError(f"checkpoint {checkpoint} does not fit the run config beside "
+                              f"it: {first_line(exc)}") from exc
 
 
 # ---------------------------------------------------------------------------------- ct
@@ -163,7 +180,8 @@ def ct_test_trials(plant, trainer: CTTrainer, cfg: DictConfig) -> list[dict]:
     else:
         if not isinstance(trainer.env, ODETrials):
             raise ConfigError(f"evaluate.start={[list(v) for v in ev.start]}: start states are "
-                              f"given to ODEPlant trials only, not {type(trainer.env).__name__}")
+                              f"given to ODEPlant trials only; {type(plant).__name__}'s trials "
+                              f"start where the plant puts them (evaluate.start=fixed | random)")
         for s in ev.start:
             if len(s) != plant.state_dim:
                 raise ConfigError(f"evaluate.start={[list(v) for v in ev.start]}: each start "
@@ -187,16 +205,11 @@ def ct_test_trials(plant, trainer: CTTrainer, cfg: DictConfig) -> list[dict]:
 
 
 def evaluate_ct(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
-    """Rebuild the run, load its trained state, run the test trials, draw, replay (the
-    pendulum's GIF)."""
+    """Rebuild the run, load its trained state, run the test trials, draw, replay."""
     trainer, gens = build_run(run_cfg, shaped_start=False)       # the checkpoint's weights
     plant = trainer.plant
-    state = load_checkpoint(Path(cfg.evaluate.checkpoint))["state"]
-    try:
-        trainer.load_state_dict(state["trainer"])
-    except (KeyError, RuntimeError) as exc:
-        raise CheckpointError(f"checkpoint {cfg.evaluate.checkpoint} does not fit the run "
-                              f"config beside it: {exc}") from exc
+    checkpoint = Path(cfg.evaluate.checkpoint)
+    load_trained(trainer, load_checkpoint(checkpoint)["state"]["trainer"], checkpoint)
     learner = cfg.evaluate.learner
     if learner >= trainer.P:
         raise ConfigError(f"evaluate.learner={learner} is invalid: the checkpoint has "
@@ -209,23 +222,50 @@ def evaluate_ct(cfg: DictConfig, run_cfg: DictConfig, run_dir: Path) -> dict:
     logger = RunLogger(run_dir, tensorboard=False, save_png=True)
     logger.figure("figures/value_function",
                   viz.value_function(trainer.learner.value, learner, plant, states))
-    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant))
-    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max))
+    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant, learner))
+    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max,
+                                                     viz.action_label(plant), learner))
     logger.close()
     gif = None
-    if cfg.evaluate.gif and isinstance(plant, Pendulum):
-        gif = run_dir / "replay.gif"
-        pendulum_gif(states.numpy(), actions[:, 0].numpy(), plant.dt, float(plant.u_max),
-                     float(plant.up_angle), gif, fps=cfg.evaluate.gif_fps)
+    if cfg.evaluate.gif:
+        gif = replay(plant, states, actions, run_dir / "replay.gif", cfg.evaluate.gif_fps)
     goal = plant.goal_name
     success = [s for t in trials for s in t["success"]]
+    returns = [v for t in trials for v in t["return"]]
     return {"trials": [{k: v for k, v in t.items() if not k.startswith("_")} for t in trials],
             "goal": goal,
             "success_rate": float(np.mean(success)),
             f"{goal}_mean": float(np.mean([v for t in trials for v in t[goal]])),
+            "return_mean": float(np.mean(returns)), "episodes": len(returns),
+            "success_return": getattr(plant, "success_return", None),
             "trials_trained": int(trainer.completed.min()),
             "objective": float(np.mean(success)), "objective_direction": "maximize",
             "gif": None if gif is None else str(gif)}
+
+
+def replay(plant, states: torch.Tensor, actions: torch.Tensor, path: Path, fps: int) -> Path:
+    """The replay GIF of one learner's test trial (``states`` (T, n), ``actions`` (T, m)): the
+    pendulum or cart-pole drawn (the plants of those names, and the Gymnasium ids whose
+    ``replay`` names a drawing), else every state dimension and the action against time."""
+    x, u = states.numpy(), actions.numpy()
+    if isinstance(plant, Pendulum):
+        return pendulum_gif(x, u[:, 0], plant.dt, float(plant.u_max), float(plant.up_angle),
+                            path, fps=fps)
+    if isinstance(plant, CartPole):
+        return cartpole_gif(x, u[:, 0], plant.dt, float(plant.u_max), float(plant.track), path,
+                            fps=fps, pole=2 * float(plant.half_length))
+    drawing = plant.replay if isinstance(plant, GymPlant) else None
+    if drawing is None:
+        return trace_gif(x, u, plant.dt, viz.labels(plant), viz.action_label(plant), path,
+                         fps=fps)
+    force = plant.physical_action(actions)[:, 0]
+    scale = float(plant.physical_action(torch.ones(1, plant.action_dim))[0, 0])
+    if drawing["kind"] == "pendulum":
+        return pendulum_gif(x, force, plant.dt, scale, math.pi / 4, path, fps=fps,
+                            angle=drawing["angle"], unit=plant.action_unit)
+    return cartpole_gif(x, force, plant.dt, scale, drawing["track"], path, fps=fps,
+                        position=drawing["position"], angle=drawing["angle"],
+                        pole=drawing["pole"], unit=plant.action_unit)
 
 
 def _start_name(trial: dict) -> str:
@@ -236,11 +276,20 @@ def _start_name(trial: dict) -> str:
 
 
 def report_ct(summary: dict) -> str:
-    """The result line of a ``ct`` evaluation: the success rate and ``t_up`` (the plant's goal
-    time) of every learner, per start."""
+    """The result line of a ``ct`` evaluation: the success rate and the goal metric of every
+    learner, per start; a Gymnasium plant's (goal ``return``) leads with its successful share of
+    the test episodes and their mean return."""
     goal = summary["goal"]
-    starts = "; ".join(f"{_start_name(t)}: " + ", ".join(f"{v:.2f}" for v in t[goal])
+    digits = 1 if goal == "return" else 2
+    starts = "; ".join(f"{_start_name(t)}: " + ", ".join(f"{v:.{digits}f}" for v in t[goal])
                        for t in summary["trials"])
+    if goal == "return":
+        n = summary["episodes"]
+        won = round(summary["success_rate"] * n)
+        return (f"success rate {summary['success_rate']:.2f} ({won}/{n} test episodes with "
+                f"return >= {summary['success_return']:g}) | mean return "
+                f"{summary['return_mean']:.1f} over {n} test episodes | return per learner, "
+                f"per start: {starts}")
     return (f"success rate {summary['success_rate']:.2f} | {goal} [s] per learner, per start: "
             f"{starts}")
 
@@ -359,73 +408,3 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     write_json(Path(run_dir) / "summary.json", summary)
     print(f"evaluated {checkpoint}: {report(summary)}; replay {summary['gif']}", flush=True)
     return summary
-
-
-# ---------------------------------------------------------------------------------- replays
-def pendulum_gif(states: np.ndarray, torque: np.ndarray, dt: float, u_max: float,
-                 up_angle: float, path: Path, fps: int = 10) -> Path:
-    """Animation of a swing-up (``states`` (T, 2) ``(theta, omega)``, ``theta = 0`` upright,
-    ``torque`` (T,)) as a GIF at ``fps`` frames per simulated second (matplotlib's
-    ``PillowWriter``): the pendulum, its torque as an arc, the time and ``t_up`` so far."""
-    every = max(1, round(1.0 / (fps * dt)))
-    frames = list(range(0, len(states), every))
-    theta = states[:, 0]
-    wrapped = np.remainder(theta + np.pi, 2 * np.pi) - np.pi
-    t_up = np.cumsum(np.abs(wrapped) < up_angle) * dt
-    fig, ax = plt.subplots(figsize=(3.2, 3.2), dpi=72)
-    ax.set(xlim=(-1.3, 1.3), ylim=(-1.3, 1.3), aspect="equal", xticks=[], yticks=[])
-    ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls=":", color="0.7"))
-    for sign in (-1, 1):                                      # the "up" sector of t_up
-        ax.plot([0, 1.2 * math.sin(sign * up_angle)], [0, 1.2 * math.cos(up_angle)],
-                color="tab:green", lw=0.8, alpha=0.5)
-    rod, = ax.plot([], [], "-", lw=3, color="tab:blue")
-    bob, = ax.plot([], [], "o", ms=12, color="tab:blue")
-    arc, = ax.plot([], [], "-", lw=2, color="tab:red")
-    text = ax.text(-1.22, -1.22, "", fontsize=8, family="monospace", va="bottom")
-
-    def draw(k: int):
-        th = theta[k]
-        x, y = math.sin(th), math.cos(th)
-        rod.set_data([0, x], [0, y])
-        bob.set_data([x], [y])
-        span = torque[k] / u_max * math.pi / 2                 # the torque as an arc at the pivot
-        a = np.linspace(0, span, 20) + math.pi / 2
-        arc.set_data(0.25 * np.cos(a), 0.25 * np.sin(a))
-        text.set_text(f"t {k * dt:5.2f} s  u {torque[k]:+5.2f}\nt_up {t_up[k]:5.2f} s")
-        return rod, bob, arc, text
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=True)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    return Path(path)
-
-
-def docking_gif(t: np.ndarray, e_p2p: np.ndarray, force: np.ndarray, error_bound: float,
-                thrust_max: float, path: Path, fps: int = 10, seconds_per_frame: float = 10.0
-                ) -> Path:
-    """Animation of a docking run as a GIF: the port-to-port errors ``e_p2p`` (T, 2) (y, z, m)
-    and the lateral forces ``force`` (T, 2) (N) drawn up to the frame's time ``t`` (T,), with
-    the error bound and thrust limits (thesis figures 7.1-7.3)."""
-    frames = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-9, seconds_per_frame), side="right")
-    fig, (ax_e, ax_f) = plt.subplots(2, 1, figsize=(5, 4), dpi=72, sharex=True)
-    lines = []
-    for ax, data, limit, label in ((ax_e, e_p2p * 1000, error_bound * 1000, "e_p2p [mm]"),
-                                   (ax_f, force, thrust_max, "force [N]")):
-        ax.set(xlim=(t[0], t[-1]), ylim=(-1.1 * limit, 1.1 * limit), ylabel=label)
-        for sign in (-1, 1):
-            ax.axhline(sign * limit, color="k", ls=":", lw=0.8)
-        lines += [ax.plot([], [], lw=1, label=axis)[0] for axis in ("y", "z")]
-        ax.legend(loc="upper right", fontsize=7)
-    ax_f.set(xlabel="time [s]")
-    fig.tight_layout()                       # the y-labels inside the frame
-    series = [e_p2p[:, 0] * 1000, e_p2p[:, 1] * 1000, force[:, 0], force[:, 1]]
-
-    def draw(n: int):
-        for line, s in zip(lines, series):
-            line.set_data(t[:n], s[:n])
-        return lines
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=True)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    return Path(path)

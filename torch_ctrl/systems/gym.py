@@ -45,6 +45,29 @@ PRESETS = Path(__file__).with_name("gym_presets.yaml")
 TEST_SEED = 1_000_000      # the fixed start of a test trial: every copy reset with this seed
 KEYS = ("state", "state_low", "state_high", "dt", "success_return", "max_episode_steps",
         "design")
+# the observation entries' names of the preset ids, from each environment's documentation (an
+# angle's pair is "cos <name>", "sin <name>"); other ids are named by their dict keys or index
+OBSERVATION_NAMES = {
+    "Pendulum-v1": ("cos theta", "sin theta", "omega [rad/s]"),
+    "MountainCarContinuous-v0": ("position", "velocity"),
+    "dm_control/cartpole-swingup-v0": ("x [m]", "cos theta", "sin theta", "v [m/s]",
+                                       "omega [rad/s]"),
+    "dm_control/pendulum-swingup-v0": ("cos theta", "sin theta", "omega [rad/s]"),
+}
+# what the action of a preset id moves: (name, unit, its amount per unit of the action space's
+# entry: the MuJoCo actuator's gear), from each environment's documentation or model
+ACTION_NAMES = {"Pendulum-v1": ("torque", "N m", 1.0),
+                "MountainCarContinuous-v0": ("force", "", 1.0),
+                "dm_control/cartpole-swingup-v0": ("force", "N", 10.0),     # cartpole.xml's gear
+                "dm_control/pendulum-swingup-v0": ("torque", "N m", 1.0)}
+# the replay GIF's drawing of a preset id (torch_ctrl.viz.replay), its parts named by observation
+# entry: an angle by its cos entry; lengths in m (cartpole.xml: the slider's range, the pole's 1 m)
+REPLAYS = {"Pendulum-v1": {"kind": "pendulum", "angle": 0},
+           "dm_control/pendulum-swingup-v0": {"kind": "pendulum", "angle": 0},
+           "dm_control/cartpole-swingup-v0": {"kind": "cartpole", "position": 0, "angle": 1,
+                                              "track": 1.8, "pole": 1.0}}
+# limits of observation entries where an environment has them (cartpole.xml: the slider's range)
+OBSERVATION_LIMITS = {"dm_control/cartpole-swingup-v0": {0: (-1.8, 1.8)}}
 
 
 def presets() -> dict[str, dict]:
@@ -122,6 +145,24 @@ def make_env(env_id: str, max_episode_steps: int | None = None):
     return env
 
 
+def _observation_names(env_id: str, env) -> tuple[str, ...]:
+    """Names of the flattened observation's entries: the preset id's documented ones, else a
+    dict observation's keys with their index (``position[0]``), else ``obs[k]``."""
+    import gymnasium as gym
+    size = int(env.observation_space.shape[0])
+    known = OBSERVATION_NAMES.get(env_id)
+    if known is not None and len(known) == size:
+        return known
+    inner = getattr(env, "env", None)
+    space = getattr(inner, "observation_space", None)
+    if isinstance(space, gym.spaces.Dict):
+        names = [f"{key}[{i}]" for key, sub in space.spaces.items()
+                 for i in range(int(np.prod(sub.shape)))]
+        if len(names) == size:
+            return tuple(names)
+    return tuple(f"obs[{k}]" for k in range(size))
+
+
 class GymPlant:
     """The plant protocol over a Gymnasium id (module docstring). No ``f``: it trains with a
     learned model only (``model=affine | nrbf | mlp``)."""
@@ -130,6 +171,7 @@ class GymPlant:
     goal_name = "return"            # a trial's Gymnasium return; success: >= success_return
     goal_unit = ""
     u_max = 1.0
+    random_start = True             # every trial starts where the environment's reset puts it
     resumable = False               # an environment's state cannot be saved mid-trial
     not_resumable = ("a Gymnasium environment cannot be saved mid-trial, so a checkpoint of "
                      "it cannot be continued; start a new run (docs/gym.md, resume)")
@@ -170,6 +212,7 @@ class GymPlant:
             raise ConfigError(f"env.id={self.id}: its actions are {act}, not a bounded box "
                               f"(the learner's actions are continuous; docs/gym.md)")
         self.obs_dim, self.action_dim = int(obs.shape[0]), int(act.shape[0])
+        self.observation_names = _observation_names(self.id, env)
         self.act_low, self.act_high = act.low.astype(np.float64), act.high.astype(np.float64)
         self.state_map = self._state_map(cfg["state"])
         self.state_dim = len(self.state_map)
@@ -279,6 +322,76 @@ class GymPlant:
         if not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
             raise ConfigError(f"env.dt={dt!r}: a finite number > 0, s")
         return float(dt)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The state dimensions' names for figures: the design model's ``labels`` where it has
+        them, else from the observation's names through the state map (an angle of ``cos
+        theta``, ``sin theta`` is ``theta [rad]``)."""
+        own = getattr(self.design, "labels", None)
+        if own is not None and len(own) == self.state_dim:
+            return tuple(own)
+        names = self.observation_names
+        out = []
+        for e in self.state_map:
+            if "cos" not in e:
+                out.append(names[e["obs"]])
+                continue
+            cos, sin = names[e["cos"]], names[e["sin"]]
+            angle = cos[4:] if cos.startswith("cos ") and sin == f"sin {cos[4:]}" else \
+                f"atan2({sin}, {cos})"
+            out.append(f"{angle} [rad]")
+        return tuple(out)
+
+    @property
+    def action_label(self) -> str:
+        """The learner's action ``u`` in ``[-1, 1]`` in the environment's terms (figures):
+        ``u (torque = 2 u N m)`` where the box is symmetric and the id's action is known, else
+        the box it is scaled onto."""
+        symmetric = np.allclose(self.act_low, -self.act_high) and np.allclose(
+            self.act_high, self.act_high[0])
+        known = ACTION_NAMES.get(self.id)
+        if known is None or not symmetric:
+            return f"u ([-1, 1] onto the action box {self.act_low.tolist()} to " \
+                   f"{self.act_high.tolist()})"
+        name, unit, per = known
+        return f"u ({name} = {per * float(self.act_high[0]):g} u{' ' + unit if unit else ''})"
+
+    @property
+    def state_limits(self) -> tuple[tuple[float, float] | None, ...]:
+        """Per state dimension, the environment's own limits where it has them (the DMC
+        cart-pole's track, ``|x| <= 1.8`` m), else ``None``; drawn in the test-trial figure."""
+        known = OBSERVATION_LIMITS.get(self.id, {})
+        return tuple(known.get(e["obs"]) if "obs" in e else None for e in self.state_map)
+
+    @property
+    def replay(self) -> dict | None:
+        """How the replay GIF draws this id (``REPLAYS``), its parts as state dimensions:
+        ``{"kind": "pendulum", "angle": j}`` or ``{"kind": "cartpole", "position": i, "angle":
+        j, "track": m, "pole": m}``; ``None`` where the id has no drawing or the state map lacks
+        a part (the GIF then draws the states against time)."""
+        known = REPLAYS.get(self.id)
+        if known is None:
+            return None
+        dims = {"angle": [j for j, e in enumerate(self.state_map) if e.get("cos") == known["angle"]],
+                "position": [j for j, e in enumerate(self.state_map)
+                             if e.get("obs") == known.get("position")]}
+        parts = {key: dims[key] for key in ("angle", "position") if key in known}
+        if not all(parts.values()):
+            return None
+        return {**known, **{key: found[0] for key, found in parts.items()}}
+
+    @property
+    def action_unit(self) -> str:
+        """The unit of ``physical_action`` (``ACTION_NAMES``; none where the id's is unknown)."""
+        known = ACTION_NAMES.get(self.id)
+        return known[1] if known is not None else ""
+
+    def physical_action(self, u: torch.Tensor) -> np.ndarray:
+        """What the action ``u`` in ``[-1, 1]^m`` ``(P, m)`` moves, in ``action_unit``: the
+        environment's action (``action``) times the actuator's gear (``ACTION_NAMES``)."""
+        known = ACTION_NAMES.get(self.id)
+        return self.action(u) * (known[2] if known is not None else 1.0)
 
     def state(self, obs: torch.Tensor) -> torch.Tensor:
         """``(..., obs_dim) -> (..., state_dim)``: the state map, angles wrapped."""

@@ -107,10 +107,25 @@ def value_function(value: Approximator, learner: int, plant,
     return fig
 
 
+# the goal metrics this module knows: title, unit, whether the y-axis starts at 0
+GOALS = {"t_up": ("time in the goal region per trial", "s", True),
+         "return": ("return per trial (Gymnasium's: the sum of the step rewards)", "", False)}
+
+
 def time_in_goal(t_goal: torch.Tensor, success_time: float, name: str = "t_up") -> plt.Figure:
-    """Figure 5.3: the time in the goal per trial over the population: median, interquartile
-    range and min-max range (a population of one is its own line)."""
-    t = t_goal.double().cpu()
+    """Figure 5.3: the goal metric ``name`` per trial over the population (``goal_per_trial``):
+    the time in the goal (``t_up``, s, from 0), or a Gymnasium plant's ``return`` (no unit, its
+    y-range the data's)."""
+    return goal_per_trial(t_goal, success_time, name)
+
+
+def goal_per_trial(values: torch.Tensor, threshold: float, name: str) -> plt.Figure:
+    """The goal metric ``name`` (``(P, trials)``, higher is better) per trial: median,
+    interquartile range and min-max range over the population (a population of one is its own
+    line), the success threshold dashed; title, unit and y-range from ``GOALS`` (an unknown name:
+    its own title, no unit, the data's range)."""
+    title, unit, from_zero = GOALS.get(name, (f"{name} per trial", "", False))
+    t = values.double().cpu()
     k = np.arange(1, t.shape[1] + 1)
     fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
     if t.shape[0] == 1:
@@ -123,21 +138,44 @@ def time_in_goal(t_goal: torch.Tensor, success_time: float, name: str = "t_up") 
                         label="25-75%")
         ax.plot(k, q[2].numpy(), "o-", color="tab:blue", ms=3, lw=2,
                 label=f"median of {t.shape[0]} learners")
-    ax.axhline(success_time, color="k", ls="--", lw=1, label=f"success (> {success_time:g} s)")
+    suffix = f" {unit}" if unit else ""
+    ax.axhline(threshold, color="k", ls="--", lw=1, label=f"success (>= {threshold:g}{suffix})")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set(xlim=(0.5, len(k) + 0.5), ylim=(0, None), xlabel="trial", ylabel=f"{name} [s]",
-           title="time in the goal region per trial")
-    ax.legend(fontsize=8, loc="upper left")
+    finite = t[torch.isfinite(t)]
+    low = min(float(finite.min()) if len(finite) else threshold, threshold)
+    high = max(float(finite.max()) if len(finite) else threshold, threshold)
+    pad = 0.05 * (high - low) or 1.0
+    ax.set(xlim=(0.5, len(k) + 0.5), xlabel="trial",
+           ylim=(0, high + pad) if from_zero else (low - pad, high + pad),
+           ylabel=f"{name} [{unit}] (higher is better)" if unit else
+           f"{name} (higher is better)", title=title)
+    ax.legend(fontsize=8, loc="best")
     return fig
 
 
-def test_trial(states: torch.Tensor, dt: float, plant) -> plt.Figure:
-    """Figure 5.4: each state dimension of a test trial (learning and exploration off) against
-    time, periodic ones wrapped into ``[-pi, pi)``."""
+def state_limits(plant) -> list[tuple[float, float] | None]:
+    """Per state dimension, where the plant's trial ends (drawn in ``test_trial``): the plant's
+    ``state_limits`` where it has them, else ``+-track`` on the first dimension of a plant with a
+    ``track`` (the cart-pole's), else none."""
+    own = getattr(plant, "state_limits", None)
+    if own is not None:
+        return list(own)
+    out: list[tuple[float, float] | None] = [None] * plant.state_dim
+    track = getattr(plant, "track", None)
+    if isinstance(track, (int, float)):
+        out[0] = (-float(track), float(track))
+    return out
+
+
+def test_trial(states: torch.Tensor, dt: float, plant, learner: int = 0) -> plt.Figure:
+    """Figure 5.4: each state dimension of learner ``learner``'s test trial (learning and
+    exploration off) against time, periodic ones wrapped into ``[-pi, pi)``, with the plant's
+    limits (``state_limits``) dotted."""
     t = (torch.arange(states.shape[0]) * dt).double().numpy()
     n = plant.state_dim
     fig, ax = plt.subplots(n, 1, figsize=(6.4, 1.6 + 1.5 * n), sharex=True, layout="constrained",
                            squeeze=False)
+    limits = state_limits(plant)
     for k, name in enumerate(labels(plant)):
         periodic = plant.periodic[k]
         ax[k, 0].plot(*_path(_axis(states[:, k], periodic), t, periodic)[::-1])
@@ -145,20 +183,33 @@ def test_trial(states: torch.Tensor, dt: float, plant) -> plt.Figure:
         if periodic:
             ax[k, 0].set(ylim=(-math.pi, math.pi), yticks=[-math.pi, 0, math.pi],
                          yticklabels=["-pi", "0", "pi"])
-    ax[0, 0].set(title="test trial")
+        if limits[k] is not None:
+            for edge, label in zip(limits[k], ("limit", None)):
+                ax[k, 0].axhline(edge, color="tab:red", ls=":", lw=1, label=label)
+            ax[k, 0].legend(fontsize=8, loc="upper right")
+    ax[0, 0].set(title=f"test trial of learner {learner} (greedy: learning and exploration off)")
     ax[-1, 0].set(xlabel="time [s]", xlim=(0, float(t[-1])))
     return fig
 
 
-def actions(u: torch.Tensor, dt: float, u_max: float) -> plt.Figure:
-    """Figure 5.5: the actions of the test trial, between their bounds ``+-u_max``."""
+def action_label(plant) -> str:
+    """The action's name and unit: the plant's ``action_label``, else ``u``."""
+    return str(getattr(plant, "action_label", None) or "u")
+
+
+def actions(u: torch.Tensor, dt: float, u_max: float, label: str = "u",
+            learner: int | None = None) -> plt.Figure:
+    """Figure 5.5: the actions of a test trial (of learner ``learner`` where given), between
+    their bounds ``+-u_max``, on a y-axis named ``label`` (``action_label(plant)``: name and
+    unit)."""
     t = torch.arange(u.shape[0]) * dt
     fig, ax = plt.subplots(figsize=(6.4, 3), layout="constrained")
     for j in range(u.shape[1]):
         ax.plot(t.numpy(), u[:, j].double().numpy(), label=f"u{j}" if u.shape[1] > 1 else None)
-    ax.axhline(u_max, color="k", ls=":", lw=1, label="+-u_max")
+    ax.axhline(u_max, color="k", ls=":", lw=1, label=f"+-{u_max:g} (bounds)")
     ax.axhline(-u_max, color="k", ls=":", lw=1)
-    ax.set(xlabel="time [s]", ylabel="u", title="action (test trial)",
+    who = "test trial" if learner is None else f"test trial of learner {learner}"
+    ax.set(xlabel="time [s]", ylabel=label, title=f"action ({who})",
            xlim=(0, float(t[-1])), ylim=(-1.1 * u_max, 1.1 * u_max))
     ax.legend(fontsize=8, loc="upper right")
     return fig
