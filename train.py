@@ -12,7 +12,8 @@ another configuration; Hydra's own errors such as an unknown key, in one line), 
 (divergence, damaged checkpoint), 130 / 143 interrupted by SIGINT / SIGTERM (the run saved its
 checkpoint, summary and figures first; ``torch_ctrl.interrupt``; a sweep's parent waits for
 its jobs to save, then exits so). The console output is kept in the run directory's
-``train.log``.
+``train.log``. A run that resumes a checkpoint (``resume=<run>/checkpoint.pt``) writes into the
+checkpoint's own directory, unless the command sets ``hydra.run.dir`` (``resume_in_place``).
 """
 
 from __future__ import annotations
@@ -269,7 +270,22 @@ def say_interrupted(summary: dict, run_dir: Path) -> None:
           f"{resume_command(checkpoint, [])}", file=sys.stderr, flush=True)
 
 
+def resume_in_place(argv: list[str]) -> list[str]:
+    """The command line with ``hydra.run.dir`` set to the directory of the checkpoint it
+    resumes (one run, one directory, one TensorBoard run: its ``progress.csv`` and
+    ``train.log`` appended to, its ``tb/`` given the new events, its ``.hydra/`` the resuming
+    command's config), unless it sets ``hydra.run.dir`` itself or is a sweep (``-m``)."""
+    if any(a in ("-m", "--multirun") or a.split("=", 1)[0] == "hydra.run.dir" for a in argv):
+        return argv
+    resume = [a.split("=", 1)[1] for a in argv if a.split("=", 1)[0] == "resume"]
+    if not resume or resume[-1].strip("'\"") in ("", "null"):
+        return argv
+    folder = str(Path(resume[-1].strip("'\"")).parent).replace("\\", "\\\\").replace("'", "\\'")
+    return [*argv, f"hydra.run.dir='{folder}'"]
+
+
 if __name__ == "__main__":
     require_scheduler(sys.argv[1:])
+    sys.argv[1:] = resume_in_place(sys.argv[1:])
     with hydra_errors_exit_2(), interrupt.handled(wait=sweeps_in_processes_here(sys.argv[1:])):
         main()

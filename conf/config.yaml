@@ -22,6 +22,10 @@ dtype: float32        # float64 for exact comparisons
 threads: 1            # torch intra-op threads (0: torch's default); small populations run fastest on 1
 trainer:
   compile: auto       # the learner step as torch.compile graphs: auto (where it pays), true, false
+  env_steps: null     # a budget of environment steps per learner in place of trials (task ct)
+eval:                 # the greedy test during training (task ct; null: none)
+  every: null         # trials between tests (env steps where trainer.env_steps bounds the run)
+  episodes: null      # test trials per learner at each test (null: 1)
 
 hydra:
   job:

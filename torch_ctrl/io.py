@@ -1,4 +1,5 @@
-"""Atomic, verified files: ``summary.json``, checkpoints, a sweep's ``sweep_summary.csv``.
+"""Atomic, verified files: ``summary.json``, checkpoints, a sweep's ``sweep_summary.csv``; and
+a run's ``progress.csv``, appended a row at a time (``ProgressCSV``).
 
 A file is written to a temporary file, synced, renamed into place, and its directory synced, so
 a crash (or power loss) never leaves a half-written file under the real name nor loses the
@@ -15,11 +16,12 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import secrets
 import shlex
 from pathlib import Path
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import torch
@@ -90,6 +92,97 @@ def write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) 
     _atomic_write_bytes(Path(path), buf.getvalue().encode())
 
 
+# ------------------------------------------------------------------ progress.csv
+def _cell(value: Any) -> Any:
+    """A CSV cell: empty for ``None`` and NaN, a plain number for a 0-d tensor or numpy scalar."""
+    if value is None:
+        return ""
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and math.isnan(value):
+        return ""
+    return value
+
+
+class ProgressCSV:
+    """Appends rows (dicts) to the CSV file ``path``: a run's progress, one row per event (a
+    trial end, an evaluation), beside TensorBoard.
+
+        progress = ProgressCSV(run_dir / "progress.csv")
+        progress.write({"env_steps": 1000, "trial": 5, "wall_s": 2.5, "success_rate": 0.5})
+
+    The header is ``fields`` where given, else the keys of the first row written; a later row
+    may leave columns out (empty cells) but may not bring new ones. Each row is appended and
+    the file closed at once, so a row is on disk as soon as ``write`` returns. A file that
+    exists already (a resumed run's) is appended to, under its own header; ``rewind`` first
+    drops the rows a resumed run writes again (those after its checkpoint). ``None`` and NaN
+    are empty cells. The file's mode follows the umask, as ``open``'s.
+
+    Args:
+        path: the file (created with its parent directory at the first row).
+        fields: the columns, in order; ``None``: the first row's keys (or, where ``path``
+            exists, its header).
+    """
+
+    def __init__(self, path: str | Path, fields: Sequence[str] | None = None) -> None:
+        self.path = Path(path)
+        self.fields = list(dict.fromkeys(fields)) if fields is not None else None
+        existing = self._header()
+        if existing is not None:
+            if self.fields is not None and existing != self.fields:
+                raise ValueError(f"{self.path} has the columns {existing}, not {self.fields}: "
+                                 f"write into a new file")
+            self.fields = existing
+
+    def _header(self) -> list[str] | None:
+        """The header of the existing file, or ``None`` where there is none."""
+        if not self.path.is_file():
+            return None
+        with open(self.path, newline="") as fh:
+            return next(csv.reader(fh), None)
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        """Append ``row`` (``{column: value}``); the first row of a new file writes the header."""
+        new = self._header() is None
+        if self.fields is None:
+            self.fields = list(row)
+        unknown = [k for k in row if k not in self.fields]
+        if unknown:
+            raise ValueError(f"{self.path}: columns {unknown} are not in its header "
+                             f"{self.fields}")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path, "a", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            if new:
+                writer.writerow(self.fields)
+            writer.writerow([_cell(row.get(k)) for k in self.fields])
+
+    def rows(self) -> list[dict[str, str]]:
+        """The rows written so far, as strings (``csv.DictReader``'s)."""
+        if self._header() is None:
+            return []
+        with open(self.path, newline="") as fh:
+            return list(csv.DictReader(fh))
+
+    def rewind(self, last: Mapping[str, float]) -> int:
+        """Drop the rows that come after ``last`` (``{column: value}``, compared in its order,
+        as a tuple: ``{"env_steps": 4000, "trial": 20}``), atomically: a resumed run's rows past
+        its checkpoint, which it writes again. An empty cell counts as below every value.
+        Returns how many rows were dropped."""
+        rows = self.rows()
+        if not rows:
+            return 0
+        missing = [c for c in last if c not in self.fields]
+        if missing:
+            raise ValueError(f"{self.path} has no columns {missing} (columns {self.fields})")
+        point = tuple(float(v) for v in last.values())
+        kept = [r for r in rows if tuple(float(r[c]) if r[c] != "" else -math.inf
+                                         for c in last) <= point]
+        if len(kept) < len(rows):
+            write_csv(self.path, self.fields, [[r[k] for k in self.fields] for r in kept])
+        return len(rows) - len(kept)
+
+
 def config_digest(config: dict) -> str:
     """Stable digest of the parts of a config that decide a checkpoint's shapes and meaning."""
     return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()
@@ -150,6 +243,14 @@ def _this_command() -> list[str] | None:
     if not HydraConfig.initialized():
         return None
     return list(HydraConfig.get().overrides.task)
+
+
+def command_override(key: str) -> str | None:
+    """The override of the command now running that sets ``key`` (the last one, as Hydra
+    takes it: ``trials=40``), or ``None``: not set on the command line (a preset's value, or
+    outside a Hydra run)."""
+    found = [o for o in _this_command() or [] if _override_key(o) == key]
+    return found[-1] if found else None
 
 
 def resume_command(path: Path, differences: list[tuple[str, Any, Any]],

@@ -3,10 +3,17 @@ embeddings.
 
 Tags are grouped with ``/`` (``charts/``, ``losses/``, ``values/``, ``policy/``, ``eval/``,
 ``perf/``, ``figures/``); each experiment documents its tags and their x-axis in ``docs/``.
+
+TensorBoard names a run by its events' folder under ``--logdir``. A single run's events are in
+``<run dir>/tb``; a sweep job's in ``<run dir>/tb/<its overrides>`` (``sweep_run_name``), so
+that ``tensorboard --logdir multirun/DATE/TIME`` names each job's run ``0/tb/learner.eta_v=25``,
+not by its number alone.
 """
 
 from __future__ import annotations
 
+import hashlib
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -19,20 +26,42 @@ import torch  # noqa: E402
 from torch.utils.tensorboard import SummaryWriter  # noqa: E402
 
 
+NAME_CHARS = 160        # a sweep job's run name at most (a file name may hold 255 bytes)
+
+
+def sweep_run_name() -> str | None:
+    """The TensorBoard run name of the Hydra sweep job now running: its overrides, sorted and
+    joined by ``,`` (``learner.eta_v=25,seed=1``; a ``/`` becomes ``_``, a name longer than
+    ``NAME_CHARS`` is cut and ends in a digest of the whole); ``None`` outside a sweep."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+    if not HydraConfig.initialized() or HydraConfig.get().mode != RunMode.MULTIRUN:
+        return None
+    overrides = sorted(HydraConfig.get().overrides.task)
+    name = re.sub(r"[/\\\0]", "_", ",".join(overrides)) or "job"
+    if len(name) > NAME_CHARS:
+        digest = hashlib.sha256(name.encode()).hexdigest()[:8]
+        name = f"{name[:NAME_CHARS - 9]}~{digest}"
+    return name
+
+
 class RunLogger:
-    """Writes one run's TensorBoard events into ``run_dir/tb`` and its figures into
-    ``run_dir/figures/*.png``.
+    """Writes one run's TensorBoard events into ``run_dir/tb`` (a sweep job's into
+    ``run_dir/tb/<run_name>``) and its figures into ``run_dir/figures/*.png``.
 
     With ``tensorboard=False`` nothing is written to TensorBoard, but figures are still saved as
-    PNG (``save_png=False`` turns that off too).
+    PNG (``save_png=False`` turns that off too). ``run_name`` (default: ``sweep_run_name()``,
+    ``None`` outside a sweep) names the run's events folder under ``tb/``.
     """
 
     def __init__(self, run_dir: str | Path, tensorboard: bool = True, save_png: bool = True,
-                 flush_secs: int = 10) -> None:
+                 flush_secs: int = 10, run_name: str | None = None) -> None:
         self.run_dir = Path(run_dir)
         self.figure_dir = self.run_dir / "figures"
         self.save_png = save_png
-        self.writer = (SummaryWriter(log_dir=str(self.run_dir / "tb"), flush_secs=flush_secs)
+        name = run_name if run_name is not None else sweep_run_name()
+        self.events_dir = self.run_dir / "tb" / name if name else self.run_dir / "tb"
+        self.writer = (SummaryWriter(log_dir=str(self.events_dir), flush_secs=flush_secs)
                        if tensorboard else None)
 
     def scalar(self, tag: str, value: float, step: int) -> None:

@@ -18,7 +18,7 @@ from torch_ctrl.approximators import Approximator
 from torch_ctrl.approximators.additive import check_groups
 from torch_ctrl.config import (domain, in_range, require, require_bool, require_choice,
                                require_int, require_nonnegative, require_number, require_number_or_list,
-                               require_positive, require_positive_list,
+                               require_positive, require_positive_int, require_positive_list,
                                select)
 from torch_ctrl.classic import lqr
 from torch_ctrl.ct import shaping
@@ -29,6 +29,7 @@ from torch_ctrl.ct.model import KnownModel
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.value import ValueLearner
 from torch_ctrl.errors import ConfigError
+from torch_ctrl.io import command_override
 from torch_ctrl.som import placement
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 
@@ -150,6 +151,35 @@ def validate_outputs(cfg: DictConfig) -> None:
     resume = select(cfg, "resume")
     if resume is not None and not (isinstance(resume, str) and Path(resume).is_file()):
         raise ConfigError(f"resume={resume!r}: no such checkpoint file")
+
+
+def validate_budget(cfg: DictConfig) -> int | None:
+    """``trainer.env_steps``: the run's budget in environment steps per learner
+    (``CTTrainer.env_steps``), in place of ``trials``; ``None``: bounded by ``trials``. Exactly
+    one bounds a run: a preset's ``trials`` yields to ``trainer.env_steps``, a ``trials=`` on
+    the same command line is refused."""
+    if select(cfg, "trainer.env_steps") is None:
+        return None
+    steps = require_positive_int(cfg, "trainer.env_steps")
+    trials = command_override("trials")
+    if trials is not None:
+        raise ConfigError(f"trainer.env_steps={steps} and {trials} both bound the run: give "
+                          f"one of them")
+    return steps
+
+
+def validate_eval(cfg: DictConfig) -> tuple[int, int] | None:
+    """``eval.every`` and ``eval.episodes`` (the greedy test during training): ``(every,
+    episodes)``, or ``None`` where ``eval.every`` is null (no evaluation)."""
+    if select(cfg, "eval.every") is None:
+        if select(cfg, "eval.episodes") is not None:
+            raise ConfigError(f"eval.episodes={cfg.eval.episodes}: no evaluation runs without "
+                              f"eval.every (trials, or env steps with trainer.env_steps)")
+        return None
+    every = require_positive_int(cfg, "eval.every")
+    episodes = (require_positive_int(cfg, "eval.episodes")
+                if select(cfg, "eval.episodes") is not None else 1)
+    return every, episodes
 
 
 def validate_noise_filter(cfg: DictConfig, dt: float) -> None:

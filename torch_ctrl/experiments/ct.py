@@ -6,9 +6,15 @@ trainer from the plant's sizes and region, the same way for every plant, trains 
 runs a greedy test trial (figure 5.4) and reports. ``python train.py`` is the thesis pendulum
 (chapter 5).
 
+A run is bounded by ``trials`` per learner or by ``trainer.env_steps`` environment steps per
+learner (``CTTrainer.env_steps``), exactly one; ``eval.every`` runs the greedy test during
+training (``_ct_eval``).
+
 Outputs in the run directory: ``summary.json``, TensorBoard events in ``tb/`` (tags in
-docs/pendulum.md), figures in ``figures/``, checkpoints ``checkpoint.pt`` (every
-``logger.checkpoint_every`` trials and at the end, written atomically).
+docs/pendulum.md and docs/config.md#budgets-evaluation-and-progress), ``progress.csv`` (a row
+per trial and per evaluation), figures in ``figures/``, checkpoints ``checkpoint.pt`` (every
+``logger.checkpoint_every`` trials, after each evaluation and at the end, written atomically) and
+``best.pt`` (the best evaluation's). A resumed run writes into the same directory (train.py).
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import statistics
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from torch_ctrl import interrupt
 from torch_ctrl.classic import lqr
@@ -26,19 +32,21 @@ from torch_ctrl.config import (flatten, require_bool, require_choice, require_in
                                require_number, require_positive_int, select, torch_dtype)
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
+from torch_ctrl.experiments import _ct_eval
 from torch_ctrl.experiments import _final_test as final
 from torch_ctrl.experiments import _fvi
 from torch_ctrl.experiments import _plant
 from torch_ctrl.experiments import _som_build as som_build
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
-from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
+from torch_ctrl.io import ProgressCSV, load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.som import settings as som_settings
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 from torch_ctrl.viz import plant as viz
 
 # the top-level config nodes this task reads (besides experiments.COMMON); see experiments/__init__
-USES = ("env", "approximator", "model", "policy", "learner", "init", "logger", "monitor", "resume")
+USES = ("env", "approximator", "model", "policy", "learner", "init", "logger", "monitor", "resume",
+        "eval")
 # config keys that may differ between a checkpoint and the run that resumes it
 RESUMABLE = ("trials", "resume", "logger.", "trainer.")
 NOISE_BLOCK_S = 20.0     # s of exploration draws a block, for a plant without a longest trial
@@ -68,6 +76,22 @@ def validate(cfg: DictConfig) -> None:
     if select(cfg, "monitor") is not None:
         validate_monitor(cfg)
     build.validate_outputs(cfg)
+    if build.validate_budget(cfg) is not None:
+        require_trial_free(cfg)
+    build.validate_eval(cfg)
+
+
+def require_trial_free(cfg: DictConfig) -> None:
+    """A run bounded by ``trainer.env_steps`` has no last trial: what counts trials up to it
+    (the ``linear_decay`` exploration, SOM placement) is refused, naming the key."""
+    steps = cfg.trainer.env_steps
+    if cfg.policy.exploration.schedule == "linear_decay":
+        raise ConfigError(f"policy.exploration.schedule=linear_decay decays over the run's "
+                          f"trials: it needs a run bounded by trials, not trainer.env_steps="
+                          f"{steps} (or use schedule=time_decay)")
+    if str(cfg.approximator._target_).endswith("ScatteredNRBF"):
+        raise ConfigError(f"approximator=nrbf_som places its centres up to the last trial: it "
+                          f"needs a run bounded by trials, not trainer.env_steps={steps}")
 
 
 def validate_monitor(cfg: DictConfig) -> None:
@@ -108,7 +132,9 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False,
                           f"lack {sorted(missing)}, which the ct task reports (docs/plants.md)")
     block = getattr(plant, "longest_trial_steps", round(NOISE_BLOCK_S / plant.dt))
     noise = build.build_noise(cfg, P, plant.action_dim, plant.dt, block, gens, dtype, device)
-    trainer = build.build_trainer(cfg, env, learner, policy, noise, trials=cfg.trials,
+    steps = env_steps_budget(cfg)
+    trainer = build.build_trainer(cfg, env, learner, policy, noise,
+                                  trials=cfg.trials if steps is None else None, max_steps=steps,
                                   early_stop=cfg.learner.early_stop,
                                   record_trajectory=record_trajectory, plant=plant)
     for hook in callbacks or []:
@@ -118,15 +144,16 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False,
     return trainer, gens
 
 
+def env_steps_budget(cfg: DictConfig) -> int | None:
+    """``trainer.env_steps`` (the run's bound in environment steps per learner), or ``None``
+    for a run bounded by ``trials``."""
+    return OmegaConf.select(cfg, "trainer.env_steps")
+
+
 def run_test_trial(trainer: CTTrainer) -> CTTrainer:
     """One trial per learner from the plant's nominal start (the pendulum's ``(pi, 0)``) with
-    learning and exploration off (figure 5.4)."""
-    env = trainer.plant.trials(trainer.P, [], trainer.env.x.dtype, trainer.env.x.device,
-                               fixed_start=True)
-    test = CTTrainer(env, trainer.learner, trainer.policy, None, trials=1, learn=False,
-                     record_trajectory=True)
-    test.run()
-    return test
+    learning and exploration off (figure 5.4), its states and actions recorded."""
+    return _ct_eval.test_trials(trainer, 1, record_trajectory=True)
 
 
 def first_success(success: torch.Tensor) -> list[int | None]:
@@ -149,8 +176,32 @@ def _checkpoint_config(cfg: DictConfig) -> dict:
 
 
 def _save(path: Path, trainer: CTTrainer, gens: list[torch.Generator], cfg: DictConfig) -> None:
-    state = {"trainer": trainer.state_dict(), "generators": [g.get_state() for g in gens]}
+    state = {"trainer": trainer.state_dict(), "generators": [g.get_state() for g in gens],
+             "env_steps_budget": env_steps_budget(cfg)}
     save_checkpoint(path, state, _checkpoint_config(cfg))
+
+
+def require_same_bound(cfg: DictConfig, state: dict, trainer: CTTrainer) -> None:
+    """A resumed run keeps its checkpoint's kind of bound (``trials`` or ``trainer.env_steps``),
+    and a step budget no smaller than the steps it has run."""
+    saved, steps = state.get("env_steps_budget"), env_steps_budget(cfg)
+    if (saved is None) != (steps is None):
+        was = f"trainer.env_steps={saved}" if saved is not None else "trials"
+        now = f"trainer.env_steps={steps}" if steps is not None else "trials"
+        raise ConfigError(f"resume={cfg.resume}: the run was bounded by {was}, this command by "
+                          f"{now}: resume it with the same kind of bound")
+    if steps is not None and steps < trainer.env_steps:
+        raise ConfigError(f"trainer.env_steps={steps} is below the {trainer.env_steps} "
+                          f"environment steps resume={cfg.resume} has run")
+
+
+def progress_fields(goal: str, learns: bool) -> list[str]:
+    """The columns of a ct run's ``progress.csv``: what a row is (``kind``: ``trial`` or
+    ``eval``), where the run is, the trial's population means, the evaluation's."""
+    trial = [goal, "duration", "success_rate", "ever_success_rate", "return", "td_rms",
+             "value_mean", *(["model_rms"] if learns else [])]
+    return ["kind", "trial", "env_steps", "wall_s", *dict.fromkeys(trial),
+            *_ct_eval.fields(goal)]
 
 
 def _compile_s(trainer: CTTrainer) -> float:
@@ -165,9 +216,10 @@ class TrialReporter:
     moment the compiled step was ready (``Plan.ready``: the eager probe and loading left out)."""
 
     def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path, goal: str,
-                 unit: str = " s") -> None:
+                 unit: str = " s", progress: ProgressCSV | None = None) -> None:
         self.cfg, self.logger, self.run_dir, self.goal = cfg, logger, run_dir, goal
         self.unit = unit                  # of the goal metric (a Gymnasium plant's return: none)
+        self.progress = progress          # progress.csv, a row per trial
         self.gens: list[torch.Generator] = []
         self._mark = (0, 0.0)             # (learner steps, wall s less compile) at the last report
 
@@ -190,25 +242,36 @@ class TrialReporter:
         col = {name: h[name][:, k] for name in h.data}
         ever = (h["success"][:, : k + 1] == 1).any(1).double().mean().item()
         rate = self._trial_rate(trainer)
-        step = k + 1
+        step, env_steps = k + 1, trainer.env_steps
+        means = {name: col[name].nanmean().item() for name in col}
+        charts = {self.goal: means[self.goal], "duration": means["duration"],
+                  "success_rate": means["success"], "ever_success_rate": ever,
+                  "return": means["return"]}
         self.logger.scalars({
-            f"charts/{self.goal}": col[self.goal].nanmean().item(),
-            "charts/duration": col["duration"].nanmean().item(),
-            "charts/success_rate": col["success"].nanmean().item(),
-            "charts/ever_success_rate": ever,
-            "charts/return": col["return"].nanmean().item(),
-            "losses/td_rms": col["td_rms"].nanmean().item(),
-            "values/v_mean": col["value_mean"].nanmean().item(),
+            **{f"charts/{name}": v for name, v in charts.items()},
+            "charts/env_steps": env_steps,
+            "losses/td_rms": means["td_rms"],
+            "values/v_mean": means["value_mean"],
             "perf/learner_steps_per_s": rate,
         }, step)
+        self.logger.scalars({f"env_steps/{name}": charts[name] for name in
+                             (self.goal, "success_rate", "return")}, env_steps)
         if trainer.model.learns:
-            self.logger.scalar("losses/model_rms", col["model_rms"].nanmean().item(), step)
+            self.logger.scalar("losses/model_rms", means["model_rms"], step)
+        if self.progress is not None:
+            learned = {"td_rms": means["td_rms"], "value_mean": means["value_mean"],
+                       **({"model_rms": means["model_rms"]} if trainer.model.learns else {})}
+            self.progress.write({"kind": "trial", "trial": step, "env_steps": env_steps,
+                                 "wall_s": round(trainer.elapsed, 3), **charts, **learned})
         every = self.cfg.logger.progress_every
         if every and (step % every == 0 or step == trainer.trials):
-            print(f"trial {step:4d}/{trainer.trials} | success {col['success'].nanmean():.2f} "
+            budget = f"/{trainer.trials}" if trainer.trials is not None else ""
+            steps = f"{env_steps:,}" + (f"/{trainer.max_steps:,}" if trainer.trials is None
+                                        else "")
+            print(f"trial {step:4d}{budget} | success {col['success'].nanmean():.2f} "
                   f"(ever {ever:.2f}) | {self.goal} {col[self.goal].nanmean():5.2f}{self.unit} "
-                  f"| TD rms {col['td_rms'].nanmean():.3f} | {rate:,.0f} learner-steps/s",
-                  flush=True)
+                  f"| TD rms {col['td_rms'].nanmean():.3f} | {steps} env steps | "
+                  f"{rate:,.0f} learner-steps/s", flush=True)
         ck = self.cfg.logger.checkpoint_every
         if ck and step % ck == 0:
             _save(self.run_dir / "checkpoint.pt", trainer, self.gens, self.cfg)
@@ -228,21 +291,40 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                               shaped_start=not cfg.get("resume"))
     plant = trainer.plant
     goal = plant.goal_name
-    reporter = TrialReporter(cfg, logger, run_dir, goal, getattr(plant, "goal_unit", " s"))
+    steps = env_steps_budget(cfg)
+    if not cfg.get("resume"):                    # a new run's file (a resumed one appends)
+        (run_dir / "progress.csv").unlink(missing_ok=True)
+    progress = ProgressCSV(run_dir / "progress.csv", progress_fields(goal, trainer.model.learns))
+    reporter = TrialReporter(cfg, logger, run_dir, goal, getattr(plant, "goal_unit", " s"),
+                             progress)
     reporter.gens = gens
     trainer.register("post_trial", reporter, name="reporter")
     if monitored:
         trainer.register("post_learner_trial", som_build.build_monitor(
             cfg, logger, trainer, plant.periodic), name="som_monitor")
+    evaluation = build.validate_eval(cfg)
+    if evaluation is not None:
+        every, episodes = evaluation
+        hook = _ct_eval.Evaluation(every, episodes, steps is not None, logger, progress,
+                                   lambda path: _save(path, trainer, gens, cfg), run_dir)
+        if steps is None:
+            trainer.register("post_trial", hook, name="eval")
+        else:
+            trainer.register("interval", hook, name="eval", every=every)
     if cfg.get("resume"):
         state = load_checkpoint(Path(cfg.resume), _checkpoint_config(cfg),
                                 normalise=comparable, resumable=RESUMABLE)["state"]
         trainer.load_state_dict(state["trainer"])
+        require_same_bound(cfg, state, trainer)
         for g, s in zip(gens, state["generators"]):
             g.set_state(s)
-        print(f"resumed from {cfg.resume} at trial {trainer.reported}", flush=True)
+        progress.rewind({"env_steps": trainer.env_steps, "trial": trainer.reported})
+        print(f"resumed from {cfg.resume} at trial {trainer.reported}, env step "
+              f"{trainer.env_steps:,}; writing into {where(run_dir, Path(cfg.resume))}",
+              flush=True)
     P = cfg.population
-    print(f"{plant_name(cfg)}: population {P}, {cfg.trials} trials, "
+    bound = f"{cfg.trials} trials" if steps is None else f"{steps:,} env steps per learner"
+    print(f"{plant_name(cfg)}: population {P}, {bound}, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)       # a good state to fall back on
     reporter.start(trainer)
@@ -259,8 +341,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         "task": "ct",
         "plant": str(cfg.env._target_),
         "population": P,
-        "trials": cfg.trials,
+        "trials": cfg.trials if steps is None else None,      # None: bounded by env steps
         "trials_run": int(trainer.completed.max()),
+        "env_steps": trainer.env_steps,                       # per learner
         "success_rate": sum(f is not None for f in first) / P,
         "first_success_trial": first,
         "first_success_trial_median": median_first_success(first),
@@ -272,25 +355,48 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                    else "ok"),
         "diverged": trainer.diverged,
     }
+    if steps is not None:
+        summary["env_steps_budget"] = steps
     if stop.signal:
         summary["interrupted_by"] = stop.signal
+    if evaluation is not None:
+        summary["eval_best"] = eval_best(hook, goal)
+    x = cfg.trials if steps is None else trainer.env_steps     # eval/'s x-axis
     if cfg.learner.test_trial:
         test = run_test_trial(trainer)
         summary[f"test_{goal}"] = [v if math.isfinite(v) else None
                                     for v in test.history[goal][:, 0].tolist()]
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
         summary.update(final.summary(plant, final.TestRun.of(test)))
-        logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), cfg.trials)
-        logger.scalar("eval/test_success_rate", summary["test_success_rate"], cfg.trials)
+        logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), x)
+        logger.scalar("eval/test_success_rate", summary["test_success_rate"], x)
     summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
     summary["objective_direction"] = "maximize"
     write_json(run_dir / "summary.json", summary)       # before the figures: kept if they fail
     if cfg.learner.test_trial and cfg.logger.figures:
-        figures(logger, trainer, test, cfg.trials)
+        figures(logger, trainer, test, x)
     logger.hparams(flatten(cfg), {"success_rate": summary["success_rate"]})
     logger.close()
     print(result_line(summary, _compile_s(trainer)), flush=True)
     return summary
+
+
+def where(run_dir: Path, checkpoint: Path) -> str:
+    """Where a resumed run writes: its checkpoint's own run directory (train.py's default), or
+    another one, both named."""
+    if run_dir.resolve() == checkpoint.resolve().parent:
+        return f"its run directory {run_dir}"
+    return f"{run_dir} (the checkpoint's run is {checkpoint.parent})"
+
+
+def eval_best(hook: _ct_eval.Evaluation, goal: str) -> dict | None:
+    """``summary.json``'s ``eval_best``: the best evaluation's held rate and goal metric (its
+    state is ``best.pt``), ``None`` before any evaluation."""
+    if hook.best is None:
+        return None
+    held, value = hook.best
+    return {"held_rate": held, goal: value if math.isfinite(value) else None,
+            "evaluations": hook.count}
 
 
 def result_line(summary: dict, compile_s: float) -> str:
@@ -299,8 +405,12 @@ def result_line(summary: dict, compile_s: float) -> str:
     includes), wall time, and how far an interrupted run got."""
     med = summary["first_success_trial_median"]
     compiled = f", incl. {compile_s:.1f} s compile" if compile_s else ""
-    interrupted = (f" (interrupted after {summary['trials_run']}/{summary['trials']} trials)"
-                   if summary["status"] == "interrupted" else "")
+    interrupted = ""
+    if summary["status"] == "interrupted":
+        done = (f"{summary['trials_run']}/{summary['trials']} trials"
+                if summary.get("env_steps_budget") is None else
+                f"{summary['env_steps']:,}/{summary['env_steps_budget']:,} env steps")
+        interrupted = f" (interrupted after {done})"
     lead = f"{final.headline(summary)} | " if "final_held" in summary else ""
     return (f"{lead}success_rate {summary['success_rate']:.2f} | median first success trial "
             f"{'none' if med is None else f'{med:g}'} | {summary['learner_steps_per_s']:,.0f} "

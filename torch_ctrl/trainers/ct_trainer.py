@@ -14,8 +14,12 @@ once it
 4. steps the plant; learners whose trial ended are recorded, those that restart start clean.
 
 A run is bounded by ``trials`` per learner or by ``max_steps`` environment steps (time-based, as
-the docking's 10,000 s), exactly one. In a trial-bounded run a learner that has finished its
-trials stays frozen; in a time-based run every learner steps to the end (a shared plant clock).
+the docking's 10,000 s, or ``trainer.env_steps``), exactly one. In a trial-bounded run a learner
+that has finished its trials stays frozen; in a time-based run every learner steps to the end (a
+shared plant clock). ``env_steps`` counts environment steps per learner (one plant step of each
+learner: the batch's ``global_step``), not summed over the population: learner ``i`` of a
+population is the same run as a population-1 run of seed ``s + i``, and a budget of ``n`` steps
+gives each learner ``n`` (``learner_steps`` is the population's sum).
 
 Hooks attach behaviour that differs between runs (logging, checkpoints, monitoring), each
 registered by the moment it runs at (docs/architecture.md#hooks), ``register(moment, hook,
@@ -257,16 +261,23 @@ class CTTrainer:
         self._steps_dev.zero_()
 
     @property
+    def env_steps(self) -> int:
+        """Environment steps per learner so far (module docstring): every learner of a
+        time-based run has taken this many; in a trial-bounded one a learner that finished its
+        trials earlier, fewer."""
+        return self.global_step
+
+    @property
     def done(self) -> bool:
         if self.stop_reason is not None:
             return True
-        if self.trials is None:
-            return self.global_step >= self.max_steps
         frozen = self._frozen_cpu
         if self.early_stop and "success" in self.history.data:
             ok = (self.history["success"] == 1).any(1) | frozen
             if bool(ok.all()):
                 return True
+        if self.trials is None:
+            return self.global_step >= self.max_steps
         return not bool(((self.completed < self.trials) & ~frozen).any())
 
     def request_stop(self, reason: str) -> None:
