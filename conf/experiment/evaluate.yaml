@@ -14,11 +14,13 @@ defaults:
 task: evaluate
 evaluate:
   checkpoint: ???     # path of a run's checkpoint.pt
-  start: fixed        # fixed: from (pi, 0), the run's own test trial; random: random angles;
-                      # or a list of [theta, omega] start states, one test trial each
+  start: fixed        # fixed: the run's own test trial (the pendulum's (pi, 0); a Gymnasium
+                      # run's test reset seed); random: the plant's random starts (random
+                      # angles; a Gymnasium environment's seeded resets); or a list of start
+                      # states ([theta, omega] for the pendulum), one test trial each
   seeds: [0]          # start=random: learner i of seed s draws its starts from seed s + i;
                       # docking: one fresh simulation population per seed
   trials: 1           # start=random: test trials per seed; docking: test run of trials x 400 s
   learner: 0          # the learner whose first test trial is drawn and replayed
-  gif: true           # write replay.gif (the pendulum swinging up)
+  gif: true           # write replay.gif (a pendulum or cart-pole drawn, else the states)
   gif_fps: 10         # GIF frames per simulated second (played in real time)

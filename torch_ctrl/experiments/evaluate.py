@@ -6,12 +6,18 @@
     python train.py experiment=evaluate evaluate.checkpoint=... 'evaluate.start=[[3.14,0],[1,0]]'
 
 The run is rebuilt from the checkpoint's run directory (``<dir>/.hydra/config.yaml``, the config
-the run was composed with) and its trained state loaded; then every learner of the population runs
-test trials with learning and exploration off (thesis figure 5.4), as the run's own test trial
-did, in the run's device and dtype: ``evaluate.start=fixed`` gives exactly the run's test trial
-(``summary.json``'s ``test_t_up``). Writes into the output directory ``summary.json`` (per trial
-and learner: start state, ``t_up``, success, return, duration), the figures of the first trial of
-learner ``evaluate.learner`` (``figures/``) and its replay ``replay.gif``.
+the run was composed with) and its trained parts loaded (``load_trained``: value, value learner,
+learned model, policy; not the plant's trials, so a Gymnasium run evaluates though it cannot be
+resumed); nothing is compiled (nothing trains). Then every learner of the population runs test
+trials with learning and exploration off (thesis figure 5.4), as the run's own test trial did, in
+the run's device and dtype: ``evaluate.start=fixed`` gives exactly the run's test trial
+(``summary.json``'s ``test_t_up``, a Gymnasium run's ``test_return``: every copy reset with the
+test seed); ``random`` draws the plant's random starts (a Gymnasium environment's resets, seeded
+``s + i``). Writes into the output directory ``summary.json`` (per trial and learner: start
+state, goal metric, success, return, duration; ``return_mean`` over all test episodes), the
+figures of the first trial of learner ``evaluate.learner`` (``figures/``) and its replay
+``replay.gif`` (``replay``: the pendulum or cart-pole drawn, Gymnasium's Pendulum-v1 and DMC
+cart-pole and pendulum included; any other plant's states and action against time).
 
 A docking checkpoint (``experiment=docking_*``): each seed of ``evaluate.seeds`` runs a fresh
 docking simulation population of the run's size from perfect alignment for ``evaluate.trials`` x
@@ -24,10 +30,10 @@ rates, forces of the last 400 s) of the first seed's test run, and ``replay.gif`
 port-to-port errors and forces of the last 400 s of the simulation of learner
 ``evaluate.learner`` (``evaluate.learner // 2`` per axis, ``evaluate.learner`` itself with
 ``controller=mimo``). The result line gives these metrics (the pendulum's: ``t_up`` of every
-learner per start).
+learner per start; a Gymnasium plant's: the successful share of the test episodes and their mean
+return first).
 
-One function per task of the checkpoint (``EVALUATORS``): ``ct`` (any plant; the GIF replay is the
-pendulum's) and the docking.
+One function per task of the checkpoint (``EVALUATORS``): ``ct`` (any plant) and the docking.
 """
 
 from __future__ import annotations

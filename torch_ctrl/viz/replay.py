@@ -28,10 +28,9 @@ FONT = 11
 
 
 def _frames(n: int, dt: float, fps: int) -> list[int]:
-    """The step indices shown at ``fps`` frames per simulated second (the last step included)."""
-    every = max(1, round(1.0 / (fps * dt)))
-    frames = list(range(0, n, every))
-    return frames if frames[-1] == n - 1 else [*frames, n - 1]
+    """The step indices shown at ``fps`` frames per simulated second (one every ``1 / fps``
+    s from the first)."""
+    return list(range(0, n, max(1, round(1.0 / (fps * dt)))))
 
 
 def _save(fig: plt.Figure, draw, frames: list[int], path: Path, fps: int) -> Path:
