@@ -112,6 +112,7 @@ def test_export_refuses_a_learner_the_checkpoint_lacks(checkpoint):
 @pytest.mark.parametrize("plant,overrides", [
     ("pendulum", ["model=affine"]),                      # a learned control-affine model: b(x)
     ("pendulum", ["model=nrbf", "model.network.counts=[5,5,2]"]),   # a learned full model
+    ("pendulum", ["model=mlp", "model.network.hidden=[8]"]),         # a learned MLP model
     ("cartpole", ["env=cartpole", "approximator.counts=[3,3,5,5]"]),   # known, gain of theta
 ])
 def test_a_learned_or_state_dependent_model_gain_goes_into_the_program(tmp_path, plant,
