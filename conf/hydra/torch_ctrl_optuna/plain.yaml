@@ -1,0 +1,11 @@
+# @package hydra
+# Optuna sweeps' logs plain where they are not a terminal (torch_ctrl/experiments/_sweep_logging.py):
+# no "setup plugin alembic..." lines (alembic, imported by optuna, logs them at INFO), optuna's own
+# lines through Hydra's log without colour codes. A default of the optuna sweeper configs.
+hydra_logging:
+  loggers:
+    alembic:
+      level: WARNING
+callbacks:
+  plain_optuna_log:
+    _target_: torch_ctrl.experiments._sweep_logging.PlainOptunaLog
