@@ -164,6 +164,40 @@ def test_exported_docking_controller_equals_the_library_policy(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_docking_learner_with_a_learned_model_exports_its_model(tmp_path):
+    """``model=affine`` on the docking: the program carries each lateral learner's learned gain
+    network (``ModelGain``) and commands as the library does."""
+    from torch_ctrl.experiments import docking
+    from torch_ctrl.export import export_docking
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run_dir = tmp_path / "run"
+    out = subprocess.run([sys.executable, "train.py", "experiment=docking_ctrl", "model=affine",
+                          "population=1", "env.controller_dt=1.0", "learner.integrator=exact",
+                          "policy.exploration.discretisation=unit", "env.duration=400",
+                          "init.grid_points=9", "logger=none", f"hydra.run.dir={run_dir}"],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    checkpoint = run_dir / "checkpoint.pt"
+    trainer = docking.build_run(evaluate.run_config(checkpoint))[0]
+    state = evaluate.load_checkpoint(checkpoint)["state"]["trainer"]
+    trainer.learner.value.load_state_dict(state["value"])
+    trainer.model.load_state_dict(state["model"])
+    g = torch.linspace(-1.2, 1.2, 7, dtype=torch.float64)
+    states = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    for learner in (0, 1):
+        program = export_docking(checkpoint, learner)
+        assert program.gain.original_name == "ModelGain"
+        expected = []
+        for s in states:
+            x = s.expand(trainer.P, 2).clone().to(trainer.env.x)
+            est = trainer.learner.evaluate(x, x)
+            expected.append(trainer.policy.act(x, est.grad_x)[learner])
+        expected = torch.stack(expected).double()
+        assert expected.abs().max() > 0.5
+        torch.testing.assert_close(program(states), expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.slow
 def test_exported_mimo_controller_commands_both_axes_and_refuses_a_missing_learner(tmp_path):
     """A MIMO checkpoint (one learner per simulation): the exported learner takes the 4-D joint
     state and commands ``(u_y, u_z)`` as the library does; learner 1 of a population of 1 does
