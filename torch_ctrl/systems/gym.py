@@ -19,6 +19,10 @@ observation returned at an end is already the next trial's start.
 
 Presets per id (``gym_presets.yaml`` beside this module) give the state map, region, the return
 that counts as a success and the model that works; a key given explicitly wins over its preset.
+For figures and replays the preset ids also have their observation entries' names, their
+action's name, unit and gear, their limits and their drawing (``OBSERVATION_NAMES``,
+``ACTION_NAMES``, ``OBSERVATION_LIMITS``, ``REPLAYS``; ``GymPlant.labels``, ``action_label``,
+``state_limits``, ``replay``); other ids get names from a dict observation's keys or indices.
 """
 
 from __future__ import annotations
@@ -60,14 +64,14 @@ ACTION_NAMES = {"Pendulum-v1": ("torque", "N m", 1.0),
                 "MountainCarContinuous-v0": ("force", "", 1.0),
                 "dm_control/cartpole-swingup-v0": ("force", "N", 10.0),     # cartpole.xml's gear
                 "dm_control/pendulum-swingup-v0": ("torque", "N m", 1.0)}
+# limits of observation entries where an environment has them (cartpole.xml: the slider's range)
+OBSERVATION_LIMITS = {"dm_control/cartpole-swingup-v0": {0: (-1.8, 1.8)}}
 # the replay GIF's drawing of a preset id (torch_ctrl.viz.replay), its parts named by observation
-# entry: an angle by its cos entry; lengths in m (cartpole.xml: the slider's range, the pole's 1 m)
+# entry (an angle by its cos entry); the pole's drawn length in m (cartpole.xml's 1 m)
 REPLAYS = {"Pendulum-v1": {"kind": "pendulum", "angle": 0},
            "dm_control/pendulum-swingup-v0": {"kind": "pendulum", "angle": 0},
            "dm_control/cartpole-swingup-v0": {"kind": "cartpole", "position": 0, "angle": 1,
-                                              "track": 1.8, "pole": 1.0}}
-# limits of observation entries where an environment has them (cartpole.xml: the slider's range)
-OBSERVATION_LIMITS = {"dm_control/cartpole-swingup-v0": {0: (-1.8, 1.8)}}
+                                              "pole": 1.0}}
 
 
 def presets() -> dict[str, dict]:
@@ -373,13 +377,16 @@ class GymPlant:
         known = REPLAYS.get(self.id)
         if known is None:
             return None
-        dims = {"angle": [j for j, e in enumerate(self.state_map) if e.get("cos") == known["angle"]],
-                "position": [j for j, e in enumerate(self.state_map)
-                             if e.get("obs") == known.get("position")]}
-        parts = {key: dims[key] for key in ("angle", "position") if key in known}
+        entry = {"angle": "cos", "position": "obs"}       # how each part is mapped
+        parts = {part: [j for j, e in enumerate(self.state_map)
+                        if e.get(entry[part]) == known[part]]
+                 for part in entry if part in known}
         if not all(parts.values()):
             return None
-        return {**known, **{key: found[0] for key, found in parts.items()}}
+        drawing = {**known, **{part: dims[0] for part, dims in parts.items()}}
+        if known["kind"] == "cartpole":                 # the track's end: the slider's limit
+            drawing["track"] = OBSERVATION_LIMITS[self.id][known["position"]][1]
+        return drawing
 
     @property
     def action_unit(self) -> str:
