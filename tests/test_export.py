@@ -259,13 +259,16 @@ def _run_dir(tmp_path: Path, *overrides: str) -> Path:
     return tmp_path / "checkpoint.pt"
 
 
-@pytest.mark.parametrize("case", ["missing", "neurofuzzy", "damaged"])
+@pytest.mark.parametrize("case", ["missing", "neurofuzzy", "random_walk", "damaged"])
 def test_export_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     if case == "missing":
         checkpoint, named = tmp_path / "nothing.pt", "no such file"
     elif case == "neurofuzzy":
         checkpoint = _run_dir(tmp_path, "experiment=docking_neurofuzzy")
-        named = "the export supports docking CT-RL runs"
+        named = "policy=neurofuzzy has no value function to export"
+    elif case == "random_walk":
+        checkpoint = _run_dir(tmp_path, "experiment=random_walk_td0")
+        named = "a task=random_walk run has no greedy controller to export"
     else:
         checkpoint = _run_dir(tmp_path, *RUN)
         named = "damaged"

@@ -307,7 +307,7 @@ def export_docking(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule
     de_rtrans/dt / 0.03[, e_p2p, de_p2p/dt])`` in, thrust as a fraction of ``thrust_max`` out;
     ``controller=mimo`` (learner ``i``): the y block then the z block in (4-D or 8-D),
     ``(u_y, u_z)`` out. The known model's gain is the design's constant; a learned model goes
-    into the program (``gain_of``)."""
+    into the program (``learned_gain``)."""
     from torch_ctrl.experiments import _docking_build, docking, evaluate
 
     cfg = evaluate.run_config(Path(checkpoint))
@@ -341,13 +341,19 @@ def export(checkpoint: Path, learner: int = 0) -> torch.jit.ScriptModule:
     """The greedy controller of learner ``learner`` of ``checkpoint`` (a ``ct`` or docking CT-RL
     run), scripted; ``ConfigError`` naming the problem for anything else."""
     from torch_ctrl.experiments import evaluate
+    from torch_ctrl.experiments._legacy import with_legacy_defaults
     checkpoint = Path(checkpoint)
     if not checkpoint.is_file():
         raise ConfigError(f"checkpoint {str(checkpoint)!r}: no such file")
     if not (checkpoint.parent / ".hydra" / "config.yaml").is_file():
         raise ConfigError(f"checkpoint {str(checkpoint)!r}: its run directory has no "
                           f".hydra/config.yaml to rebuild the run from")
-    task = evaluate.run_config(checkpoint).task
+    task = with_legacy_defaults(OmegaConf.load(checkpoint.parent / ".hydra" / "config.yaml")
+                                ).get("task")
+    if task not in evaluate.TASKS:
+        raise ConfigError(f"checkpoint {str(checkpoint)!r}: a task={task} run has no greedy "
+                          f"controller to export (the export writes a value-gradient law: "
+                          f"tasks {list(evaluate.TASKS)})")
     return (export_docking if task == "docking" else export_ct)(checkpoint, learner)
 
 
