@@ -1,13 +1,15 @@
-"""End-of-training results of both learners on the pendulum and the cart-pole (docs/fvi.md).
+"""End-of-training results of both learners on the pendulum, the cart-pole and DeepMind Control's
+cart-pole (docs/fvi.md).
 
     python benchmarks/fvi_table.py [--only NAME ...] [--population 16] [--seed 0]
         [--out outputs/fvi_table.json]
 
 Each row is one ``python train.py`` preset (the overrides printed beside it), run through the
-library's own task on 16 learners (seeds ``seed .. seed + 15``). Printed per row: the final
-greedy test of every learner (``t_up`` of a 20 s trial from the standard start, ``*`` where it
-holds: to the time limit, upright at the end, at least 15 s up), the number that hold, the
-interquartile mean of the final ``t_up`` over learners with its 95% percentile-bootstrap interval
+library's own task on 16 learners (seeds ``seed .. seed + 15``; the DeepMind Control rows 5).
+Printed per row: the final greedy test of every learner (``t_up`` of a 20 s trial from the
+standard start, ``*`` where it holds: to the time limit, upright at the end, at least 15 s up;
+DeepMind Control: the return, the mean of the test's episodes), the number that hold, the
+interquartile mean of the final score over learners with its 95% percentile-bootstrap interval
 (rliable's ``aggregate_iqm`` and interval, written out here: rliable 1.2 pins arch 5.3, whose
 import fails under pandas >= 2.2; one task, so its stratified bootstrap is the plain one), the
 training seconds, and for fitted value iteration the share of the
@@ -38,8 +40,11 @@ ROWS = {
         "learner.eta_v=0.03"],
     "cart-pole FVI": ["experiment=cartpole_fvi"],
     "cart-pole FVI, V* fixed": ["experiment=cartpole_fvi", "approximator.learn_peak=false"],
+    "DMC cart-pole TD (LQR start)": ["experiment=dmc_cartpole_swingup", "population=5"],
+    "DMC cart-pole FVI (design model)": ["experiment=dmc_cartpole_fvi", "population=5"],
 }
 LAST = 20         # iterations over which FVI's keeping is measured
+FLOOR = {"t_up": 0.0}   # a diverged learner's score: no time up (a return: left out, NaN)
 
 
 def run(overrides: list[str]) -> dict:
@@ -82,20 +87,23 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="outputs/fvi_table.json")
     args = ap.parse_args()
-    print("| row | final t_up per learner [s] (* holds) | hold | IQM t_up [95% CI] | "
+    print("| row | final test per learner (* holds) | hold | IQM [95% CI] | "
           "training [s] | last-20 tests held |")
     print("| --- | --- | ---: | --- | ---: | ---: |")
     results = {}
     for name in args.only:
-        overrides = [*ROWS[name], f"population={args.population}", f"seed={args.seed}"]
+        own = any(o.startswith("population=") for o in ROWS[name])   # a row's own population
+        overrides = [*ROWS[name], *([] if own else [f"population={args.population}"]),
+                     f"seed={args.seed}"]
         s = results[name] = {"overrides": overrides, "summary": run(overrides)}["summary"]
-        t_up = np.array([np.nan if t is None else t for t in s["final_test_t_up"]])
+        goal = s["final_goal_name"]
+        score = np.array([np.nan if t is None else t for t in s[f"final_test_{goal}"]])
         cells = " ".join(("diverged" if np.isnan(t) else f"{t:.1f}") + ("*" if h else "")
-                         for t, h in zip(t_up, s["final_held"]))
-        t_up = np.nan_to_num(t_up, nan=0.0)          # a diverged learner's test: 0 s up
-        iqm, lo, hi = iqm_interval(t_up)
+                         for t, h in zip(score, s["final_held"]))
+        score = np.nan_to_num(score, nan=FLOOR.get(goal, np.nan))  # a diverged learner's test
+        iqm, lo, hi = iqm_interval(score[np.isfinite(score)])
         train = s.get("train_s", s.get("wall_s"))
-        print(f"| {name} | {cells} | {sum(s['final_held'])}/{len(t_up)} | {iqm:.1f} "
+        print(f"| {name} | {goal}: {cells} | {sum(s['final_held'])}/{len(score)} | {iqm:.1f} "
               f"[{lo:.1f}, {hi:.1f}] | {train:.0f} | {keeping(s)} |", flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({k: {"overrides": [*ROWS[k]], "summary": v}

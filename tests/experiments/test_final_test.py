@@ -117,3 +117,31 @@ def test_a_learning_rate_per_learner_keeps_the_population_contract(tmp_path):
     single, _, _ = _fvi.build_run(make_cfg(*tiny, "population=1", "seed=4", "learner.lr=0.01"))
     single.run()            # seed 4 at the first learner's rate: not learner 1, the rate counts
     assert not torch.allclose(list(single.value.parameters())[0][0], slow)
+
+
+@dataclass(frozen=True)
+class RandomDrift(Drift):
+    """``Drift`` from a random start in ``[0, 10]`` (the learner's generator), failing past 25:
+    a trial fails where it starts above 5."""
+
+    fail_at: float = 25.0
+
+    @property
+    def random_start(self) -> bool:
+        return True
+
+    def initial_state(self, generator: torch.Generator | None) -> torch.Tensor:
+        return 10 * torch.rand(1, generator=generator, dtype=torch.float64)
+
+
+def test_a_several_episode_test_averages_seeded_episodes_the_same_for_every_learner():
+    plant, E = RandomDrift(), 6
+    run = final.greedy_test(plant, Constant(), Push(), 2, torch.float64, torch.device("cpu"), E)
+    starts = [float(10 * torch.rand(1, generator=torch.Generator().manual_seed(
+        final.EPISODE_SEED + k), dtype=torch.float64)) for k in range(E)]
+    share = sum(s > 5 for s in starts) / E
+    assert 0 < share < 1                                         # the seeds differ in outcome
+    assert run.metrics["failed"].tolist() == pytest.approx([share, share])
+    assert not bool(final.held(plant, run).any())                # not every episode held
+    assert len(run.states[0]) == 2                               # each learner's first episode
+    assert float(run.states[0][1, 0]) == pytest.approx(starts[0])

@@ -86,3 +86,23 @@ def lqr_value(plant, c: float, tau_v: float, floor: float
     r = torch.eye(plant.action_dim, dtype=torch.float64) * (c / plant.u_max)
     p = discounted_riccati(a, b, q, r, tau_v)
     return value_target(p, goal, plant.periodic, tau_v * r_goal, floor), p
+
+
+def gradient_error(value, plant, c: float, tau_v: float, half_width: Sequence[float],
+                   points: int = 21) -> torch.Tensor:
+    """``(P,)``: the RMS error of ``value``'s ``dV/dx`` (a population approximator) against the
+    discounted LQR value's (``lqr_value``: ``-P (x - goal)``) over a grid of ``points`` per
+    dimension within ``half_width`` of the goal, relative to the LQR gradient's RMS, per learner.
+    Exact for a linear plant with a quadratic reward and an action cost ``c u^2 / (2 u_max)``
+    (``policy.squash=clip``, unsaturated); near the goal only, for any other."""
+    _, p = lqr_value(plant, c, tau_v, floor=-math.inf)
+    goal = torch.tensor(list(design_model(plant).goal_state), dtype=torch.float64)
+    axes = [torch.linspace(-w, w, points, dtype=torch.float64) for w in half_width]
+    d = torch.cartesian_prod(*axes).reshape(-1, len(axes))
+    exact = -d @ p
+    w = next(value.parameters())
+    xs = (goal + d).to(w.dtype)[None].expand(value.population, -1, -1).clone()
+    xs.requires_grad_(True)
+    (grad,) = torch.autograd.grad(value(xs).sum(), xs)
+    err = ((grad.double() - exact) ** 2).sum(-1).mean(-1).sqrt()
+    return err / (exact ** 2).sum(-1).mean().sqrt()

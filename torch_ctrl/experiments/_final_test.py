@@ -6,7 +6,8 @@ A learner's final test *holds* when its trial ran to the time limit (no failure,
 ended in the goal region, and spent at least ``hold_time`` s there (the plant's ``hold_time``,
 else three quarters of its ``trial_time``: 15 of the pendulum's and cart-pole's 20 s). A plant
 without these trial metrics (``failed``, ``goal_at_end``: ``ODETrials``'; a Gymnasium
-environment's) holds where its test succeeds.
+environment's) holds where its test succeeds: with several test episodes, where every one of
+them succeeds.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from torch_ctrl.viz import fvi as viz_fvi
 from torch_ctrl.viz import plant as viz
 
 HOLD_SHARE = 0.75     # of trial_time in the goal that make a final test hold, by default
+EPISODE_SEED = 2_000_000   # episode k of a several-episode test starts from seed EPISODE_SEED + k
 
 
 @dataclass
@@ -46,25 +48,36 @@ class TestRun:
 
 
 def greedy_test(plant, value: Approximator, policy, P: int, dtype: torch.dtype,
-                device: torch.device) -> TestRun:
-    """One trial per learner from the plant's nominal start, greedy (eq. 3.20 on ``value``'s
-    gradient, no exploration, no learning; figure 5.4)."""
-    env = plant.trials(P, [], dtype, device, fixed_start=True)
-    ended = torch.zeros(P, dtype=torch.bool, device=device)
-    metrics = {name: torch.full((P,), float("nan"), dtype=torch.float64) for name in env.metrics}
+                device: torch.device, episodes: int = 1) -> TestRun:
+    """``episodes`` trials per learner, greedy (eq. 3.20 on ``value``'s gradient, no
+    exploration, no learning; figure 5.4). One episode starts from the plant's nominal start;
+    several start each from its own seed, ``EPISODE_SEED + k`` for episode ``k`` of every
+    learner (a Gymnasium environment's reset seed, a random start where the plant has one), and
+    each learner's metrics are the means over its episodes (``success``: the share that
+    succeeded). The states and actions kept are those of each learner's first episode."""
+    E = episodes
+    if E == 1:
+        env = plant.trials(P, [], dtype, device, fixed_start=True)
+    else:
+        env = plant.trials(P * E, [torch.Generator().manual_seed(EPISODE_SEED + k)
+                                   for _ in range(P) for k in range(E)], dtype, device)
+    ended = torch.zeros(P * E, dtype=torch.bool, device=device)
+    metrics = {name: torch.full((P * E,), float("nan"), dtype=torch.float64)
+               for name in env.metrics}
     run = TestRun(P, metrics)
     while not bool(ended.all()):
         x = env.x
-        _, g = value_and_gradient(value, x[:, None, :])
-        u = policy.act(x, g[:, 0]).detach()
-        run.states.append(x)
-        run.actions.append(u)
+        _, g = value_and_gradient(value, x.view(P, E, -1))
+        u = policy.act(x, g.reshape(P * E, -1)).detach()
+        run.states.append(x[::E])
+        run.actions.append(u[::E])
         tr = env.step(u, ~ended)
         new = (tr.ended & ~ended).cpu()
         for name in env.metrics:
             metrics[name] = torch.where(new, tr.metrics[name].detach().cpu().double(),
                                         metrics[name])
         ended = ended | tr.ended
+    run.metrics = {name: v.view(P, E).mean(1) for name, v in metrics.items()}
     return run
 
 

@@ -74,7 +74,8 @@ def validate(cfg: DictConfig) -> None:
 def validate_learner(cfg: DictConfig) -> None:
     """``learner.*`` of ``learner=fvi`` and the policy keys it reads."""
     require_positive(cfg, "learner.tau_v")
-    for key in ("iterations", "samples", "horizon", "epochs", "batch", "rollout_steps"):
+    for key in ("iterations", "samples", "horizon", "epochs", "batch", "rollout_steps",
+                "test_episodes"):
         require_positive_int(cfg, f"learner.{key}")
     require_choice(cfg, "learner.states", STATES)
     require_choice(cfg, "learner.failures", ("ignore", "absorb"))
@@ -123,7 +124,7 @@ class StateSampler:
     the region, a ``goal_fraction`` uniform in a box of ``goal_spread`` of the region's
     half-range around the goal, and with ``states=rollouts`` a ``rollout_fraction`` picked from
     greedy roll-outs of the model (``ROLLOUT_STARTS`` per learner, from the plant's nominal start
-    and uniform states, ``rollout_steps`` each)."""
+    where it has one and uniform states, ``rollout_steps`` each)."""
 
     def __init__(self, cfg: DictConfig, plant, objective: FittedValueIteration, value,
                  gens: list[torch.Generator], dtype: torch.dtype, device: torch.device) -> None:
@@ -134,7 +135,9 @@ class StateSampler:
         self.high = torch.tensor(list(plant.state_high), dtype=torch.float64)
         goal = getattr(lqr.design_model(plant), "goal_state", None)   # goal_fraction > 0 only
         self.goal = None if goal is None else torch.tensor(list(goal), dtype=torch.float64)
-        self.start = torch.as_tensor(plant.initial_state(None), dtype=torch.float64)
+        start = getattr(plant, "initial_state", None)     # a Gymnasium plant has none
+        self.start = (torch.as_tensor(start(None), dtype=torch.float64)[None]
+                      if callable(start) else torch.empty(0, len(self.low), dtype=torch.float64))
         N = int(ln.samples)
         self.n_goal = round(float(ln.goal_fraction) * N)
         self.n_roll = round(float(ln.rollout_fraction) * N) if ln.states == "rollouts" else 0
@@ -155,8 +158,8 @@ class StateSampler:
         parts = [torch.stack([torch.cat([self._box(g, *box) for box in boxes])
                               for g in self.gens]).to(self.dtype).to(self.device)]
         if self.n_roll:
-            starts = torch.stack([torch.cat([self.start[None], self._box(
-                g, ROLLOUT_STARTS - 1, self.low, self.high)]) for g in self.gens])
+            starts = torch.stack([torch.cat([self.start, self._box(
+                g, ROLLOUT_STARTS - len(self.start), self.low, self.high)]) for g in self.gens])
             visited = self.objective.rollout(self.value, starts.to(self.dtype).to(self.device),
                                              self.rollout_steps)
             pick = torch.stack([torch.randint(visited.shape[1], (self.n_roll,), generator=g)
@@ -169,14 +172,15 @@ class GreedyTest:
     """The trainer's ``test``: the greedy test of every learner (``_final_test.greedy_test``),
     the latest kept with the number of iterations it followed, for the run's final test."""
 
-    def __init__(self, plant, policy: ValueGradientPolicy, dtype: torch.dtype,
+    def __init__(self, plant, policy: ValueGradientPolicy, episodes: int, dtype: torch.dtype,
                  device: torch.device) -> None:
-        self.plant, self.policy, self.dtype, self.device = plant, policy, dtype, device
+        self.plant, self.policy, self.episodes = plant, policy, episodes
+        self.dtype, self.device = dtype, device
         self.latest: tuple[int, final.TestRun] | None = None
 
     def __call__(self, trainer: FVITrainer) -> dict[str, torch.Tensor]:
         run = final.greedy_test(self.plant, trainer.value, self.policy, trainer.P, self.dtype,
-                                self.device)
+                                self.device, self.episodes)
         self.latest = (trainer.completed, run)
         return final.results(self.plant, run)
 
@@ -208,7 +212,7 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
 
     trainer = FVITrainer(objective, value, optimizer, sampler, gens, int(ln.iterations),
                          int(ln.epochs), int(ln.batch), polyak=float(ln.polyak),
-                         test=GreedyTest(plant, policy, dtype, device),
+                         test=GreedyTest(plant, policy, int(ln.test_episodes), dtype, device),
                          test_every=int(ln.test_every), on_divergence=ln.on_divergence,
                          plant=plant, step_scale=step_scale)
     return trainer, gens, policy
@@ -287,7 +291,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         test = latest[1]
     else:
         test = final.greedy_test(plant, trainer.value, policy, P, torch_dtype(cfg),
-                                 torch.device(cfg.device))
+                                 torch.device(cfg.device), int(cfg.learner.test_episodes))
     summary = {"task": "ct", "learner": "fvi", "plant": str(cfg.env._target_),
                "population": P, "iterations": cfg.learner.iterations,
                "iterations_run": trainer.completed,

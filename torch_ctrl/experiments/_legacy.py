@@ -18,10 +18,12 @@ from torch_ctrl.config import flatten
 
 START_ONLY = ("init.iterations", "init.model_gain")
 LEGACY = {"init.iterations": 30, "init.model_gain": "zero",
-          "policy.exploration.decay_time": None, "policy.action_cost": False}
+          "policy.exploration.decay_time": None, "policy.action_cost": False,
+          "learner.test_episodes": 1}
 ONLY_WHEN = {"init.iterations": ("init.kind", "pd"),   # keys of a config that has them only
              "init.model_gain": ("init.kind", "pd"),   # where another key has this value
-             "policy.action_cost": ("policy.name", "value_gradient")}
+             "policy.action_cost": ("policy.name", "value_gradient"),
+             "learner.test_episodes": ("learner.kind", "fvi")}
 _LEGACY_FLAT = {k: "null" if v is None else v for k, v in LEGACY.items()}   # as ``flatten``
 _MISSING = object()
 RENAMED_TASKS = {"pendulum": ("ct", "torch_ctrl.systems.pendulum.Pendulum")}  # old: (task, plant)

@@ -77,3 +77,18 @@ class DMCCartPoleDesign:
         control = torch.zeros_like(upright) if u is None else u[..., 0]
         small_control = (4 + (1 - control.clamp(-1, 1) ** 2)) / 5
         return upright * centred * small_velocity * small_control / self.dt
+
+
+@dataclass(frozen=True)
+class DMCCartPolePlanningDesign(DMCCartPoleDesign):
+    """The design model with the slider's limit as a cost, to plan on (``learner=fvi``,
+    ``experiment=dmc_cartpole_fvi``): MuJoCo stops the cart softly at ``|x| = 1.8`` m, the
+    closed form lets it run on, so a plan may count on track that is not there. Past the limit
+    the reward rate falls by ``limit_cost`` per metre (the task's own rate spans 0 to 100)."""
+
+    slider_limit: float = 1.8
+    limit_cost: float = 1000.0
+
+    def reward(self, x: torch.Tensor, u: torch.Tensor | None = None) -> torch.Tensor:
+        past = (x[..., 0].abs() - self.slider_limit).clamp(min=0)
+        return super().reward(x, u) - self.limit_cost * past
