@@ -1,6 +1,7 @@
 """An optuna sweep's log, written to a pipe (not a terminal), has no plugin set-up chatter and no
 colour codes: alembic's ``setup plugin`` lines are silenced by configuration, optuna's own lines
-come through Hydra's log, plain (conf/hydra/torch_ctrl_optuna/plain.yaml)."""
+come through Hydra's log, plain (conf/hydra/torch_ctrl_optuna/plain.yaml); a basic sweep with
+the same file runs as before."""
 
 from __future__ import annotations
 
@@ -16,11 +17,11 @@ TINY = ["population=1", "trials=1", "env.trial_time=0.5", "logger=none",
         "learner.test_trial=false", "threads=1"]
 
 
-@pytest.mark.parametrize("sweeper", [["hydra/sweeper=pendulum"],
-                                     ["hydra/sweeper=optuna", "+hydra/torch_ctrl_optuna=plain"]])
+@pytest.mark.parametrize("sweeper", [["hydra/sweeper=pendulum"], ["hydra/sweeper=optuna"]])
 def test_an_optuna_sweep_logs_plain_text_without_plugin_chatter(tmp_path, sweeper):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
     out = subprocess.run([sys.executable, "train.py", "-m", *TINY, *sweeper,
+                          "+hydra/torch_ctrl_optuna=plain",
                           "hydra.sweeper.n_trials=1", "learner.eta_v=interval(10,100)",
                           f"hydra.sweep.dir={tmp_path}"], capture_output=True, text=True,
                          cwd=ROOT, env=env, timeout=300)
@@ -30,3 +31,13 @@ def test_an_optuna_sweep_logs_plain_text_without_plugin_chatter(tmp_path, sweepe
     assert "setup plugin" not in log                            # alembic's set-up lines
     assert "A new study created in memory" in log               # optuna's line, kept, plain
     assert (tmp_path / "0" / "summary.json").is_file()
+
+
+def test_a_basic_sweep_with_the_plain_log_file_runs_as_before(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    out = subprocess.run([sys.executable, "train.py", "-m", *TINY, "seed=0,1",
+                          "+hydra/torch_ctrl_optuna=plain", f"hydra.sweep.dir={tmp_path}"],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "study" not in out.stdout + out.stderr              # optuna not set up
+    assert len(list(tmp_path.glob("*/summary.json"))) == 2

@@ -12,7 +12,8 @@ Two sources, both at the sweep's start in the process ``python train.py -m`` sta
   where ``sys.stderr`` is not a terminal (a file, a pipe, a CI log); on a terminal optuna keeps
   its colours.
 
-The optuna sweeper configs (``conf/hydra/sweeper/*.yaml``) take the file in their defaults.
+The file is selected with ``+hydra/torch_ctrl_optuna=plain``; as a default of every run (a
+defaults entry beside the sweep summary's) it changes nothing where optuna is not the sweeper.
 """
 
 from __future__ import annotations
@@ -21,15 +22,17 @@ import sys
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 
 class PlainOptunaLog(Callback):
-    """``on_multirun_start``: optuna's records through Hydra's log (propagated to the root
-    logger, optuna's colour handler removed) where ``sys.stderr`` is not a terminal."""
+    """``on_multirun_start`` of an optuna sweep: optuna's records through Hydra's log
+    (propagated to the root logger, optuna's colour handler removed) where ``sys.stderr`` is not
+    a terminal."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        if sys.stderr.isatty():
+        sweeper = str(OmegaConf.select(config, "hydra.sweeper._target_", default=""))
+        if "optuna" not in sweeper or sys.stderr.isatty():
             return
         import optuna
 

@@ -2,7 +2,6 @@
 #   python train.py -m hydra/sweeper=pendulum <experiment=...> <key>='interval(lo,hi)' ...
 defaults:
   - optuna
-  - /hydra/torch_ctrl_optuna: plain   # plain logs where not a terminal
 
 direction: maximize
 study_name: pendulum

@@ -1,7 +1,8 @@
 # @package hydra
 # Optuna sweeps' logs plain where they are not a terminal (torch_ctrl/experiments/_sweep_logging.py):
 # no "setup plugin alembic..." lines (alembic, imported by optuna, logs them at INFO), optuna's own
-# lines through Hydra's log without colour codes. A default of the optuna sweeper configs.
+# lines through Hydra's log without colour codes. +hydra/torch_ctrl_optuna=plain (nothing changes
+# where optuna is not the sweeper).
 hydra_logging:
   loggers:
     alembic:
