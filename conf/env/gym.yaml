@@ -10,3 +10,4 @@ dt: null              # s (null: env.unwrapped.dt, else 1 / metadata render_fps)
 success_return: null  # the return of a successful trial
 max_episode_steps: null  # a time limit of that many steps (null: the id's own; short runs, tests)
 design: null          # a design model for init=lqr, module.Class (null: the preset's; none: no design)
+test_episodes: 10     # the final test's greedy episodes per learner, episode k from reset seed 2,000,000 + k (task ct)

@@ -2,9 +2,10 @@
 evaluation during training (``eval.every``, ``eval.episodes``; Stable-Baselines3's
 ``EvalCallback``).
 
-An evaluation runs ``eval.episodes`` trials per learner from the plant's test start with learning
-and exploration off (the final test's trials, ``_final_test``: a Gymnasium plant's episodes after
-the first start from its own resets, an ODE plant's from the same fixed start), every
+An evaluation runs ``eval.episodes`` trials per learner with learning and exploration off, as the
+final test does (``episode_tests``: one from the plant's test start; several, episode ``k`` from
+seed ``_final_test.EPISODE_SEED + k``, a Gymnasium plant's reset seed, an ODE plant's random
+start where it has one, else its fixed start), every
 ``eval.every`` trials in a run bounded by ``trials`` (when every learner has finished that many)
 or every ``eval.every`` environment steps in a run bounded by ``trainer.env_steps``. It leaves
 the training untouched (its own trials, the learner's traces put back), logs TensorBoard's
@@ -29,17 +30,21 @@ from torch_ctrl.logging import RunLogger
 from torch_ctrl.trainers.ct_trainer import CTTrainer
 
 
-def test_trials(trainer: CTTrainer, episodes: int = 1,
-                record_trajectory: bool = False) -> CTTrainer:
-    """``episodes`` trials per learner from the plant's test start (``fixed_start``), learning
-    and exploration off, on ``trainer``'s learner and policy (the visited states and actions
-    in the test's ``trajectory`` with ``record_trajectory``); the learner's own state (its
-    traces, which the test's restarts reset) is put back afterwards."""
+def test_trials(trainer: CTTrainer, episodes: int = 1, record_trajectory: bool = False,
+                seed: int | None = None) -> CTTrainer:
+    """``episodes`` trials per learner, learning and exploration off, on ``trainer``'s learner
+    and policy, from the plant's test start (``fixed_start``), or with ``seed`` from the
+    plant's start for that seed, the same for every learner (a Gymnasium plant's reset seed, a
+    random start where the plant has one); the visited states and actions in the test's
+    ``trajectory`` with ``record_trajectory``. The learner's own state (its traces, which the
+    test's restarts reset) is put back afterwards."""
     learner = trainer.learner
     saved = ({k: [t.clone() for t in v] if isinstance(v, list) else v.clone()
               for k, v in learner.state_dict().items()} if learner is not None else None)
-    env = trainer.plant.trials(trainer.P, [], trainer.env.x.dtype, trainer.env.x.device,
-                               fixed_start=True)
+    P, dtype, device = trainer.P, trainer.env.x.dtype, trainer.env.x.device
+    env = (trainer.plant.trials(P, [], dtype, device, fixed_start=True) if seed is None else
+           trainer.plant.trials(P, [torch.Generator().manual_seed(seed) for _ in range(P)],
+                                dtype, device))
     test = CTTrainer(env, learner, trainer.policy, None, trials=episodes, learn=False,
                      record_trajectory=record_trajectory)
     try:
@@ -52,17 +57,32 @@ def test_trials(trainer: CTTrainer, episodes: int = 1,
     return test
 
 
-def scores(plant, test: CTTrainer) -> dict[str, float]:
-    """Means over learners and episodes of a test's goal metric and return, the share of tests
-    that hold (``_final_test.held``) and of those that succeed (NaN of a diverged learner
-    left out of the means, counted as not holding)."""
-    episodes = test.trials
-    per = [final.results(plant, final.TestRun(test.P, {k: v[:, e] for k, v in
-                                                       test.history.data.items()}))
-           for e in range(episodes)]
+def episode_tests(trainer: CTTrainer, episodes: int) -> list[dict[str, torch.Tensor]]:
+    """Each learner's trial metrics ``(P,)`` per episode of a greedy test of ``episodes``
+    episodes: one from the plant's test start; several, episode ``k`` of every learner from
+    seed ``_final_test.EPISODE_SEED + k`` (``_final_test.greedy_test``'s starts: the FVI
+    learner's test episodes). Each episode is a test of its own with the population's ``P``
+    copies (a learned model takes ``P`` batches, not ``P * episodes`` states in one)."""
+    seeds = [None] if episodes == 1 else [final.EPISODE_SEED + k for k in range(episodes)]
+    return [{k: v[:, 0] for k, v in test_trials(trainer, 1, seed=seed).history.data.items()}
+            for seed in seeds]
+
+
+def mean_test(P: int, per: list[dict[str, torch.Tensor]]) -> final.TestRun:
+    """The per-episode metrics ``per`` as one ``TestRun``, each learner's metrics their means
+    over its episodes (``success``: the share that succeeded), as ``greedy_test`` reports."""
+    return final.TestRun(P, {name: torch.stack([m[name] for m in per], 1).mean(1)
+                             for name in per[0]})
+
+
+def scores(plant, per: list[dict[str, torch.Tensor]]) -> dict[str, float]:
+    """Means over learners and episodes (``episode_tests``) of the goal metric and return, the
+    share of tests that hold (``_final_test.held``, an episode each) and of those that succeed
+    (NaN of a diverged learner left out of the means, counted as not holding)."""
+    results = [final.results(plant, final.TestRun(len(m["success"]), m)) for m in per]
     goal = plant.goal_name
-    stack = lambda name: torch.stack([r[name] for r in per])   # noqa: E731  (episodes, P)
-    success = test.history["success"][:, :episodes]
+    stack = lambda name: torch.stack([r[name] for r in results])   # noqa: E731  (episodes, P)
+    success = torch.stack([m["success"] for m in per])
     return {goal: float(stack(goal).nanmean()), "return": float(stack("return").nanmean()),
             "held_rate": float(stack("held").mean()),
             "success_rate": float((success == 1).double().mean())}
@@ -103,7 +123,7 @@ class Evaluation:
         if k is not None and (k + 1) % self.every:
             return
         plant = trainer.plant
-        result = scores(plant, test_trials(trainer, self.episodes))
+        result = scores(plant, episode_tests(trainer, self.episodes))
         self.count += 1
         x = trainer.env_steps if self.by_steps else trainer.reported
         self.logger.scalars({f"eval/{name}": v for name, v in result.items()}, x)

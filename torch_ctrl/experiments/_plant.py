@@ -23,6 +23,9 @@ RULE_CHECKS = {"positive": require_positive, "nonnegative": require_nonnegative,
                "own": select}      # own: read here, checked by the plant (a ConfigError naming it)
 # env.grids: a plant's default NRBF centres per dimension, not a field of the plant
 GRIDS = ("value", "full_model", "affine_model")
+# env keys the task reads, not fields of the plant: ``grids`` and ``test_episodes`` (the final
+# test's episodes per learner, ``test_episodes``)
+TASK_KEYS = ("grids", "test_episodes")
 
 
 def plant_class(cfg: DictConfig) -> type:
@@ -72,7 +75,9 @@ def validate_keys(cfg: DictConfig, cls: type) -> None:
         if key not in GRIDS:
             raise ConfigError(f"env.grids.{key}: not a grid (one of {list(GRIDS)})")
         require_positive_list(cfg, f"env.grids.{key}", integer=True)
-    extra = [key for key in cfg.env if key not in ("_target_", "grids") and key not in rules]
+    if "test_episodes" in cfg.env:
+        require_positive_int(cfg, "env.test_episodes")
+    extra = [key for key in cfg.env if key not in ("_target_", *TASK_KEYS) and key not in rules]
     if extra:
         raise ConfigError("keys the run would ignore:\n  " + "\n  ".join(
             f"env.{key}={cfg.env[key]!r}: task {cfg.task} does not read this key "
@@ -98,7 +103,7 @@ def build_plant(cfg: DictConfig):
     validate_keys(cfg, cls)
     import_class_keys(cfg, cls.RULES)
     try:
-        plant = instantiate({k: v for k, v in cfg.env.items() if k != "grids"})
+        plant = instantiate({k: v for k, v in cfg.env.items() if k not in TASK_KEYS})
     except Exception as exc:
         if isinstance(exc.__cause__, ConfigError):     # the plant's own message, naming its key
             raise exc.__cause__ from None
@@ -106,6 +111,13 @@ def build_plant(cfg: DictConfig):
                           f"({exc})") from exc
     check(plant, cfg.env._target_)
     return plant
+
+
+def test_episodes(cfg: DictConfig) -> int:
+    """``env.test_episodes``: the greedy test episodes per learner after training (1 where the
+    plant's YAML gives none: a plant with a fixed start repeats it; ``conf/env/gym.yaml``: 10,
+    each from its own reset seed)."""
+    return int(cfg.env.get("test_episodes") or 1)
 
 
 def _finite_list(v, n: int) -> bool:

@@ -3,7 +3,9 @@
 The plant is ``env`` (``env=pendulum``, ``env=cartpole``, or a class of your own through
 ``env._target_``; docs/plants.md): the task builds the value, model, policy, exploration and
 trainer from the plant's sizes and region, the same way for every plant, trains a population,
-runs a greedy test trial (figure 5.4) and reports. ``python train.py`` is the thesis pendulum
+runs a greedy test trial (figure 5.4) and the final test (``env.test_episodes`` episodes per
+learner: a Gymnasium plant's 10, each from its own reset seed; else the test trial) and
+reports. ``python train.py`` is the thesis pendulum
 (chapter 5).
 
 A run is bounded by ``trials`` per learner or by ``trainer.env_steps`` environment steps per
@@ -156,6 +158,16 @@ def run_test_trial(trainer: CTTrainer) -> CTTrainer:
     return _ct_eval.test_trials(trainer, 1, record_trajectory=True)
 
 
+def final_test(trainer: CTTrainer, test: CTTrainer, episodes: int) -> final.TestRun:
+    """The final test of ``summary.json``'s ``final_*`` keys: the test trial ``test`` (one
+    episode), or ``episodes`` greedy episodes per learner, episode ``k`` from seed
+    ``_final_test.EPISODE_SEED + k`` (``_ct_eval.episode_tests``), each learner's metrics its
+    means over them (a Gymnasium plant: issue 31's mean return of 10 episodes)."""
+    if episodes == 1:
+        return final.TestRun.of(test)
+    return _ct_eval.mean_test(trainer.P, _ct_eval.episode_tests(trainer, episodes))
+
+
 def first_success(success: torch.Tensor) -> list[int | None]:
     """1-based index of each learner's first successful trial (``None``: never)."""
     out = []
@@ -277,9 +289,11 @@ class TrialReporter:
             _save(self.run_dir / "checkpoint.pt", trainer, self.gens, self.cfg)
 
 
-def plant_name(cfg: DictConfig) -> str:
-    """The plant's class name, for messages (``Pendulum``, ``CartPole``, ...)."""
-    return str(cfg.env._target_).rsplit(".", 1)[-1]
+def plant_name(plant) -> str:
+    """The plant for the run's header: its environment id (a Gymnasium plant's
+    ``Pendulum-v1``), else its class name (``Pendulum``, ``CartPole``, ...)."""
+    name = getattr(plant, "id", None)
+    return name if isinstance(name, str) else type(plant).__name__
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
@@ -324,7 +338,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
               flush=True)
     P = cfg.population
     bound = f"{cfg.trials} trials" if steps is None else f"{steps:,} env steps per learner"
-    print(f"{plant_name(cfg)}: population {P}, {bound}, "
+    print(f"{plant_name(plant)}: population {P}, {bound}, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)       # a good state to fall back on
     reporter.start(trainer)
@@ -367,7 +381,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         summary[f"test_{goal}"] = [v if math.isfinite(v) else None
                                     for v in test.history[goal][:, 0].tolist()]
         summary["test_success_rate"] = float(test.history["success"][:, 0].mean())
-        summary.update(final.summary(plant, final.TestRun.of(test)))
+        episodes = _plant.test_episodes(cfg)
+        summary.update(final.summary(plant, final_test(trainer, test, episodes)))
+        summary["final_test_episodes"] = episodes
         logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), x)
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], x)
     summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
@@ -440,8 +456,9 @@ def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
                   viz.value_function(trainer.learner.value, learner, plant, states), step)
     logger.figure(f"figures/{goal}", viz.time_in_goal(trainer.history[goal], plant.success_time,
                                                       goal), step)
-    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant), step)
-    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max), step)
+    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant, learner), step)
+    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max,
+                                                     viz.action_label(plant), learner), step)
     model = trainer.model
     if model.learns and hasattr(plant, "f"):
         row = gain_row(plant)

@@ -51,6 +51,7 @@ class CartPole(ODEPlant):
     goal_name: ClassVar[str] = "t_up"
     goal_state: ClassVar[tuple[float, ...]] = (0.0, 0.0, 0.0, 0.0)   # upright at rest (init=lqr)
     labels: ClassVar[tuple[str, ...]] = ("x [m]", "v [m/s]", "theta [rad]", "omega [rad/s]")
+    action_label: ClassVar[str] = "force u [N]"     # on the cart, in M x_dd's units
     value_dims: ClassVar[tuple[int, int]] = (2, 3)
     gain_row: ClassVar[int] = 3                 # d omega_dot / du
     RULES: ClassVar[dict[str, object]] = {
@@ -69,6 +70,13 @@ class CartPole(ODEPlant):
     @property
     def state_high(self) -> list[float]:
         return [self.track, self.v_max, math.pi, self.omega_max]
+
+    @property
+    def state_limits(self) -> tuple[tuple[float, float] | None, ...]:
+        """Where a trial ends, per state dimension (the test-trial figure draws them): the
+        track's ends ``+-track`` on ``x``; none on ``v`` and ``omega``, and none drawn on
+        ``theta``, whose ``over_rotation`` bounds the unwrapped angle the figure shows wrapped."""
+        return ((-self.track, self.track), None, None, None)
 
     def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """State derivative ``(..., 4), (..., 1) -> (..., 4)`` (module docstring)."""

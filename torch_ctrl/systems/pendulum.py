@@ -41,6 +41,7 @@ class Pendulum(ODEPlant):
     goal_name: ClassVar[str] = "t_up"
     goal_state: ClassVar[tuple[float, ...]] = (0.0, 0.0)   # upright at rest (init=lqr)
     labels: ClassVar[tuple[str, ...]] = ("theta [rad]", "omega [rad/s]")
+    action_label: ClassVar[str] = "torque u [N m]"   # eq. 5.2's u, in m l^2 theta_dd's units
     gain_row: ClassVar[int] = 1             # the model gain figure's row: d omega_dot / du
     RULES: ClassVar[dict[str, object]] = {
         **ODEPlant.RULES, "mass": "positive", "length": "positive", "gravity": "positive",
