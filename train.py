@@ -212,6 +212,53 @@ def require_scheduler(argv: list[str]) -> None:
         sys.exit(2)
 
 
+def require_search_path(argv: list[str]) -> None:
+    """Each entry of a ``hydra.searchpath=[...]`` override names a folder that is there (a
+    ``file://`` path, relative ones from the current directory) or a package on the Python path
+    (``pkg://``): else one line naming it and the current directory, and exit 2, before
+    anything is composed (Hydra would warn in two lines and compose without it)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    for arg in argv:
+        if arg.split("=", 1)[0].lstrip("+~") != "hydra.searchpath":
+            continue
+        try:
+            entries = OverridesParser.create().parse_override(arg).value()
+        except HydraException:
+            return                                 # Hydra tells its own syntax error
+        for entry in entries if isinstance(entries, list) else [entries]:
+            why = missing_search_path(str(entry))
+            if why is not None:
+                print(f"config error: hydra.searchpath: {entry}: {why}", file=sys.stderr)
+                sys.exit(2)
+
+
+def missing_search_path(entry: str) -> str | None:
+    """Why a search path entry is not there (``None``: it is): a ``file://`` folder that is not
+    a folder, from the current directory where relative, or a ``pkg://`` package not found."""
+    scheme, sep, path = entry.partition("://")
+    if not sep:
+        scheme, path = "file", entry
+    here = os.getcwd()
+    if scheme == "file":
+        if Path(path).is_dir():
+            return None
+        if Path(path).is_absolute():
+            return f"no folder {path}"
+        return (f"no folder {path} in the current directory {here} (a relative path is taken "
+                f"from there: give it absolute, file://$PWD/{path} from where it is relative)")
+    if scheme == "pkg":
+        import importlib.util
+        try:
+            found = importlib.util.find_spec(path.replace("/", ".")) is not None
+        except (ImportError, ValueError):
+            found = False
+        return None if found else (f"no package {path.replace('/', '.')} on the Python path "
+                                   f"(PYTHONPATH; the current directory {here})")
+    return None                                    # another scheme: Hydra's to check
+
+
 CONF = str(Path(__file__).resolve().parent / "conf")   # absolute: also when imported (tests)
 
 
@@ -286,6 +333,7 @@ def resume_in_place(argv: list[str]) -> list[str]:
 
 if __name__ == "__main__":
     require_scheduler(sys.argv[1:])
+    require_search_path(sys.argv[1:])
     sys.argv[1:] = resume_in_place(sys.argv[1:])
     with hydra_errors_exit_2(), interrupt.handled(wait=sweeps_in_processes_here(sys.argv[1:])):
         main()
