@@ -81,7 +81,7 @@ def test_an_mlp_value_is_fitted_to_the_pendulum_start():
     value = build.build_approximator(cfg.approximator, 2, plant.state_low, plant.state_high,
                                      plant.periodic, 1, build.generators(0, 2), torch.float64,
                                      torch.device("cpu"))
-    assert build.lqr_start(cfg, plant, value) < 0.05
+    assert build.lqr_start(_plant.with_lqr_floor(cfg, plant), plant, value) < 0.05
     up = torch.zeros(2, 1, 2, dtype=torch.float64)
     assert value(up)[:, 0, 0].tolist() == pytest.approx([cfg.learner.tau_v] * 2, abs=0.02)
 

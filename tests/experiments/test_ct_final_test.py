@@ -115,3 +115,30 @@ def test_the_figures_name_the_learner_and_the_action_unit(env, label):
     assert action.get_ylabel() == label and "learner 1" in action.get_title()
     if env == "cartpole":                     # the track's ends dotted on x
         assert [line.get_ydata()[0] for line in trial.axes[0].lines[1:]] == [-2.4, 2.4]
+
+
+@pytest.mark.parametrize("overrides, floor", [
+    (["init=lqr"], 0.0),                                   # cos(theta): positive at the goal
+    (["init=lqr", "init.floor=-0.5"], -0.5)])              # given: it wins
+def test_the_lqr_floor_default_keeps_a_positive_goal_reward_at_zero(overrides, floor):
+    from torch_ctrl.experiments import _plant
+    cfg = make_cfg(*overrides)
+    assert _plant.lqr_floor(cfg, _plant.build_plant(cfg)) == floor
+
+
+class AtMostZero:
+    """A reward at most 0, 0 at the goal: ``-(x0^2 + x1^2) / 4`` over ``[-2, 2]^2``."""
+
+    action_dim, state_low, state_high, state_dim = 1, (-2.0, -2.0), (2.0, 2.0), 2
+    goal_state = (0.0, 0.0)
+
+    @staticmethod
+    def reward(x, u):
+        return -(x ** 2).sum(-1) / 4
+
+
+def test_the_lqr_floor_of_a_reward_at_most_zero_is_tau_v_times_its_lowest():
+    from torch_ctrl.experiments import _plant
+    cfg = make_cfg("init=lqr", "learner.tau_v=2.0", "init.grid_points=5")
+    assert cfg.init.floor is None
+    assert _plant.lqr_floor(cfg, AtMostZero()) == pytest.approx(2.0 * -2.0)   # the corners

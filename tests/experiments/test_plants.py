@@ -192,8 +192,9 @@ def bad_plants(tmp_path, monkeypatch):
     ("NoF", [], r"model.kind=known: plant bad_plants.NoF has no dynamics f"),
     ("Good", ["init=lqr"], r"init.kind=lqr: plant bad_plants.Good: goal_state is missing"),
     ("Held", ["init=lqr", "init.floor=-1"], None),
-    ("Held", ["init=lqr"], r"init.floor=0.0 is invalid: the LQR start would be flat; it must "
-                           r"be below tau_v r\(goal_state\) = -?0"),
+    ("Held", ["init=lqr"], None),        # init.floor=null: tau_v times the lowest reward
+    ("Held", ["init=lqr", "init.floor=0"], r"init.floor=0 is invalid: the LQR start would be "
+                                           r"flat; it must be below tau_v r\(goal_state\) = -?0"),
     ("Moving", ["init=lqr"], r"plant bad_plants.Moving: goal_state is not an equilibrium: "
                              r"f\(goal_state, 0\)=\[0.5, 0.0\]"),
     ("Valley", ["init=lqr"], r"plant bad_plants.Valley: goal_state admits no LQR value: the "

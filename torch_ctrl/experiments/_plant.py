@@ -4,6 +4,7 @@ before anything trains. Every failure is a ``ConfigError`` naming the plant and 
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import fields, is_dataclass
 
@@ -280,9 +281,41 @@ def require_lqr_start(cfg: DictConfig, plant) -> None:
         raise bad("f", f"and reward must be differentiable by torch.func at goal_state "
                        f"({type(exc).__name__}: {exc})") from exc
     top = float(target(x[None])[0])
-    if float(cfg.init.floor) >= top:
-        raise ConfigError(f"init.floor={cfg.init.floor} is invalid: the LQR start would be "
-                          f"flat; it must be below tau_v r(goal_state) = {top + 0.0:g}")
+    floor = lqr_floor(cfg, plant)
+    if floor >= top:
+        given = (f"init.floor={cfg.init.floor}" if cfg.init.floor is not None else
+                 f"init.floor=null (tau_v times the lowest reward on the region's check "
+                 f"states: {floor:g})")
+        raise ConfigError(f"{given} is invalid: the LQR start would be flat; it must be below "
+                          f"tau_v r(goal_state) = {top + 0.0:g}")
+
+
+def lqr_floor(cfg: DictConfig, plant) -> float:
+    """``init=lqr``'s floor: ``init.floor``, or where it is null, 0 (the zero start's value)
+    where the reward at the goal is positive (``tau_v r* > 0``: the pendulum's ``cos``), else
+    ``tau_v`` times the lowest reward rate (at ``u = 0``) on the region's grid of check states
+    (``init.grid_points`` per dimension): the value of the worst state held for ever (a reward
+    at most 0, 0 at the goal: docs/plants.md's tutorial plant)."""
+    if cfg.init.floor is not None:
+        return float(cfg.init.floor)
+    model, tau_v = lqr.design_model(plant), float(cfg.learner.tau_v)
+    goal = torch.tensor([list(model.goal_state)], dtype=torch.float64)
+    zero = torch.zeros(1, plant.action_dim, dtype=torch.float64)
+    if tau_v * float(model.reward(goal, zero)[0]) > 0:
+        return 0.0
+    axes = [torch.linspace(float(lo), float(hi), int(cfg.init.grid_points), dtype=torch.float64)
+            for lo, hi in zip(plant.state_low, plant.state_high)]
+    states = torch.cartesian_prod(*axes).reshape(-1, plant.state_dim)
+    rates = model.reward(states, zero.expand(len(states), -1))
+    return tau_v * float(rates.min())
+
+
+def with_lqr_floor(cfg: DictConfig, plant) -> DictConfig:
+    """``cfg`` with ``init.floor`` set to ``lqr_floor`` (a copy: the run's own config, which
+    its checkpoint records, keeps the null)."""
+    resolved = copy.deepcopy(cfg)
+    OmegaConf.update(resolved, "init.floor", lqr_floor(cfg, plant))
+    return resolved
 
 
 def require_resumable(cfg: DictConfig, plant) -> None:

@@ -70,7 +70,8 @@ def validate(cfg: DictConfig) -> None:
     build.validate_learner(cfg)
     build.validate_noise_filter(cfg, float(plant.dt))
     if require_choice(cfg, "init.kind", ("zero", "lqr")) == "lqr":
-        require_number(cfg, "init.floor")
+        if select(cfg, "init.floor") is not None:        # null: _plant.lqr_floor's default
+            require_number(cfg, "init.floor")
         for key in ("grid_points", "iterations"):
             require_positive_int(cfg, f"init.{key}")
         require_int(cfg, "init.fit_seed", ge=0)
@@ -121,7 +122,7 @@ def build_run(cfg: DictConfig, callbacks=None, record_trajectory: bool = False,
                                      plant.periodic, 1, gens, dtype, device,
                                      goal=build.goal_of(cfg, plant))
     if cfg.init.kind == "lqr" and shaped_start:
-        err = build.lqr_start(cfg, plant, value)
+        err = build.lqr_start(_plant.with_lqr_floor(cfg, plant), plant, value)
         goal = list(lqr.design_model(plant).goal_state)
         print(f"init=lqr: every value starts at the LQR value at {goal} "
               f"(largest error {err:.3f} on its check states)", flush=True)

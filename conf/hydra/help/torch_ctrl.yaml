@@ -1,9 +1,11 @@
 # python train.py --help: what the program does, the groups and their options, the most used keys,
 # where the docs are (issue 14). Hydra fills in $APP_CONFIG_GROUPS.
 # The defaults list holds what every run of train.py adds to Hydra's own config, since
-# conf/config.yaml selects this help config on every run: the sweep summary callback.
+# conf/config.yaml selects this help config on every run: the sweep summary callback, and plain
+# optuna logs where they are not a terminal (nothing changes where optuna is not the sweeper).
 defaults:
   - /hydra/torch_ctrl_callbacks: sweep_summary
+  - /hydra/torch_ctrl_optuna: plain
 
 app_name: torch_ctrl
 
