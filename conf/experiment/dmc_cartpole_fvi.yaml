@@ -19,6 +19,8 @@ learner:
   tau_v: 2.0            # as the library's cart-pole (experiment=cartpole_fvi)
   iterations: 300
   goal_fraction: 0.25   # a quarter of the states near upright, where the balance is decided
+  samples: 16384        # at 4096 the fit misses the slow cart mode and the balance drifts to the
+  batch: 1024           # slider's end (docs/fvi.md#choices-measured); the same 16 minibatches an epoch
   test_every: 25
   test_episodes: 10     # the field's test: the mean return of 10 episodes
 policy:

@@ -314,8 +314,8 @@ def test_the_tiny_config_is_accepted():
      r"learner\.goal_fraction=0\.7 \+ learner\.rollout_fraction=0\.5 exceed 1"),
     (["policy.exploration={enabled:true,sigma_0:0.5}"],
      r"policy\.exploration: learner=fvi acts greedily"),
-    (["model=affine"], r"model\.kind='affine' is invalid: must be known: learner=fvi plans on "
-                       r"the plant's own model"),
+    (["model=affine"], r"model\.kind='affine' is invalid: must be known \(the plant's own f\) "
+                       r"or fitted"),
     (["learner.horizon=0"], r"learner\.horizon"),
     (["learner.polyak=0"], r"learner\.polyak"),
     (["learner.states=grid"], r"learner\.states"),

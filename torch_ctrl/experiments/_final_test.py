@@ -122,12 +122,18 @@ def _json(values: torch.Tensor) -> list[float | None]:
 
 
 def headline(summary: dict) -> str:
-    """``final_held_rate 1.00 (16/16 final tests hold) | final t_up median 16.6``."""
+    """``final_held_rate 1.00 (16/16 final tests hold) | final t_up median 16.6``; a return (a
+    Gymnasium plant's goal) by its mean over the learners, as the field reports it."""
     hold, goal = summary["final_held"], summary["final_goal_name"]
     finite = [v for v in summary[f"final_test_{goal}"] if v is not None]
-    med = f"{statistics.median(finite):.2f}" if finite else "none"
-    return (f"final_held_rate {summary['final_held_rate']:.2f} ({sum(hold)}/{len(hold)} final "
-            f"tests hold) | final {goal} median {med}")
+    held = (f"final_held_rate {summary['final_held_rate']:.2f} ({sum(hold)}/{len(hold)} final "
+            f"tests hold)")
+    if not finite:
+        return f"{held} | final {goal}: none finite"
+    if goal == "return":
+        return (f"{held} | final mean return {statistics.fmean(finite):.1f} over "
+                f"{len(finite)} learners")
+    return f"{held} | final {goal} median {statistics.median(finite):.2f}"
 
 
 def figures(logger: RunLogger, plant, value: Approximator, test: TestRun, history: History,
@@ -139,8 +145,10 @@ def figures(logger: RunLogger, plant, value: Approximator, test: TestRun, histor
     actions = torch.stack([u[learner] for u in test.actions[:steps]])
     logger.figure("figures/value_function", viz.value_function(value, learner, plant, states),
                   completed)
-    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant), completed)
-    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max), completed)
+    logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant, learner),
+                  completed)
+    logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max,
+                                                     viz.action_label(plant), learner), completed)
     if "held" in history.data:
         logger.figure("figures/held_rate", viz_fvi.held_rate(history["held"][:, :completed]),
                       completed)

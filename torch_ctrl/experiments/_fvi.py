@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import torch
 from omegaconf import DictConfig, ListConfig
@@ -22,8 +23,10 @@ from torch_ctrl.classic import lqr
 from torch_ctrl.config import (flatten, in_range, require, require_bool, require_choice,
                                require_int, require_number, require_positive,
                                require_positive_int, select, torch_dtype)
+from torch_ctrl.ct.fitted_model import INTEGRATORS, FittedModel, FittedReward
 from torch_ctrl.ct.fvi import FittedValueIteration
 from torch_ctrl.ct.model import KnownModel
+from torch_ctrl.ct.replay import ReplayBuffer
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _ct_build as build
@@ -33,10 +36,12 @@ from torch_ctrl.experiments._legacy import checkpoint_config, comparable
 from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.plant import rk4
+from torch_ctrl.trainers.experience import Experience
 from torch_ctrl.trainers.fvi_trainer import FVITrainer
 
 RESUMABLE = ("trials", "learner.iterations", "resume", "logger.", "trainer.")
 STATES = ("uniform", "rollouts")
+MODELS = ("known", "fitted")
 OPTIMIZERS = {"adam": torch.optim.Adam, "sgd": torch.optim.SGD}
 ROLLOUT_STARTS = 16          # greedy roll-outs per learner for learner.states=rollouts
 
@@ -44,12 +49,17 @@ ROLLOUT_STARTS = 16          # greedy roll-outs per learner for learner.states=r
 def validate(cfg: DictConfig) -> None:
     """Every key ``learner=fvi`` reads; each failure names its key."""
     plant = _plant.build_plant(cfg)
-    require(cfg, "model.kind", lambda v: v == "known",
-            "known: learner=fvi plans on the plant's own model (a fitted one: issue 32)")
+    kind = require(cfg, "model.kind", lambda v: v in MODELS,
+                   "known (the plant's own f) or fitted (learned from its transitions): "
+                   "learner=fvi's models (the online ones are learner=ct_td's)")
     design = lqr.design_model(plant)
-    if not (callable(getattr(design, "f", None)) and callable(getattr(design, "reward", None))):
-        raise ConfigError(f"learner=fvi plans on the plant's model: {plant_id(cfg)} has no "
-                          f"f(x, u) and reward(x, u) (nor an env.design with them)")
+    if kind == "known" and not (callable(getattr(design, "f", None))
+                                and callable(getattr(design, "reward", None))):
+        raise ConfigError(f"learner=fvi model=known plans on the plant's model: "
+                          f"{plant_id(cfg)} has no f(x, u) and reward(x, u) (nor an env.design "
+                          f"with them): model=fitted learns one from its transitions")
+    if kind == "fitted":
+        validate_fitted(cfg, design)
     build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
     if str(cfg.approximator._target_).endswith("ScatteredNRBF"):
         raise ConfigError("approximator=nrbf_som places its centres over the TD learner's "
@@ -69,6 +79,32 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError("monitor=som watches the TD learner's trials: learner=fvi has none "
                           "(drop monitor)")
     build.validate_outputs(cfg)
+
+
+def validate_fitted(cfg: DictConfig, design) -> None:
+    """``model=fitted``'s keys (the model, its fit, the acting)."""
+    for key in ("members", "fit_steps", "batch", "capacity"):
+        require_positive_int(cfg, f"model.{key}")
+    require_int(cfg, "model.holdout", ge=2)
+    require(cfg, "model.hidden", lambda v: isinstance(v, ListConfig) and len(v) > 0 and all(
+        isinstance(h, int) and h > 0 for h in v), "a list of positive layer widths")
+    require_choice(cfg, "model.integrator", INTEGRATORS)
+    require_positive(cfg, "model.lr")
+    require_number(cfg, "model.uncertainty_penalty", ge=0)
+    if require_choice(cfg, "model.reward", ("auto", "known", "fitted")) == "known" and not \
+            callable(getattr(design, "reward", None)):
+        raise ConfigError(f"model.reward=known: {plant_id(cfg)} has no reward(x, u) (nor an "
+                          f"env.design with one): use model.reward=fitted or auto")
+    require_positive_int(cfg, "model.act_every")
+    require_number(cfg, "model.act_noise", ge=0)
+    shares = require_number(cfg, "model.buffer_fraction", ge=0, le=1) + float(
+        cfg.learner.goal_fraction) + (float(cfg.learner.rollout_fraction)
+                                      if cfg.learner.states == "rollouts" else 0.0)
+    if shares > 1:
+        raise ConfigError(f"model.buffer_fraction={cfg.model.buffer_fraction} with the "
+                          f"goal and roll-out shares exceeds 1 of learner.samples")
+    if select(cfg, "trainer.env_steps") is not None:
+        require_positive_int(cfg, "trainer.env_steps")
 
 
 def validate_learner(cfg: DictConfig) -> None:
@@ -124,11 +160,14 @@ class StateSampler:
     the region, a ``goal_fraction`` uniform in a box of ``goal_spread`` of the region's
     half-range around the goal, and with ``states=rollouts`` a ``rollout_fraction`` picked from
     greedy roll-outs of the model (``ROLLOUT_STARTS`` per learner, from the plant's nominal start
-    where it has one and uniform states, ``rollout_steps`` each)."""
+    where it has one and uniform states, ``rollout_steps`` each), and with a fitted model a
+    ``model.buffer_fraction`` of the learner's visited states from its replay buffer."""
 
     def __init__(self, cfg: DictConfig, plant, objective: FittedValueIteration, value,
-                 gens: list[torch.Generator], dtype: torch.dtype, device: torch.device) -> None:
+                 gens: list[torch.Generator], dtype: torch.dtype, device: torch.device,
+                 buffer: ReplayBuffer | None = None) -> None:
         ln = cfg.learner
+        self.buffer = buffer
         self.objective, self.value, self.gens = objective, value, gens
         self.dtype, self.device = dtype, device
         self.low = torch.tensor(list(plant.state_low), dtype=torch.float64)
@@ -141,7 +180,9 @@ class StateSampler:
         N = int(ln.samples)
         self.n_goal = round(float(ln.goal_fraction) * N)
         self.n_roll = round(float(ln.rollout_fraction) * N) if ln.states == "rollouts" else 0
-        self.n_uniform = N - self.n_goal - self.n_roll
+        self.n_buffer = (round(float(cfg.model.buffer_fraction) * N) if buffer is not None
+                         else 0)
+        self.n_uniform = N - self.n_goal - self.n_roll - self.n_buffer
         self.spread = float(ln.goal_spread) * (self.high - self.low) / 2
         if self.n_goal and self.goal is None:
             raise ValueError("goal_fraction > 0 needs the plant's goal_state")
@@ -165,6 +206,8 @@ class StateSampler:
             pick = torch.stack([torch.randint(visited.shape[1], (self.n_roll,), generator=g)
                                 for g in self.gens]).to(self.device)
             parts.append(visited.gather(1, pick[..., None].expand(-1, -1, visited.shape[2])))
+        if self.n_buffer:
+            parts.append(self.buffer.states(self.gens, self.n_buffer).to(self.dtype))
         return torch.cat(parts, 1)
 
 
@@ -185,6 +228,56 @@ class GreedyTest:
         return final.results(self.plant, run)
 
 
+class Dynamics(NamedTuple):
+    """What a run plans on: the policy (with its model gain), the model's step, the reward rate
+    of the target, and the data step of a fitted model (``None`` for a known one)."""
+
+    policy: ValueGradientPolicy
+    step: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+    rate: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+    experience: Experience | None
+
+
+def known_dynamics(cfg: DictConfig, plant) -> Dynamics:
+    """``model=known``: the plant's own ``f`` and ``reward`` (or its ``env.design``'s)."""
+    design = lqr.design_model(plant)
+    policy = ValueGradientPolicy(KnownModel(design), u_max=plant.u_max, c=cfg.policy.c,
+                                 squash=cfg.policy.squash)
+    return Dynamics(policy, model_step(design, plant.dt),
+                    build.reward_rate(cfg, design, plant.u_max), None)
+
+
+def fitted_dynamics(cfg: DictConfig, plant, gens: list[torch.Generator], dtype: torch.dtype,
+                    device: torch.device) -> Dynamics:
+    """``model=fitted``: an ensemble fitted to the learners' own transitions (``ct.fitted_model``),
+    a reward fitted too where the plant gives none (``model.reward``), the target's rate less
+    ``model.uncertainty_penalty`` times the ensemble's disagreement."""
+    mc, P = cfg.model, cfg.population
+    design = lqr.design_model(plant)
+    args = (plant.state_low, plant.state_high, plant.periodic)
+    model = FittedModel(P, int(mc.members), *args, plant.action_dim, plant.u_max, plant.dt,
+                        list(mc.hidden), mc.integrator, gens, dtype, device)
+    fitted_reward = mc.reward == "fitted" or (mc.reward == "auto" and not callable(
+        getattr(design, "reward", None)))
+    reward = (FittedReward(P, *args, plant.action_dim, plant.u_max, list(mc.hidden), gens,
+                           dtype, device) if fitted_reward else None)
+    policy = ValueGradientPolicy(model, u_max=plant.u_max, c=cfg.policy.c,
+                                 squash=cfg.policy.squash)
+    base = build.reward_rate(cfg, reward if fitted_reward else design, plant.u_max)
+    beta = float(mc.uncertainty_penalty)
+    rate = base if beta == 0 else (lambda x, u: base(x, u) - beta * model.disagreement(x, u))
+    buffer = ReplayBuffer(P, int(mc.capacity), plant.state_dim, plant.action_dim, dtype, device,
+                          holdout=int(mc.holdout))
+    optimizers = [torch.optim.Adam(net.parameters(), lr=float(mc.lr))
+                  for net in (model, reward) if net is not None]
+    budget = select(cfg, "trainer.env_steps")
+    experience = Experience(plant, policy, model, reward, buffer, optimizers, gens,
+                            int(mc.act_every), float(mc.act_noise),
+                            int(mc.fit_steps), int(mc.batch),
+                            None if budget is None else int(budget), dtype, device)
+    return Dynamics(policy, model.step, rate, experience)
+
+
 def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], ValueGradientPolicy]:
     """Every object of an FVI run, wired into its trainer (nothing runs yet)."""
     dtype, device = torch_dtype(cfg), torch.device(cfg.device)
@@ -192,15 +285,14 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
     plant = _plant.build_plant(cfg)
     design = lqr.design_model(plant)
     gens = build.generators(cfg.seed, P)
-    rho = build.reward_rate(cfg, design, plant.u_max)
     value = build.build_approximator(cfg.approximator, P, plant.state_low, plant.state_high,
                                      plant.periodic, 1, gens, dtype, device,
                                      goal=build.goal_of(cfg, plant))
-    policy = ValueGradientPolicy(KnownModel(design), u_max=plant.u_max, c=cfg.policy.c,
-                                 squash=cfg.policy.squash)
+    dyn = (fitted_dynamics(cfg, plant, gens, dtype, device) if cfg.model.kind == "fitted"
+           else known_dynamics(cfg, plant))
     failed = getattr(design, "failed", None) if ln.failures == "absorb" else None
     objective = FittedValueIteration(
-        policy, model_step(design, plant.dt), rho, plant.dt, float(ln.tau_v), int(ln.horizon),
+        dyn.policy, dyn.step, dyn.rate, plant.dt, float(ln.tau_v), int(ln.horizon),
         float(ln.lam), failed=failed if callable(failed) else None,
         penalty=float(getattr(design, "penalty_reward", 0.0)))
     per_learner = isinstance(ln.lr, ListConfig)     # a learning rate per learner: fit's scale
@@ -208,14 +300,16 @@ def build_run(cfg: DictConfig) -> tuple[FVITrainer, list[torch.Generator], Value
                                          lr=1.0 if per_learner else float(ln.lr))
     step_scale = (torch.tensor([float(v) for v in ln.lr], dtype=dtype, device=device)
                   if per_learner else None)
-    sampler = StateSampler(cfg, plant, objective, value, gens, dtype, device)
+    buffer = None if dyn.experience is None else dyn.experience.buffer
+    sampler = StateSampler(cfg, plant, objective, value, gens, dtype, device, buffer)
 
     trainer = FVITrainer(objective, value, optimizer, sampler, gens, int(ln.iterations),
                          int(ln.epochs), int(ln.batch), polyak=float(ln.polyak),
-                         test=GreedyTest(plant, policy, int(ln.test_episodes), dtype, device),
+                         test=GreedyTest(plant, dyn.policy, int(ln.test_episodes), dtype,
+                                         device),
                          test_every=int(ln.test_every), on_divergence=ln.on_divergence,
-                         plant=plant, step_scale=step_scale)
-    return trainer, gens, policy
+                         plant=plant, step_scale=step_scale, experience=dyn.experience)
+    return trainer, gens, dyn.policy
 
 
 def _save(path: Path, trainer: FVITrainer, gens: list[torch.Generator], cfg: DictConfig) -> None:
@@ -237,6 +331,14 @@ class IterationReporter:
         scalars = {"losses/fit_loss": h["fit_loss"][:, k].nanmean().item(),
                    "values/target_mean": h["target_mean"][:, k].nanmean().item(),
                    "perf/train_s": trainer.train_s}
+        exp = trainer.experience
+        if exp is not None:
+            scalars["charts/env_steps"] = exp.env_steps
+            if "model_error" in h.data and not bool(h["model_error"][:, k].isnan().all()):
+                scalars["model/held_out_error"] = h["model_error"][:, k].nanmean().item()
+                scalars["model/explore_return"] = h["explore_return"][:, k].nanmean().item()
+                if "reward_error" in h.data:
+                    scalars["model/reward_error"] = h["reward_error"][:, k].nanmean().item()
         tested = "held" in h.data and not bool(h["held"][:, k].isnan().all())
         if tested:
             scalars.update({"eval/held_rate": h["held"][:, k].mean().item(),
@@ -247,10 +349,14 @@ class IterationReporter:
         if every and (step % every == 0 or step == trainer.iterations):
             test = (f" | test: held {h['held'][:, k].mean():.2f}, {self.goal} "
                     f"{h[self.goal][:, k].mean():5.2f}" if tested else "")
+            errors = ([e for e in last_finite(h["model_error"][:, :k + 1]) if e is not None]
+                      if exp is not None and "model_error" in h.data else [])
+            data = (f" | {exp.env_steps:,} env steps, model error "
+                    f"{sum(errors) / len(errors):.2e}" if errors else "")
             print(f"iteration {step:4d}/{trainer.iterations} | fit loss "
                   f"{h['fit_loss'][:, k].nanmean():.2e} | target mean "
-                  f"{h['target_mean'][:, k].nanmean():.3f}{test} | {trainer.train_s:.1f} s",
-                  flush=True)
+                  f"{h['target_mean'][:, k].nanmean():.3f}{test}{data} | "
+                  f"{trainer.train_s:.1f} s", flush=True)
         ck = self.cfg.logger.checkpoint_every
         if ck and step % ck == 0:
             _save(self.run_dir / "checkpoint.pt", trainer, self.gens, self.cfg)
@@ -300,6 +406,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                                       for v in trainer.history["held"].mean(0)[
                                           :trainer.completed]]
                if "held" in trainer.history.data else [],
+               **fitted_summary(trainer),
                "train_s": trainer.train_s, "test_s": trainer.test_s, "wall_s": trainer.wall_s,
                "status": ("interrupted" if stop.signal else "diverged" if trainer.diverged
                           else "ok"),
@@ -317,9 +424,28 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     return summary
 
 
+def fitted_summary(trainer: FVITrainer) -> dict:
+    """A fitted model's keys of ``summary.json``: the environment steps used per learner, the
+    trials, the seconds of acting and fitting, each learner's last held-out model error."""
+    exp = trainer.experience
+    if exp is None:
+        return {"model": "known", "env_steps": 0}
+    final = [None if e is None else round(e, 6)
+             for e in last_finite(trainer.history["model_error"][:, :trainer.completed])]
+    return {"model": "fitted", "env_steps": exp.env_steps, "env_trials": exp.trials,
+            "env_steps_budget": exp.budget, "act_s": exp.act_s, "final_model_error": final}
+
+
+def last_finite(history: torch.Tensor) -> list[float | None]:
+    """Each learner's last recorded value of a ``(P, K)`` history (NaN: not recorded)."""
+    return [float(r[~r.isnan()][-1]) if bool((~r.isnan()).any()) else None for r in history]
+
+
 def result_line(summary: dict) -> str:
     """The run's last line: the end-of-training test first, then the time."""
     interrupted = (f" (interrupted after {summary['iterations_run']}/{summary['iterations']} "
                    f"iterations)" if summary["status"] == "interrupted" else "")
-    return (f"{final.headline(summary)} | {summary['train_s']:.1f} s training, "
+    data = (f" | {summary['env_steps']:,} env steps per learner"
+            if summary.get("model") == "fitted" else "")
+    return (f"{final.headline(summary)}{data} | {summary['train_s']:.1f} s training, "
             f"{summary['test_s']:.1f} s tests{interrupted}")

@@ -2,6 +2,8 @@
 
 Each iteration, for all ``P`` learners at once:
 
+0. with a model fitted to data (``experience``, ``trainers.experience``), where due: a trial of
+   every learner in the plant, into the replay buffer, and the model's fit;
 1. sample states: ``sample(iteration) -> (P, N, n)`` (the region, near the goal, the greedy
    roll-outs; built by the experiment, each learner from its own generator);
 2. freeze a copy ``V'`` of the value (``polyak = 1``: the value itself; ``< 1``: a running average
@@ -52,6 +54,8 @@ class FVITrainer:
             (``FittedValueIteration.fit``), or ``None``.
         on_divergence: ``"freeze"`` or ``"stop"``.
         plant: the plant, kept for those who draw or test the learners.
+        experience: the data step of a fitted model (``trainers.experience.Experience``), or
+            ``None`` (a known model).
     """
 
     def __init__(self, objective: FittedValueIteration, value: Approximator,
@@ -59,7 +63,7 @@ class FVITrainer:
                  generators: list[torch.Generator], iterations: int, epochs: int, batch: int,
                  polyak: float = 1.0, test: Callable[["FVITrainer"], dict] | None = None,
                  test_every: int = 1, on_divergence: str = "freeze", plant: object = None,
-                 step_scale: torch.Tensor | None = None) -> None:
+                 step_scale: torch.Tensor | None = None, experience=None) -> None:
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         if not 0.0 < polyak <= 1.0:
@@ -68,7 +72,7 @@ class FVITrainer:
         self.sample, self.generators, self.plant = sample, generators, plant
         self.iterations, self.epochs, self.batch, self.polyak = iterations, epochs, batch, polyak
         self.test, self.test_every, self.on_divergence = test, test_every, on_divergence
-        self.step_scale = step_scale
+        self.step_scale, self.experience = step_scale, experience
         self.P = value.population
         self.frozen_value = copy.deepcopy(value).requires_grad_(False)
         self.history = History(self.P, iterations, ITERATION_METRICS)
@@ -119,7 +123,12 @@ class FVITrainer:
     def iterate(self) -> None:
         """One iteration (module docstring), its test where due, and the hooks."""
         k = self.completed
-        start = time.perf_counter()
+        start = time.perf_counter()                # train_s: the data step's time included
+        if self.experience is not None and self.experience.due(k):
+            self.history.ensure(k)
+            for name, v in self.experience(self).items():
+                self.history.add(name)
+                self.history[name][:, k] = v
         active = ~self.frozen
         if k == 0 or self.polyak == 1.0:
             self.frozen_value.load_state_dict(self.value.state_dict())
@@ -190,6 +199,7 @@ class FVITrainer:
                 "history": self.history.data, "history_trials": self.history.trials,
                 "frozen": self.frozen, "diverged": self.diverged, "train_s": self.train_s,
                 "test_s": self.test_s,
+                "experience": None if self.experience is None else self.experience.state_dict(),
                 "hooks": {n: h.state_dict() for n, h in self.hooks.items()
                           if hasattr(h, "state_dict")}}
 
@@ -206,6 +216,8 @@ class FVITrainer:
         self.frozen = state["frozen"].clone()
         self.diverged = list(state["diverged"])
         self.train_s, self.test_s = float(state["train_s"]), float(state["test_s"])
+        if self.experience is not None:
+            self.experience.load_state_dict(state["experience"])
         for name, hook in self.hooks.items():
             if name in state["hooks"] and hasattr(hook, "load_state_dict"):
                 hook.load_state_dict(state["hooks"][name])

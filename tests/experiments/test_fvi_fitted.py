@@ -1,0 +1,115 @@
+"""``learner=fvi model=fitted``: fitted value iteration on a model fitted to the learners' own
+transitions (experiments/_fvi.py, trainers/experience.py): the population contract, an exact
+resume (buffer, model and optimizers in the state), the environment-step budget, the summary's
+keys, the refusals, and learning the pendulum from its own trials."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+
+from tests.conftest import make_cfg
+from torch_ctrl import experiments
+from torch_ctrl.errors import ConfigError
+from torch_ctrl.experiments import _fvi
+
+TINY = ["learner=fvi", "model=fitted", "dtype=float64", "env.trial_time=1.0",
+        "approximator.hidden=[16]", "learner.samples=128", "learner.horizon=4",
+        "learner.epochs=1", "learner.batch=64", "learner.iterations=2",
+        "model.members=2", "model.hidden=[8]", "model.fit_steps=5", "model.batch=32",
+        "logger.figures=false", "logger.tensorboard=false", "logger.progress_every=0"]
+
+
+def states(trainer) -> dict:
+    return copy.deepcopy(trainer.state_dict())
+
+
+def test_learner_i_of_a_fitted_population_equals_a_single_run_with_seed_s_plus_i():
+    batch, _, _ = _fvi.build_run(make_cfg(*TINY, "population=2", "seed=3"))
+    batch.run()
+    b = batch.state_dict()
+    single, _, _ = _fvi.build_run(make_cfg(*TINY, "population=1", "seed=4"))
+    single.run()
+    s = single.state_dict()
+    for key, w in s["value"].items():
+        if w.shape[:1] == (1,) and b["value"][key].shape[:1] == (2,):
+            assert torch.allclose(b["value"][key][1], w[0], atol=1e-10, rtol=0), key
+    E = 2                                                   # members per learner
+    for key, w in s["experience"]["model"]["network"].items():
+        if key not in ("centre", "half_range"):
+            assert torch.allclose(b["experience"]["model"]["network"][key][E:], w,
+                                  atol=1e-10, rtol=0), key
+    assert torch.equal(b["experience"]["buffer"]["data"]["x"][1],
+                       s["experience"]["buffer"]["data"]["x"][0])
+    for name, h in s["history"].items():
+        assert torch.allclose(b["history"][name][1], h[0], atol=1e-10, rtol=0,
+                              equal_nan=True), name
+    assert not torch.equal(b["experience"]["buffer"]["data"]["x"][0],
+                           b["experience"]["buffer"]["data"]["x"][1])   # they differ
+
+
+def test_a_fitted_run_taken_after_an_iteration_continues_exactly():
+    cfg = make_cfg(*TINY, "population=2", "learner.iterations=3")
+    saved = {}
+
+    def grab(trainer, k):
+        if k == 0:
+            saved["trainer"] = states(trainer)
+            saved["gens"] = [g.get_state() for g in gens]
+
+    trainer, gens, _ = _fvi.build_run(cfg)
+    trainer.register("post_iteration", grab)
+    trainer.run()
+    fresh, fresh_gens, _ = _fvi.build_run(cfg)
+    fresh.load_state_dict(saved["trainer"])
+    for g, st in zip(fresh_gens, saved["gens"]):
+        g.set_state(st)
+    fresh.run()
+    a, b = trainer.state_dict(), fresh.state_dict()
+    for key, w in a["value"].items():
+        assert torch.equal(b["value"][key], w), key
+    for key, w in a["experience"]["model"]["network"].items():
+        assert torch.equal(b["experience"]["model"]["network"][key], w), key
+    assert torch.equal(a["experience"]["buffer"]["data"]["x"],
+                       b["experience"]["buffer"]["data"]["x"])
+    assert a["experience"]["env_steps"] == b["experience"]["env_steps"] == 3 * 50
+
+
+def test_acting_stops_at_the_env_step_budget_and_the_summary_says_so(tmp_path):
+    # trials of 50 steps, one per iteration: the budget of 70 cuts the second, the third acts
+    # no more; the run still plans to its 3 iterations
+    summary = experiments.run(make_cfg(*TINY, "population=2", "learner.iterations=3",
+                                       "trainer.env_steps=70"), tmp_path)
+    assert summary["model"] == "fitted"
+    assert summary["env_steps"] == 70 and summary["env_steps_budget"] == 70
+    assert summary["env_trials"] == 2 and summary["iterations_run"] == 3
+    assert len(summary["final_model_error"]) == 2
+    assert all(e is not None and e >= 0 for e in summary["final_model_error"])
+    assert "final_test_return" in summary
+
+
+@pytest.mark.parametrize("overrides, match", [
+    (["model.holdout=1"], "model.holdout"),
+    (["model.integrator=leapfrog"], "model.integrator"),
+    (["model.reward=maybe"], "model.reward"),
+    (["model.buffer_fraction=0.9", "learner.goal_fraction=0.2"], "model.buffer_fraction"),
+    (["model.members=0"], "model.members"),
+])
+def test_fitted_refuses(overrides, match):
+    with pytest.raises(ConfigError, match=match):
+        experiments.validate(make_cfg(*TINY, *overrides))
+
+
+@pytest.mark.learning
+def test_the_pendulum_is_learned_from_its_own_trials():
+    """No model given: 2 learners, a 20 s trial each per iteration, 5 iterations (100 s of
+    interaction): both final tests hold."""
+    cfg = make_cfg("learner=fvi", "model=fitted", "population=2", "env.omega_max=7",
+                   "learner.iterations=5", "learner.samples=2048", "learner.test_every=0",
+                   "logger.figures=false", "logger.tensorboard=false", "logger.progress_every=0")
+    trainer, _, _ = _fvi.build_run(cfg)
+    trainer.run()
+    results = trainer.run_test(trainer.completed - 1)
+    assert results["held"].tolist() == [1.0, 1.0], results
