@@ -1,18 +1,24 @@
-"""The continuous-time learner beside SAC on a Gymnasium id (issue 20; docs/gym.md).
+"""The continuous-time learners beside SAC on a Gymnasium id (issues 20, 32; docs/gym.md,
+docs/fvi.md).
 
     python benchmarks/gym_vs_sac.py --env Pendulum-v1 [--seeds 0 1 2 3 4] [--ctrl-steps 20000]
-        [--sac-steps 20000] [--eval-every 200] [--only ctrl sac] [--ctrl experiment=gym_pendulum]
+        [--sac-steps 20000] [--fvi-steps 3000] [--eval-every 200] [--only ctrl fvi sac]
+        [--ctrl experiment=gym_pendulum] [--fvi experiment=gym_pendulum_fvi]
         [--json PATH] [--replot PATH ...] [--figure PATH]
 
 For each seed, the CT learner (``python train.py <--ctrl>``'s config, population 1, seed ``s``:
-learner ``i`` of the ``ct`` task's population is this run at seed ``s + i``) and
-Stable-Baselines3 SAC train on the id; every ``--eval-every`` environment steps both are tested
+learner ``i`` of the ``ct`` task's population is this run at seed ``s + i``), fitted value
+iteration on a model fitted to its own transitions (``--fvi``'s config, ``model=fitted``, its
+acting bounded by ``--fvi-steps``; tested after every iteration, the last iterations plan on the
+final model) and Stable-Baselines3 SAC train on the id; every ``--eval-every`` environment steps both are tested
 on the same 10 deterministic episodes (copy ``k`` reset with seed ``10_000 + k``; the greedy
 action: the CT learner without exploration, SAC's mean action). Reported: environment steps and
 wall seconds of training to the first test whose mean return reaches each threshold (``--thresholds``,
 default: Pendulum-v1 -200 and -150; MountainCarContinuous-v0 90; the two DMC swing-ups 800). Test
-episodes count in neither, nor does building the learner. A learner stops at its budget
-(``--ctrl-steps``, ``--sac-steps``) or once it has reached every threshold.
+episodes count in neither, nor does building the learner. Every learner runs its whole budget
+(``--ctrl-steps``, ``--sac-steps``; FVI its preset's iterations, acting up to ``--fvi-steps``):
+a run that stopped at its first success would report no result. The final return of a run: the
+mean of its last 5 tests (issue 32).
 
 SAC's hyperparameters are rl-baselines3-zoo's for the id where it has them
 (hyperparams/sac.yml, commit 00128b5: Pendulum-v1 ``learning_rate 1e-3``, ``n_timesteps 2e4``,
@@ -41,12 +47,16 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from _common import ROOT, compose_cfg, setup  # noqa: E402
+from torch_ctrl.ct.fvi import value_and_gradient  # noqa: E402
+from torch_ctrl.experiments import _fvi  # noqa: E402
 from torch_ctrl.experiments.ct import build_run  # noqa: E402
 from torch_ctrl.systems.gym import make_env  # noqa: E402
 
 EVAL_SEED = 10_000
 THRESHOLDS = {"Pendulum-v1": [-200.0, -150.0], "MountainCarContinuous-v0": [90.0],
               "dm_control/cartpole-swingup-v0": [800.0], "dm_control/pendulum-swingup-v0": [800.0]}
+FVI = {"Pendulum-v1": ["experiment=gym_pendulum_fvi"]}
+LAST = 5          # tests whose mean is a run's final return
 CTRL = {"Pendulum-v1": ["experiment=gym_pendulum"],
         "MountainCarContinuous-v0": ["experiment=gym_mountaincar"],
         "dm_control/cartpole-swingup-v0": ["experiment=dmc_cartpole_swingup"],
@@ -87,8 +97,8 @@ class Clock:
         self.reached: dict[str, dict | None] = {str(t): None for t in thresholds}
         self.start, self.tests_s = time.perf_counter(), 0.0
 
-    def test(self, steps: int, run_test) -> bool:
-        """Run ``run_test()`` (its time left out); ``True`` once every threshold is reached."""
+    def test(self, steps: int, run_test) -> None:
+        """Run ``run_test()`` (its time left out), recording the thresholds it reaches."""
         wall = time.perf_counter() - self.start - self.tests_s
         t = time.perf_counter()
         ret = run_test()
@@ -98,7 +108,6 @@ class Clock:
         for thr in self.thresholds:
             if ret >= thr and self.reached[str(thr)] is None:
                 self.reached[str(thr)] = {"steps": steps, "wall_s": wall}
-        return all(v is not None for v in self.reached.values())
 
 
 # ----------------------------------------------------------------------------- CT learner
@@ -118,7 +127,7 @@ def ctrl_act(trainer):
 
 
 def ctrl_run(env_id: str, seed: int, args) -> dict:
-    """The CT learner at ``seed`` until its budget or every threshold."""
+    """The CT learner at ``seed`` for its budget."""
     cfg = compose_cfg([*args.ctrl, f"env.id={env_id}", "population=1", f"seed={seed}",
                        "trials=100000", "learner.test_trial=false", "logger=none",
                        "trainer.compile=false"])     # eager: a compile would count in its time
@@ -129,8 +138,9 @@ def ctrl_run(env_id: str, seed: int, args) -> dict:
     def every_steps(trainer, tr) -> None:
         steps = trainer.learner_steps
         if steps % args.eval_every == 0 or steps >= args.ctrl_steps:
-            if clock.test(steps, lambda: test_return(env_id, act)) or steps >= args.ctrl_steps:
-                trainer.request_stop("benchmark: thresholds reached or budget spent")
+            clock.test(steps, lambda: test_return(env_id, act))
+            if steps >= args.ctrl_steps:
+                trainer.request_stop("benchmark: budget spent")
     trainer.register("post_step", every_steps, name="benchmark_tests")
     clock.start = time.perf_counter()
     trainer.run()
@@ -138,10 +148,34 @@ def ctrl_run(env_id: str, seed: int, args) -> dict:
             "diverged": bool(trainer.diverged)}
 
 
+# ----------------------------------------------------------------------------- FVI
+def fvi_run(env_id: str, seed: int, args) -> dict:
+    """Fitted value iteration on a fitted model at ``seed``: its preset's iterations, acting up
+    to ``--fvi-steps``, a test after every iteration."""
+    cfg = compose_cfg([*args.fvi, f"env.id={env_id}", "population=1", f"seed={seed}",
+                       f"trainer.env_steps={args.fvi_steps}", "learner.test_every=0",
+                       "logger=none"])
+    clock = Clock(args.thresholds)
+    trainer, _, policy = _fvi.build_run(cfg)
+    plant, dtype = trainer.plant, next(trainer.value.parameters()).dtype
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        x = plant.state(torch.as_tensor(obs, dtype=torch.float64)).to(dtype)[None]
+        _, grad = value_and_gradient(trainer.value, x)
+        with torch.no_grad():
+            return plant.action(policy.act(x, grad)[0])
+
+    trainer.test = None                                # the benchmark's own tests
+    trainer.register("post_iteration", lambda tr, k: clock.test(
+        tr.experience.env_steps, lambda: test_return(env_id, act)), name="benchmark_tests")
+    clock.start = time.perf_counter()
+    trainer.run()
+    return {"curve": clock.curve, "reached": clock.reached, "steps": trainer.experience.env_steps}
+
+
 # ----------------------------------------------------------------------------- SAC
 def sac_run(env_id: str, seed: int, args) -> dict:
-    """SAC (rl-baselines3-zoo's settings for the id) at ``seed`` until its budget or every
-    threshold."""
+    """SAC (rl-baselines3-zoo's settings for the id) at ``seed`` for its budget."""
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
     kwargs = {k: v for k, v in ZOO.get(env_id, {}).items() if k != "n_timesteps"}
@@ -153,7 +187,8 @@ def sac_run(env_id: str, seed: int, args) -> dict:
             if n % args.eval_every and n != args.sac_steps:   # (train_freq may step past it)
                 return True
             act = lambda obs: self.model.predict(obs, deterministic=True)[0]  # noqa: E731
-            return not clock.test(n, lambda: test_return(env_id, act))
+            clock.test(n, lambda: test_return(env_id, act))
+            return True
 
     model = SAC("MlpPolicy", make_env(env_id), seed=seed, verbose=0, **kwargs)
     clock.start = time.perf_counter()
@@ -177,7 +212,7 @@ def table(results: dict, env_id: str, thresholds: list[float], budgets: dict) ->
              f"reach counts as never).", "",
              "| learner | budget (steps) | threshold | steps per seed | median steps | "
              "wall s per seed | median wall s |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    for name in ("ctrl", "sac"):
+    for name in LABEL:
         runs = results.get(name, {})
         if not runs:
             continue
@@ -195,12 +230,32 @@ def table(results: dict, env_id: str, thresholds: list[float], budgets: dict) ->
     return "\n".join(lines)
 
 
-LABEL = {"ctrl": "CT learner", "sac": "SAC"}
+LABEL = {"ctrl": "CT learner", "fvi": "FVI, fitted model", "sac": "SAC"}
+
+
+def final_returns(results: dict, budgets: dict) -> str:
+    """Per learner and seed the final return (the mean of the last ``LAST`` tests), with the
+    interquartile mean over seeds and its 95% percentile-bootstrap interval (rliable's
+    ``aggregate_iqm``, written out: benchmarks/fvi_table.py)."""
+    from fvi_table import iqm_interval
+    lines = [f"Final return (mean of the last {LAST} tests of 10 episodes), per seed:", "",
+             "| learner | budget (steps) | final return per seed | IQM [95% CI] |",
+             "| --- | --- | --- | --- |"]
+    for name in LABEL:
+        runs = results.get(name, {})
+        if not runs:
+            continue
+        finals = [float(np.mean([r for _, r in runs[s]["curve"][-LAST:]]))
+                  for s in sorted(runs, key=int)]
+        mid, lo, hi = iqm_interval(np.array(finals))
+        lines.append(f"| {LABEL[name]} | {budgets[name]:,} | "
+                     f"{', '.join(f'{f:.1f}' for f in finals)} | {mid:.1f} [{lo:.1f}, {hi:.1f}] |")
+    return "\n".join(lines)
 
 
 def figure(results: dict, env_id: str, thresholds: list[float], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    for name, colour in (("ctrl", "tab:blue"), ("sac", "tab:orange")):
+    for name, colour in (("ctrl", "tab:blue"), ("fvi", "tab:green"), ("sac", "tab:orange")):
         for k, s in enumerate(sorted(results.get(name, {}), key=int)):
             steps, ret = zip(*results[name][s]["curve"])
             ax.plot(steps, ret, color=colour, alpha=0.7, lw=1,
@@ -224,9 +279,11 @@ def main() -> None:
     p.add_argument("--thresholds", type=float, nargs="+", default=None)
     p.add_argument("--ctrl", nargs="+", default=None, help="the CT learner's overrides")
     p.add_argument("--ctrl-steps", type=int, default=20_000)
+    p.add_argument("--fvi", nargs="+", default=None, help="the FVI learner's overrides")
+    p.add_argument("--fvi-steps", type=int, default=3000)
     p.add_argument("--sac-steps", type=int, default=None, help="default: the zoo's n_timesteps")
     p.add_argument("--eval-every", type=int, default=200)
-    p.add_argument("--only", nargs="+", choices=["ctrl", "sac"], default=["ctrl", "sac"])
+    p.add_argument("--only", nargs="+", choices=list(LABEL), default=list(LABEL))
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--replot", type=Path, nargs="+", default=None,
                    help="redraw from these --json files (their runs merged)")
@@ -236,6 +293,8 @@ def main() -> None:
     args.thresholds = args.thresholds or THRESHOLDS.get(args.env) or p.error(
         f"--thresholds: none known for {args.env}")
     args.ctrl = args.ctrl or CTRL.get(args.env) or ["env=gym", "model=affine"]
+    args.fvi = args.fvi or FVI.get(args.env) or ["env=gym", "learner=fvi", "model=fitted",
+                                                 "approximator=mlp"]
     args.sac_steps = args.sac_steps or ZOO.get(args.env, {}).get("n_timesteps", 100_000)
     if args.replot:
         results, budgets = {}, {}
@@ -252,10 +311,10 @@ def main() -> None:
         results = {}
         if args.json and args.json.exists():
             results = json.loads(args.json.read_text())["results"]  # runs of an earlier call
-        budgets = {"ctrl": args.ctrl_steps, "sac": args.sac_steps}
+        budgets = {"ctrl": args.ctrl_steps, "fvi": args.fvi_steps, "sac": args.sac_steps}
         for name in args.only:
             for seed in args.seeds:
-                run = ctrl_run if name == "ctrl" else sac_run
+                run = {"ctrl": ctrl_run, "fvi": fvi_run, "sac": sac_run}[name]
                 out = run(args.env, seed, args)
                 results.setdefault(name, {})[str(seed)] = out
                 print(f"{LABEL[name]} seed {seed}: {out['reached']} ({out['steps']} steps)",
@@ -264,15 +323,18 @@ def main() -> None:
                     args.json.write_text(json.dumps({"env": args.env, "budgets": budgets,
                                                      "ctrl": args.ctrl, "results": results}))
     print(table(results, args.env, args.thresholds, budgets))
+    print()
+    print(final_returns(results, budgets))
     fig = args.figure or ROOT / "docs" / "figures" / (     # dm_control/...: the task's name
         "gym_vs_sac_" + args.env.split("/")[-1].replace("-", "_").lower() + ".png")
     figure(results, args.env, args.thresholds, fig)
     print(f"figure: {fig}")
     thr = args.thresholds[0]
     meds = {name: median([r["reached"][str(thr)] and r["reached"][str(thr)]["steps"]
-                          for r in results.get(name, {}).values()]) for name in ("ctrl", "sac")}
+                          for r in results.get(name, {}).values()]) for name in LABEL}
     tag = args.env.split("/")[-1]
-    print(f"gym_vs_sac_{tag}_median_steps_to_{thr:g}: ctrl={meds['ctrl']} sac={meds['sac']}")
+    print(f"gym_vs_sac_{tag}_median_steps_to_{thr:g}: "
+          + " ".join(f"{name}={meds[name]}" for name in LABEL))
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ learner:
   samples: 16384        # at 4096 the fit misses the slow cart mode and the balance drifts to the
   batch: 1024           # slider's end (docs/fvi.md#choices-measured); the same 16 minibatches an epoch
   test_every: 25
-  test_episodes: 10     # the field's test: the mean return of 10 episodes
 policy:
   c: 40.0               # the task's control term near upright, 20 u^2 = c u^2 / 2 (as dmc_cartpole_swingup)
   action_cost: false    # the task's reward has its own control term

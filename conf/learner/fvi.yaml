@@ -23,8 +23,8 @@ learner:
   epochs: 8             # passes over the states per iteration
   batch: 256            # states per minibatch
   test_every: 1         # iterations between greedy tests on the plant (0: only after the last)
-  test_episodes: 1      # episodes of each greedy test: 1 from the plant's nominal start; more, each
-                        # from its own seed (a Gymnasium plant's resets: 10 is the field's test)
+  test_episodes: ${oc.select:env.test_episodes,1}   # episodes of each greedy test: 1 from the
+                        # plant's nominal start; more, each from its own seed (env=gym: 10)
   on_divergence: freeze # freeze: a diverged learner keeps its last finite weights; stop: end the run
 policy:
   exploration: null     # fitted value iteration acts greedily: its states are its exploration

@@ -142,6 +142,16 @@ def test_a_several_episode_test_averages_seeded_episodes_the_same_for_every_lear
     share = sum(s > 5 for s in starts) / E
     assert 0 < share < 1                                         # the seeds differ in outcome
     assert run.metrics["failed"].tolist() == pytest.approx([share, share])
-    assert not bool(final.held(plant, run).any())                # not every episode held
+    assert not bool(final.held(plant, run).any())                # some failed
     assert len(run.states[0]) == 2                               # each learner's first episode
     assert float(run.states[0][1, 0]) == pytest.approx(starts[0])
+
+
+def test_a_several_episode_gymnasium_test_holds_where_its_mean_return_reaches_the_threshold():
+    class Gym:                           # a Gymnasium plant's members that held() reads
+        goal_name, success_time = "return", -200.0
+    m = {"return": torch.tensor([-150.0, -250.0]), "duration": torch.tensor([10.0, 10.0]),
+         "success": torch.tensor([0.9, 0.9])}          # 9 of 10 episodes above -200 in both
+    assert final.held(Gym(), final.TestRun(2, m, episodes=10)).tolist() == [True, False]
+    one = {**m, "success": torch.tensor([1.0, 0.0])}
+    assert final.held(Gym(), final.TestRun(2, one)).tolist() == [True, False]   # one episode

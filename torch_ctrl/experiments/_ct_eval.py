@@ -72,7 +72,7 @@ def mean_test(P: int, per: list[dict[str, torch.Tensor]]) -> final.TestRun:
     """The per-episode metrics ``per`` as one ``TestRun``, each learner's metrics their means
     over its episodes (``success``: the share that succeeded), as ``greedy_test`` reports."""
     return final.TestRun(P, {name: torch.stack([m[name] for m in per], 1).mean(1)
-                             for name in per[0]})
+                             for name in per[0]}, episodes=len(per))
 
 
 def scores(plant, per: list[dict[str, torch.Tensor]]) -> dict[str, float]:

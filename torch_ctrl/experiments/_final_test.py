@@ -6,8 +6,9 @@ A learner's final test *holds* when its trial ran to the time limit (no failure,
 ended in the goal region, and spent at least ``hold_time`` s there (the plant's ``hold_time``,
 else three quarters of its ``trial_time``: 15 of the pendulum's and cart-pole's 20 s). A plant
 without these trial metrics (``failed``, ``goal_at_end``: ``ODETrials``'; a Gymnasium
-environment's) holds where its test succeeds: with several test episodes, where every one of
-them succeeds.
+environment's) holds where its test succeeds: with several test episodes, where their mean goal
+metric reaches the plant's success threshold (``success_time``: a Gymnasium plant's
+``success_return``), the field's test of a mean return.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class TestRun:
     metrics: dict[str, torch.Tensor]
     states: list[torch.Tensor] = field(default_factory=list)
     actions: list[torch.Tensor] = field(default_factory=list)
+    episodes: int = 1           # per learner; the metrics are the means over them
 
     @classmethod
     def of(cls, test: CTTrainer) -> TestRun:
@@ -64,7 +66,7 @@ def greedy_test(plant, value: Approximator, policy, P: int, dtype: torch.dtype,
     ended = torch.zeros(P * E, dtype=torch.bool, device=device)
     metrics = {name: torch.full((P * E,), float("nan"), dtype=torch.float64)
                for name in env.metrics}
-    run = TestRun(P, metrics)
+    run = TestRun(P, metrics, episodes=E)
     while not bool(ended.all()):
         x = env.x
         _, g = value_and_gradient(value, x.view(P, E, -1))
@@ -92,6 +94,8 @@ def held(plant, test: TestRun) -> torch.Tensor:
     m = test.metrics
     trial_time = getattr(plant, "trial_time", None)
     if trial_time is None or not {"failed", "goal_at_end"} <= set(m):
+        if test.episodes > 1:                  # the mean of the episodes against the threshold
+            return m[plant.goal_name] >= plant.success_time
         return m["success"] == 1
     full = (m["duration"] - trial_time).abs() < plant.dt / 2
     hold = getattr(plant, "hold_time", HOLD_SHARE * trial_time)
