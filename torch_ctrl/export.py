@@ -230,7 +230,11 @@ class _Dynamics(nn.Module):
 
 def gain_of(model, learner: int, plant, dtype: torch.dtype) -> nn.Module:
     """The model gain of learner ``learner`` as the program carries it: ``known_gain`` of a
-    known model on ``plant``, else ``learned_gain``."""
+    known model on ``plant``, else ``learned_gain``; a model fitted to data is refused."""
+    if type(model).__name__ == "FittedModel":
+        raise ConfigError("a model=fitted run (learner=fvi) is not exported yet: its gain is an "
+                          "ensemble per learner, which the exported program does not carry "
+                          "(docs/fvi.md#what-is-not-done)")
     return learned_gain(model, learner, dtype) if model.learns else known_gain(model, plant,
                                                                                 dtype)
 

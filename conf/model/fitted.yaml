@@ -2,7 +2,9 @@
 # (learner=fvi only; docs/fvi.md#models-fitted-to-data). Each learner acts in the plant every
 # act_every iterations (exploring by act_noise, within trainer.env_steps), and the model is refit.
 kind: fitted
-act_every: 1            # iterations between trials in the plant (one trial per learner)
+act_every: 1            # iterations between acting in the plant
+act_steps: null         # environment steps per learner each time (null: one trial's length, the
+                        # plant's longest trial or a Gymnasium id's time limit)
 act_noise: 0.3          # sigma of the white exploration in the greedy law's squash (eq. 3.37)
 buffer_fraction: 0.5    # share of learner.samples drawn from the learner's replay buffer
 members: 5              # networks per learner (their disagreement is the model's doubt)
@@ -17,3 +19,5 @@ holdout: 10             # every holdout-th transition is kept out of the fit (th
 reward: auto            # known: the plant's reward(x, u); fitted: a reward network fitted too;
                         # auto: known where the plant (or env.design) has one
 uncertainty_penalty: 1.0   # the target's reward rate less this times the members' disagreement
+                        # (their spread of the next state in units of s dt) times the reward
+                        # rates' RMS in the data: dimensionless

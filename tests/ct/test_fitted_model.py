@@ -32,31 +32,40 @@ def transitions(plant, seeds: list[int], n: int) -> ReplayBuffer:
     return buf
 
 
-def model(plant, P: int, seeds: list[int], members: int = 3) -> FittedModel:
+def model(plant, P: int, seeds: list[int], members: int = 3,
+          integrator: str = "euler") -> FittedModel:
     return FittedModel(P, members, plant.state_low, plant.state_high, plant.periodic,
-                       plant.action_dim, plant.u_max, plant.dt, [32, 32], "rk4",
+                       plant.action_dim, plant.u_max, plant.dt, [32, 32], integrator,
                        [torch.Generator().manual_seed(s) for s in seeds], torch.float64,
                        torch.device("cpu"))
 
 
 @pytest.mark.learning
-def test_the_fitted_model_recovers_the_pendulums_gain_and_is_unsure_off_its_data():
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_the_fitted_model_recovers_the_pendulums_dynamics_and_is_unsure_off_its_data(integrator):
     plant = Pendulum()
     buf = transitions(plant, [0, 1], 3000)
-    m = model(plant, 2, [0, 1])
+    m = model(plant, 2, [0, 1], integrator=integrator)
     gens = [torch.Generator().manual_seed(s) for s in (10, 11)]
     opt = torch.optim.Adam(m.parameters(), lr=3e-3)
     first = m.error(buf.sample(gens, 512, fit=False))
     m.fit(buf, opt, 1500, 256, gens)
     held_out = m.error(buf.sample(gens, 512, fit=False))
     assert bool((held_out < 0.02 * first).all()), (first, held_out)
-    # the gain df/du of eq. 5.2 is (0, 1 / (m l^2)) everywhere: the fitted gain within 5%
-    x = buf.sample(gens, 256)["x"]
-    a = torch.zeros_like(x)
+    # on fresh states of the region: the gain df/du of eq. 5.2, (0, 1 / (m l^2)) everywhere,
+    # within 5%, and the drift f(x, 0) within 5% RMS of its own RMS
+    fresh = transitions(plant, [7, 8], 256).data["x"]
+    a = torch.zeros_like(fresh)
     a[..., 1] = 1.0
     exact = 1.0 / (plant.mass * plant.length ** 2)
-    gain = m.gain_vjp(x, a)[..., 0]
-    assert float(((gain.detach() - exact).abs() / exact).max()) < 0.05
+    gain = m.gain_vjp(fresh, a)[..., 0]
+    assert float(((gain - exact).abs() / exact).max()) < 0.05
+    zero = torch.zeros(*fresh.shape[:-1], 1, dtype=fresh.dtype)
+    with torch.no_grad():
+        drift, true = m.predict(fresh, zero), plant.f(fresh, zero)
+    rel = ((drift - true) ** 2).mean((1, 2)).sqrt() / (true ** 2).mean((1, 2)).sqrt()
+    assert bool((rel < 0.05).all()), rel
+    x = buf.sample(gens, 256)["x"]
     # the members agree on the data and disagree far outside it (omega 5x the region)
     inside = m.disagreement(x, torch.zeros(*x.shape[:-1], 1, dtype=x.dtype))
     far = x.clone()

@@ -14,6 +14,7 @@ from tests.conftest import make_cfg
 from torch_ctrl import experiments
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _fvi
+from torch_ctrl.io import load_checkpoint
 
 TINY = ["learner=fvi", "model=fitted", "dtype=float64", "env.trial_time=1.0",
         "approximator.hidden=[16]", "learner.samples=128", "learner.horizon=4",
@@ -26,11 +27,17 @@ def states(trainer) -> dict:
     return copy.deepcopy(trainer.state_dict())
 
 
-def test_learner_i_of_a_fitted_population_equals_a_single_run_with_seed_s_plus_i():
-    batch, _, _ = _fvi.build_run(make_cfg(*TINY, "population=2", "seed=3"))
+# the cart-pole's trials end at different steps (strong exploration, a short track: each
+# learner's carts leave it at their own times, steps 89, 151, ... and 79, 159, ...)
+CARTPOLE = ["env=cartpole", "env.trial_time=3.0", "env.track=0.2", "model.act_noise=3.0"]
+
+
+@pytest.mark.parametrize("plant", [[], CARTPOLE], ids=["pendulum", "cartpole"])
+def test_learner_i_of_a_fitted_population_equals_a_single_run_with_seed_s_plus_i(plant):
+    batch, _, _ = _fvi.build_run(make_cfg(*TINY, *plant, "population=2", "seed=3"))
     batch.run()
     b = batch.state_dict()
-    single, _, _ = _fvi.build_run(make_cfg(*TINY, "population=1", "seed=4"))
+    single, _, _ = _fvi.build_run(make_cfg(*TINY, *plant, "population=1", "seed=4"))
     single.run()
     s = single.state_dict()
     for key, w in s["value"].items():
@@ -48,6 +55,7 @@ def test_learner_i_of_a_fitted_population_equals_a_single_run_with_seed_s_plus_i
                               equal_nan=True), name
     assert not torch.equal(b["experience"]["buffer"]["data"]["x"][0],
                            b["experience"]["buffer"]["data"]["x"][1])   # they differ
+    assert b["experience"]["env_steps"] == s["experience"]["env_steps"]
 
 
 def test_a_fitted_run_taken_after_an_iteration_continues_exactly():
@@ -74,16 +82,18 @@ def test_a_fitted_run_taken_after_an_iteration_continues_exactly():
         assert torch.equal(b["experience"]["model"]["network"][key], w), key
     assert torch.equal(a["experience"]["buffer"]["data"]["x"],
                        b["experience"]["buffer"]["data"]["x"])
-    assert a["experience"]["env_steps"] == b["experience"]["env_steps"] == 3 * 50
+    act = trainer.plant.longest_trial_steps          # one trial's length each time (100)
+    assert a["experience"]["env_steps"] == b["experience"]["env_steps"] == 3 * act
 
 
 def test_acting_stops_at_the_env_step_budget_and_the_summary_says_so(tmp_path):
-    # trials of 50 steps, one per iteration: the budget of 70 cuts the second, the third acts
-    # no more; the run still plans to its 3 iterations
+    # 100 steps each time (the pendulum's 1 s trial and its 1 s penalty phase), once per
+    # iteration: the budget of 170 cuts the second, the third acts no more; the run still
+    # plans to its 3 iterations
     summary = experiments.run(make_cfg(*TINY, "population=2", "learner.iterations=3",
-                                       "trainer.env_steps=70"), tmp_path)
+                                       "trainer.env_steps=170"), tmp_path)
     assert summary["model"] == "fitted"
-    assert summary["env_steps"] == 70 and summary["env_steps_budget"] == 70
+    assert summary["env_steps"] == 170 and summary["env_steps_budget"] == 170
     assert summary["env_trials"] == 2 and summary["iterations_run"] == 3
     assert len(summary["final_model_error"]) == 2
     assert all(e is not None and e >= 0 for e in summary["final_model_error"])
@@ -113,3 +123,49 @@ def test_the_pendulum_is_learned_from_its_own_trials():
     trainer.run()
     results = trainer.run_test(trainer.completed - 1)
     assert results["held"].tolist() == [1.0, 1.0], results
+
+
+def test_a_fitted_run_resumed_from_its_checkpoint_file_equals_the_uninterrupted_run(tmp_path):
+    """Through checkpoint.pt (the buffer saved to its filled slots, the model, the reward
+    model of a Gymnasium plant, the optimizers): 2 iterations resumed to 3 end as a 3-iteration
+    run."""
+    args = [*[a for a in TINY if not a.startswith("env.")], "env=gym", "env.id=Pendulum-v1",
+            "approximator=mlp", "population=2",
+            "model.act_steps=40", "env.test_episodes=1", "logger.checkpoint_every=1"]
+    full = experiments.run(make_cfg(*args, "learner.iterations=3"), tmp_path / "full")
+    experiments.run(make_cfg(*args, "learner.iterations=2"), tmp_path / "half")
+    ck = tmp_path / "half" / "checkpoint.pt"
+    resumed = experiments.run(make_cfg(*args, "learner.iterations=3", f"resume={ck}"),
+                              tmp_path / "resumed")
+    assert resumed["env_steps"] == full["env_steps"] == 120
+    for key in ("final_test_return", "final_model_error", "final_held"):
+        assert resumed[key] == full[key], key
+    a, b = (load_checkpoint(tmp_path / d / "checkpoint.pt")["state"]["trainer"]
+            for d in ("full", "resumed"))
+    assert b["experience"]["reward"] is not None                 # a fitted reward was saved
+    for part in ("model", "reward"):
+        for key, w in a["experience"][part]["network"].items():
+            assert torch.equal(b["experience"][part]["network"][key], w), (part, key)
+    for key, w in a["value"].items():
+        assert torch.equal(b["value"][key], w), key
+
+
+@pytest.mark.slow
+def test_a_fitted_run_killed_with_sigkill_resumes_exactly(tmp_path):
+    from tests.experiments.test_fvi_run import killed_fvi_run_resumes_exactly
+    iterations = 20
+    args = [*TINY, "population=1", f"learner.iterations={iterations}", "learner.samples=2048",
+            "learner.horizon=10", "learner.test_every=0", "logger.checkpoint_every=1"]
+    killed_fvi_run_resumes_exactly(args, tmp_path, iterations)
+
+
+def test_the_export_refuses_a_fitted_model_in_one_message(tmp_path):
+    from omegaconf import OmegaConf
+
+    from torch_ctrl.export import export_ct
+    cfg = make_cfg(*TINY, "population=1")
+    experiments.run(cfg, tmp_path)
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")     # as train.py leaves it
+    with pytest.raises(ConfigError, match="model=fitted run .* is not exported yet"):
+        export_ct(tmp_path / "checkpoint.pt", 0)

@@ -15,12 +15,12 @@ A prediction of the next state integrates a member over the plant's ``dt`` with 
 (``integrator``: ``euler``, then the network learns the step's mean derivative, or ``rk4``), the
 model's next state is the members' mean, and the fit minimises, by minibatch Adam over the
 replay buffer, the squared error of every member's prediction against the observed next state
-(periodic differences wrapped), each dimension in units of ``s dt``. The members differ by
-their initial weights and minibatch order; where they
-disagree (``disagreement``: the standard deviation over members of the predicted next state, in
-the same units, averaged over dimensions) the model is unsure, and the value target is penalised
-by it (the reward rate of the target less ``model.uncertainty_penalty`` times the disagreement:
-MOPO's choice, Yu et al. 2020).
+(periodic differences wrapped), each dimension in units of ``s dt``, each member on its own
+minibatch. The members differ by their initial weights and their data; where they disagree
+(``disagreement``: the standard deviation over members of the predicted next state, in the same
+units, averaged over dimensions) the model is unsure, and the value target says so: its reward
+rate is lowered by ``model.uncertainty_penalty`` times the disagreement in units of the reward
+rates' RMS in the data (``doubt``; MOPO's choice, Yu et al. 2020).
 
 Every learner's members use only that learner's generator and data: the population contract.
 """
@@ -39,7 +39,65 @@ from torch_ctrl.systems.plant import rk4
 INTEGRATORS = ("euler", "rk4")
 
 
-class FittedModel:
+class FittedNetwork:
+    """What the fitted dynamics and the fitted reward share: a population MLP (``network``), an
+    output scale set from the data at the first fit (``set_scale``), and the minibatch fit of
+    its per-learner loss (``loss``) over the replay buffer."""
+
+    network: MLP
+    scale: torch.Tensor
+    fitted: bool
+    P: int
+
+    def parameters(self):
+        return self.network.parameters()
+
+    def set_scale(self, buffer: ReplayBuffer, generators: Sequence[torch.Generator]) -> None:
+        raise NotImplementedError
+
+    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``(P,)``: each learner's mean squared error on ``batch``, in the scale's units."""
+        raise NotImplementedError
+
+    batch_factor = 1     # transitions drawn per minibatch, in units of ``batch``
+
+    def train_loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The loss a fit step minimises (``batch_factor`` times the minibatch drawn)."""
+        return self.loss(batch)
+
+    def error(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``loss`` without gradients (a held-out batch)."""
+        with torch.no_grad():
+            return self.loss(batch)
+
+    def fit(self, buffer: ReplayBuffer, optimizer: torch.optim.Optimizer, steps: int,
+            batch: int, generators: Sequence[torch.Generator]) -> torch.Tensor:
+        """``steps`` minibatch steps of ``optimizer`` on ``loss``, each learner's minibatches from
+        its own generator (the scale set at the first fit). Returns each learner's loss at the
+        last step ``(P,)``."""
+        if not self.fitted:
+            self.set_scale(buffer, generators)
+            self.fitted = True
+        loss = torch.zeros(self.P)
+        for _ in range(steps):
+            per_learner = self.train_loss(buffer.sample(generators, batch * self.batch_factor))
+            optimizer.zero_grad(set_to_none=True)
+            per_learner.sum().backward()       # a sum: each learner's gradient its own
+            optimizer.step()
+            loss = per_learner.detach().cpu()
+        return loss
+
+    def state_dict(self) -> dict:
+        return {"network": self.network.state_dict(), "scale": self.scale,
+                "fitted": self.fitted}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.network.load_state_dict(state["network"])
+        self.scale = state["scale"].clone()
+        self.fitted = bool(state["fitted"])
+
+
+class FittedModel(FittedNetwork):
     """``P`` learners' ensembles of ``E`` control-affine networks (module docstring).
 
     Args:
@@ -72,11 +130,9 @@ class FittedModel:
                            periodic=periodic, output_init="zero").to(dtype).to(device)
         self.network.reset_parameters([g for g in generators for _ in range(members)])
         self.scale = torch.ones(population, n, dtype=dtype, device=device)
+        self.reward_rms = torch.ones(population, dtype=dtype, device=device)
         self.fitted = False
         self._last: tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]] | None = None
-
-    def parameters(self):
-        return self.network.parameters()
 
     # --- the dynamics -----------------------------------------------------------------------
     def _members(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Size]:
@@ -130,20 +186,28 @@ class FittedModel:
         return self.member_steps(x, u).mean(1).reshape(x.shape)
 
     def member_steps(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """Every member's state after ``dt`` with ``u`` held: ``(P, E, B, n)``."""
-        xe = x.reshape(self.P, 1, -1, self.state_dim)
+        """Every member's state after ``dt`` with ``u`` held, all from the same states
+        ``x (P, ..., n)``: ``(P, E, B, n)``."""
         if self.integrator == "euler":
-            return xe + self.dt * self.member_derivatives(x, u)
-        xe = xe.expand(-1, self.E, -1, -1)
-        ue = u.reshape(self.P, 1, -1, self.action_dim).expand(-1, self.E, -1, -1)
+            return x.reshape(self.P, 1, -1, self.state_dim) + self.dt * \
+                self.member_derivatives(x, u)
+        return self.own_steps(
+            x.reshape(self.P, 1, -1, self.state_dim).expand(-1, self.E, -1, -1),
+            u.reshape(self.P, 1, -1, self.action_dim).expand(-1, self.E, -1, -1))
 
-        def f(xx: torch.Tensor, uu: torch.Tensor) -> torch.Tensor:   # members on their own
-            flat = xx.reshape(self.P * self.E, -1, self.state_dim)
+    def own_steps(self, xe: torch.Tensor, ue: torch.Tensor) -> torch.Tensor:
+        """Member ``e``'s state after ``dt`` from its own states ``xe[:, e]`` ``(P, E, B, n)``
+        with ``ue[:, e]`` held."""
+        n, m = self.state_dim, self.action_dim
+
+        def f(xx: torch.Tensor, uu: torch.Tensor) -> torch.Tensor:
+            flat = xx.reshape(self.P * self.E, -1, n)
             out = self.network(flat).view(self.P, self.E, flat.shape[1], -1)
-            n, m = self.state_dim, self.action_dim
             gain = out[..., n:].view(*out.shape[:-1], n, m) / self.u_max
             return self.scale[:, None, None, :] * (out[..., :n] + (gain @ uu[..., None])[..., 0])
 
+        if self.integrator == "euler":
+            return xe + self.dt * f(xe, ue)
         return rk4(f, xe, ue, self.dt)
 
     def disagreement(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -157,61 +221,62 @@ class FittedModel:
 
     # --- the fit ----------------------------------------------------------------------------
     def _residual(self, predicted: torch.Tensor, observed: torch.Tensor) -> torch.Tensor:
-        """``predicted - observed`` ``(P, E, B, n)``, periodic dimensions wrapped, in units of
-        ``s dt``."""
-        d = predicted - observed[:, None]
+        """``predicted - observed`` ``(P, E, B, n)`` (``observed`` per member, or ``(P, B, n)``
+        for all), periodic dimensions wrapped, in units of ``s dt``."""
+        d = predicted - (observed if observed.dim() == 4 else observed[:, None])
         d = torch.where(self.periodic, wrap_angle(d), d)
         return d / (self.scale[:, None, None, :] * self.dt)
 
-    def error(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """``(P,)``: every member's mean squared residual (``_residual``) on ``batch`` (the
         replay buffer's ``sample``), averaged over members and dimensions."""
-        with torch.no_grad():
-            r = self._residual(self.member_steps(batch["x"], batch["u"]), batch["x_next"])
+        r = self._residual(self.member_steps(batch["x"], batch["u"]), batch["x_next"])
+        return (r ** 2).mean((1, 2, 3))
+
+    @property
+    def batch_factor(self) -> int:
+        return self.E
+
+    def train_loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """``loss`` with each member on its own minibatch (``E`` minibatches drawn): the members
+        differ by their data as well as their start (a bootstrap of the buffer)."""
+        own = {k: v.reshape(self.P, self.E, -1, *v.shape[2:]) for k, v in batch.items()}
+        r = self._residual(self.own_steps(own["x"], own["u"]), own["x_next"])
         return (r ** 2).mean((1, 2, 3))
 
     def set_scale(self, buffer: ReplayBuffer, generators: Sequence[torch.Generator],
                   n: int = 4096) -> None:
         """``s``: each dimension's RMS finite-difference derivative over the learner's
-        transitions (at least 1e-3 of the largest, so a still dimension does not divide by 0)."""
+        transitions (at least 1e-3 of the largest, so a still dimension does not divide by 0);
+        and the reward rates' RMS, the unit of the doubt (``doubt``)."""
         batch = buffer.sample(generators, n)
         d = batch["x_next"] - batch["x"]
         d = torch.where(self.periodic, wrap_angle(d), d) / self.dt
         rms = (d ** 2).mean(1).sqrt()
         self.scale = torch.maximum(rms, 1e-3 * rms.amax(-1, keepdim=True)).clamp(min=1e-9)
+        self.reward_rms = (batch["r"] ** 2).mean(1).sqrt().clamp(min=1e-9)
+
+    def doubt(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """The disagreement in units of the learner's reward rates (their RMS in the data):
+        ``(P, ...)``, what ``model.uncertainty_penalty`` weighs against the reward rate."""
+        d = self.disagreement(x, u)
+        return d * self.reward_rms.view(self.P, *[1] * (d.dim() - 1))
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "reward_rms": self.reward_rms}
 
     def fit(self, buffer: ReplayBuffer, optimizer: torch.optim.Optimizer, steps: int,
             batch: int, generators: Sequence[torch.Generator]) -> torch.Tensor:
-        """``steps`` minibatch steps of ``optimizer`` on every member's squared residual, each
-        learner's minibatches from its own generator; the scale is set at the first fit.
-        Returns each learner's mean squared residual over the last step ``(P,)``."""
-        self._last = None                  # the weights change
-        if not self.fitted:
-            self.set_scale(buffer, generators)
-            self.fitted = True
-        loss = torch.zeros(self.P)
-        for _ in range(steps):
-            b = buffer.sample(generators, batch)
-            r = self._residual(self.member_steps(b["x"], b["u"]), b["x_next"])
-            per_learner = (r ** 2).mean((1, 2, 3))
-            optimizer.zero_grad(set_to_none=True)
-            per_learner.sum().backward()       # a sum: each learner's gradient its own
-            optimizer.step()
-            loss = per_learner.detach().cpu()
-        return loss
-
-    def state_dict(self) -> dict:
-        return {"network": self.network.state_dict(), "scale": self.scale,
-                "fitted": self.fitted}
+        self._last = None                  # the weights change: no kept outputs
+        return super().fit(buffer, optimizer, steps, batch, generators)
 
     def load_state_dict(self, state: dict) -> None:
-        self.network.load_state_dict(state["network"])
-        self.scale = state["scale"].clone()
-        self.fitted = bool(state["fitted"])
+        super().load_state_dict(state)
+        self.reward_rms = state["reward_rms"].clone()
+        self._last = None
 
 
-
-class FittedReward:
+class FittedReward(FittedNetwork):
     """A reward rate ``r(x, u)`` fitted to the transitions' rewards, for a plant that does not
     give its own (a Gymnasium environment without ``env.design``): one tanh MLP per learner over
     ``(x, u)``, its output in units of the rates' RMS (set at the first fit), by minibatch Adam
@@ -230,9 +295,6 @@ class FittedReward:
         self.scale = torch.ones(population, 1, dtype=dtype, device=device)
         self.fitted = False
 
-    def parameters(self):
-        return self.network.parameters()
-
     def __call__(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``r(x, u)`` ``(P, ...)`` for ``x (P, ..., n)``, ``u (P, ..., m)``."""
         z = torch.cat([x, u], -1)
@@ -241,33 +303,12 @@ class FittedReward:
 
     reward = __call__        # a design's member name (``_ct_build.reward_rate``)
 
-    def error(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    def loss(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """``(P,)``: the mean squared error on ``batch`` in units of the rates' RMS."""
-        with torch.no_grad():
-            return (((self(batch["x"], batch["u"]) - batch["r"]) / self.scale) ** 2).mean(1)
+        return (((self(batch["x"], batch["u"]) - batch["r"]) / self.scale) ** 2).mean(1)
 
-    def fit(self, buffer: ReplayBuffer, optimizer: torch.optim.Optimizer, steps: int,
-            batch: int, generators: Sequence[torch.Generator]) -> torch.Tensor:
-        """As ``FittedModel.fit``, on the rewards: the last step's loss per learner ``(P,)``."""
-        if not self.fitted:
-            r = buffer.sample(generators, 4096)["r"]
-            self.scale = (r ** 2).mean(1, keepdim=True).sqrt().clamp(min=1e-9)
-            self.fitted = True
-        loss = torch.zeros(self.P)
-        for _ in range(steps):
-            b = buffer.sample(generators, batch)
-            per_learner = (((self(b["x"], b["u"]) - b["r"]) / self.scale) ** 2).mean(1)
-            optimizer.zero_grad(set_to_none=True)
-            per_learner.sum().backward()
-            optimizer.step()
-            loss = per_learner.detach().cpu()
-        return loss
-
-    def state_dict(self) -> dict:
-        return {"network": self.network.state_dict(), "scale": self.scale,
-                "fitted": self.fitted}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.network.load_state_dict(state["network"])
-        self.scale = state["scale"].clone()
-        self.fitted = bool(state["fitted"])
+    def set_scale(self, buffer: ReplayBuffer, generators: Sequence[torch.Generator],
+                  n: int = 4096) -> None:
+        """The rates' RMS over the learner's transitions."""
+        r = buffer.sample(generators, n)["r"]
+        self.scale = (r ** 2).mean(1, keepdim=True).sqrt().clamp(min=1e-9)

@@ -90,9 +90,13 @@ class ReplayBuffer:
         return self.sample(generators, n, fit=True)["x"]
 
     def state_dict(self) -> dict:
-        return {"data": self.data, "added": self.added}
+        """The filled slots only (a checkpoint of a short run stays small)."""
+        held = int(self.size.max()) if self.P else 0
+        return {"data": {name: t[:, :held] for name, t in self.data.items()},
+                "added": self.added}
 
     def load_state_dict(self, state: dict) -> None:
         for name in FIELDS:
-            self.data[name].copy_(state["data"][name])
+            saved = state["data"][name]
+            self.data[name][:, :saved.shape[1]].copy_(saved)
         self.added = state["added"].clone()

@@ -94,7 +94,9 @@ def validate_model(cfg: DictConfig, state_dim: int, action_dim: int) -> None:
     noise default of its ``exploration`` node (read through ``policy.exploration``; its
     ``trials``, the pendulum preset's default read through ``trials``, is checked with the
     common keys)."""
-    kind = require_choice(cfg, "model.kind", ("known", "full", "affine"))
+    kind = require(cfg, "model.kind", lambda v: v in ("known", "full", "affine"),
+                   "one of known, full, affine (the online learner's models; model=fitted is "
+                   "learner=fvi's: add learner=fvi)")
     if select(cfg, "model.exploration") is not None:
         require_choice(cfg, "model.exploration.discretisation", DISCRETISATIONS)
     if kind == "known":

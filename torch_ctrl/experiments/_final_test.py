@@ -67,18 +67,22 @@ def greedy_test(plant, value: Approximator, policy, P: int, dtype: torch.dtype,
     metrics = {name: torch.full((P * E,), float("nan"), dtype=torch.float64)
                for name in env.metrics}
     run = TestRun(P, metrics, episodes=E)
-    while not bool(ended.all()):
-        x = env.x
-        _, g = value_and_gradient(value, x.view(P, E, -1))
-        u = policy.act(x, g.reshape(P * E, -1)).detach()
-        run.states.append(x[::E])
-        run.actions.append(u[::E])
-        tr = env.step(u, ~ended)
-        new = (tr.ended & ~ended).cpu()
-        for name in env.metrics:
-            metrics[name] = torch.where(new, tr.metrics[name].detach().cpu().double(),
-                                        metrics[name])
-        ended = ended | tr.ended
+    try:
+        while not bool(ended.all()):
+            x = env.x
+            _, g = value_and_gradient(value, x.view(P, E, -1))
+            u = policy.act(x, g.reshape(P * E, -1)).detach()
+            run.states.append(x[::E])
+            run.actions.append(u[::E])
+            tr = env.step(u, ~ended)
+            new = (tr.ended & ~ended).cpu()
+            for name in env.metrics:
+                metrics[name] = torch.where(new, tr.metrics[name].detach().cpu().double(),
+                                            metrics[name])
+            ended = ended | tr.ended
+    finally:
+        if hasattr(env, "close"):             # a Gymnasium plant's vector environment
+            env.close()
     run.metrics = {name: v.view(P, E).mean(1) for name, v in metrics.items()}
     return run
 

@@ -59,7 +59,7 @@ def validate(cfg: DictConfig) -> None:
                           f"{plant_id(cfg)} has no f(x, u) and reward(x, u) (nor an env.design "
                           f"with them): model=fitted learns one from its transitions")
     if kind == "fitted":
-        validate_fitted(cfg, design)
+        validate_fitted(cfg, plant, design)
     build.validate_approximator(cfg, "approximator", in_dim=plant.state_dim)
     if str(cfg.approximator._target_).endswith("ScatteredNRBF"):
         raise ConfigError("approximator=nrbf_som places its centres over the TD learner's "
@@ -81,7 +81,16 @@ def validate(cfg: DictConfig) -> None:
     build.validate_outputs(cfg)
 
 
-def validate_fitted(cfg: DictConfig, design) -> None:
+def act_steps(cfg: DictConfig, plant) -> int | None:
+    """``model.act_steps``, else one trial's length: an ODE plant's longest trial (with its
+    penalty phase), a Gymnasium id's time limit; ``None`` where the plant has neither."""
+    given = select(cfg, "model.act_steps")
+    if given is not None:
+        return int(given)
+    return getattr(plant, "longest_trial_steps", None) or getattr(plant, "episode_steps", None)
+
+
+def validate_fitted(cfg: DictConfig, plant, design) -> None:
     """``model=fitted``'s keys (the model, its fit, the acting)."""
     for key in ("members", "fit_steps", "batch", "capacity"):
         require_positive_int(cfg, f"model.{key}")
@@ -96,6 +105,11 @@ def validate_fitted(cfg: DictConfig, design) -> None:
         raise ConfigError(f"model.reward=known: {plant_id(cfg)} has no reward(x, u) (nor an "
                           f"env.design with one): use model.reward=fitted or auto")
     require_positive_int(cfg, "model.act_every")
+    if select(cfg, "model.act_steps") is not None:
+        require_positive_int(cfg, "model.act_steps")
+    elif act_steps(cfg, plant) is None:
+        raise ConfigError(f"model.act_steps=null takes one trial's length, and {plant_id(cfg)} "
+                          f"has none (no trial_time, no time limit): give model.act_steps")
     require_number(cfg, "model.act_noise", ge=0)
     shares = require_number(cfg, "model.buffer_fraction", ge=0, le=1) + float(
         cfg.learner.goal_fraction) + (float(cfg.learner.rollout_fraction)
@@ -104,7 +118,10 @@ def validate_fitted(cfg: DictConfig, design) -> None:
         raise ConfigError(f"model.buffer_fraction={cfg.model.buffer_fraction} with the "
                           f"goal and roll-out shares exceeds 1 of learner.samples")
     if select(cfg, "trainer.env_steps") is not None:
-        require_positive_int(cfg, "trainer.env_steps")
+        least = 2 * int(cfg.model.holdout)
+        require_int(cfg, "trainer.env_steps", ge=least,
+                    what=f"at least 2 x model.holdout = {least} transitions: the model's fit "
+                         f"and its held-out share")
 
 
 def validate_learner(cfg: DictConfig) -> None:
@@ -144,6 +161,11 @@ def validate_learner(cfg: DictConfig) -> None:
 
 def plant_id(cfg: DictConfig) -> str:
     return f"env._target_={cfg.env._target_}"
+
+
+def plant_name(cfg: DictConfig, plant) -> str:
+    """A Gymnasium plant's id, else the plant's class."""
+    return str(getattr(plant, "id", None) or str(cfg.env._target_).rsplit(".", 1)[-1])
 
 
 def model_step(design, dt: float) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
@@ -251,7 +273,8 @@ def fitted_dynamics(cfg: DictConfig, plant, gens: list[torch.Generator], dtype: 
                     device: torch.device) -> Dynamics:
     """``model=fitted``: an ensemble fitted to the learners' own transitions (``ct.fitted_model``),
     a reward fitted too where the plant gives none (``model.reward``), the target's rate less
-    ``model.uncertainty_penalty`` times the ensemble's disagreement."""
+    ``model.uncertainty_penalty`` times the ensemble's disagreement in units of the reward
+    rates' RMS (``FittedModel.doubt``)."""
     mc, P = cfg.model, cfg.population
     design = lqr.design_model(plant)
     args = (plant.state_low, plant.state_high, plant.periodic)
@@ -265,14 +288,14 @@ def fitted_dynamics(cfg: DictConfig, plant, gens: list[torch.Generator], dtype: 
                                  squash=cfg.policy.squash)
     base = build.reward_rate(cfg, reward if fitted_reward else design, plant.u_max)
     beta = float(mc.uncertainty_penalty)
-    rate = base if beta == 0 else (lambda x, u: base(x, u) - beta * model.disagreement(x, u))
+    rate = base if beta == 0 else (lambda x, u: base(x, u) - beta * model.doubt(x, u))
     buffer = ReplayBuffer(P, int(mc.capacity), plant.state_dim, plant.action_dim, dtype, device,
                           holdout=int(mc.holdout))
     optimizers = [torch.optim.Adam(net.parameters(), lr=float(mc.lr))
                   for net in (model, reward) if net is not None]
     budget = select(cfg, "trainer.env_steps")
     experience = Experience(plant, policy, model, reward, buffer, optimizers, gens,
-                            int(mc.act_every), float(mc.act_noise),
+                            int(mc.act_every), act_steps(cfg, plant), float(mc.act_noise),
                             int(mc.fit_steps), int(mc.batch),
                             None if budget is None else int(budget), dtype, device)
     return Dynamics(policy, model.step, rate, experience)
@@ -345,6 +368,11 @@ class IterationReporter:
                             f"eval/test_{self.goal}": h[self.goal][:, k].mean().item(),
                             "eval/test_return": h["return"][:, k].mean().item()})
         self.logger.scalars(scalars, step)
+        if tested and exp is not None:       # the learning curve against environment steps
+            self.logger.scalars({f"env_steps/test_{self.goal}": scalars[f"eval/test_{self.goal}"],
+                                 "env_steps/test_return": scalars["eval/test_return"],
+                                 "env_steps/held_rate": scalars["eval/held_rate"]},
+                                exp.env_steps)
         every = self.cfg.logger.progress_every
         if every and (step % every == 0 or step == trainer.iterations):
             test = (f" | test: held {h['held'][:, k].mean():.2f}, {self.goal} "
@@ -353,7 +381,7 @@ class IterationReporter:
                       if exp is not None and "model_error" in h.data else [])
             data = (f" | {exp.env_steps:,} env steps, model error "
                     f"{sum(errors) / len(errors):.2e}" if errors else "")
-            print(f"iteration {step:4d}/{trainer.iterations} | fit loss "
+            print(f"iteration {step:4d}/{trainer.iterations} | value fit loss "
                   f"{h['fit_loss'][:, k].nanmean():.2e} | target mean "
                   f"{h['target_mean'][:, k].nanmean():.3f}{test}{data} | "
                   f"{trainer.train_s:.1f} s", flush=True)
@@ -381,10 +409,13 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                               f"continues a run; give at least {trainer.completed})")
         print(f"resumed from {cfg.resume} at iteration {trainer.completed}", flush=True)
     P = cfg.population
-    print(f"{str(cfg.env._target_).rsplit('.', 1)[-1]}: population {P}, "
-          f"{cfg.learner.iterations} iterations of fitted value iteration, "
-          f"{type(trainer.value).__name__} value, {cfg.learner.samples} states each",
-          flush=True)
+    exp = trainer.experience
+    model = ("the plant's model" if exp is None else
+             f"a model fitted to its own steps ({exp.steps} each time, "
+             f"{'no budget' if exp.budget is None else f'{exp.budget:,} at most'})")
+    print(f"{plant_name(cfg, plant)}: population {P}, {cfg.learner.iterations} iterations of "
+          f"fitted value iteration on {model}, {type(trainer.value).__name__} value, "
+          f"{cfg.learner.samples} states each", flush=True)
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)
     try:
         with interrupt.stopping(trainer) as stop:
@@ -401,7 +432,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     summary = {"task": "ct", "learner": "fvi", "plant": str(cfg.env._target_),
                "population": P, "iterations": cfg.learner.iterations,
                "iterations_run": trainer.completed,
-               **final.summary(plant, test),
+               **final.summary(plant, test), "final_test_episodes": test.episodes,
                "held_per_iteration": [None if torch.isnan(v) else round(float(v), 4)
                                       for v in trainer.history["held"].mean(0)[
                                           :trainer.completed]]

@@ -207,6 +207,8 @@ class GymPlant:
 
     def _setup(self, env, cfg: dict) -> None:
         import gymnasium as gym
+        spec = getattr(env, "spec", None)
+        self.episode_steps = getattr(spec, "max_episode_steps", None)   # its time limit, steps
         obs, act = env.observation_space, env.action_space
         if not (isinstance(obs, gym.spaces.Box) and len(obs.shape) == 1):
             raise ConfigError(f"env.id={self.id}: its observations are {obs}, not a flat box "

@@ -1,9 +1,11 @@
 """Acting in the plant and fitting the model: the data step of fitted value iteration on a model
 fitted to transitions (``learner=fvi model=fitted``; docs/fvi.md, "Models fitted to data").
 
-Every ``act_every`` iterations (from the first), before the value iteration, each learner runs
-one trial in the plant (a Gymnasium environment's episode; an ODE plant's trial, to its time
-limit or its first failure) under its greedy policy with exploration, ``u = u_max s(B^T dV/dx / c
+Every ``act_every`` iterations (from the first), before the value iteration, each learner acts
+``steps`` steps in the plant (by default one trial's length: an ODE plant's longest trial, a
+Gymnasium id's time limit; a trial that ends sooner, at a failure, restarts on its own, so every
+learner acts the same steps whatever its trials do: the population contract and an exact
+per-learner budget) under its greedy policy with exploration, ``u = u_max s(B^T dV/dx / c
 + sigma n)`` with ``n`` white and unit (eq. 3.20, 3.37), the model's gain ``B`` the fitted one (an
 unfitted model has none: its first trial is exploration alone). Its transitions go into the
 replay buffer, and the model (and the reward model, where the plant gives no reward) is fitted
@@ -11,8 +13,10 @@ to the buffer for ``fit_steps`` minibatch steps. Acting stops once ``env_steps``
 per learner are spent (``trainer.env_steps``; the last trial is cut there); the value iterations
 go on, on the last model, to ``learner.iterations``.
 
-A learner's trial starts from its own draws: an ODE plant's random start from its generator, a
-Gymnasium reset seed drawn from it. Everything here is in ``state_dict`` (buffer, model, reward
+A learner's trials start from its own draws: an ODE plant's random start from its generator, a
+Gymnasium reset seed drawn from it. A step that ends a trial (terminated or truncated) is not
+stored: its successor is the next trial's start (so a terminal reward, MountainCar's +100, is
+never fitted: such plants are not served yet). Everything here is in ``state_dict`` (buffer, model, reward
 model, their optimizers, the step count): a resume continues exactly.
 """
 
@@ -40,7 +44,8 @@ class Experience:
         buffer: the replay buffer.
         optimizers: the model's (and the reward model's) optimizer.
         generators: one per learner (starts, noise, minibatches).
-        act_every: iterations between trials in the plant.
+        act_every: iterations between acting in the plant.
+        steps: environment steps per learner each time it acts.
         noise: ``sigma`` of the exploration, in the squash's input.
         fit_steps, fit_batch: the model fit's minibatch steps and size after each trial.
         env_steps: the budget of environment steps per learner, or ``None``.
@@ -49,16 +54,16 @@ class Experience:
     def __init__(self, plant, policy: ValueGradientPolicy, model: FittedModel,
                  reward: FittedReward | None, buffer: ReplayBuffer,
                  optimizers: list[torch.optim.Optimizer], generators: list[torch.Generator],
-                 act_every: int, noise: float, fit_steps: int, fit_batch: int,
+                 act_every: int, steps: int, noise: float, fit_steps: int, fit_batch: int,
                  env_steps: int | None, dtype: torch.dtype, device: torch.device) -> None:
         self.plant, self.policy, self.model, self.reward = plant, policy, model, reward
         self.buffer, self.optimizers, self.generators = buffer, optimizers, generators
-        self.act_every, self.noise = act_every, noise
+        self.act_every, self.steps, self.noise = act_every, steps, noise
         self.fit_steps, self.fit_batch, self.budget = fit_steps, fit_batch, env_steps
         self.dtype, self.device = dtype, device
         self.P = len(generators)
         self.env_steps = 0           # per learner (every learner acts the same steps)
-        self.trials = 0
+        self.trials = 0              # times acted
         self.act_s = 0.0
 
     @property
@@ -88,24 +93,29 @@ class Experience:
                 for g in self.generators]
 
     def act(self, value) -> torch.Tensor:
-        """One trial per learner into the buffer: its return ``(P,)`` (cut at the budget)."""
+        """``steps`` steps of every learner into the buffer (cut at the budget): their return
+        ``(P,)``, the reward rates times ``dt`` and a failure's one-off penalty as it is."""
         env = self.plant.trials(self.P, self._seeded(), self.dtype, self.device)
-        P, m = self.P, self.policy.model.action_dim
-        ended = torch.zeros(P, dtype=torch.bool, device=self.device)
-        ret = torch.zeros(P, dtype=torch.float64)
-        dt = self.plant.dt
-        while not bool(ended.all()) and not self.spent:
-            x = env.x
-            _, g = value_and_gradient(value, x[:, None, :])
-            n = torch.stack([torch.randn(m, generator=gen, dtype=torch.float64)
-                             for gen in self.generators]).to(self.dtype).to(self.device)
-            u = self.policy.act(x, g[:, 0], self.noise * n).detach()
-            tr = env.step(u, ~ended)
-            keep = ~ended & ~tr.restarted
-            self.buffer.add(x, u, tr.reward, env.x, keep)
-            ret += torch.where(ended, 0.0, tr.reward.detach().cpu().double() * dt)
-            ended = ended | tr.ended | tr.restarted
-            self.env_steps += 1
+        m = self.policy.model.action_dim
+        ret = torch.zeros(self.P, dtype=torch.float64)
+        everyone = torch.ones(self.P, dtype=torch.bool, device=self.device)
+        try:
+            for _ in range(self.steps):
+                if self.spent:
+                    break
+                x = env.x
+                _, g = value_and_gradient(value, x[:, None, :])
+                n = torch.stack([torch.randn(m, generator=gen, dtype=torch.float64)
+                                 for gen in self.generators]).to(self.dtype).to(self.device)
+                u = self.policy.act(x, g[:, 0], self.noise * n).detach()
+                tr = env.step(u, everyone)
+                self.buffer.add(x, u, tr.reward, env.x, ~tr.restarted)
+                r = tr.reward.detach().cpu().double()
+                ret += torch.where(tr.terminated.cpu(), r, r * self.plant.dt)
+                self.env_steps += 1
+        finally:
+            if hasattr(env, "close"):         # a Gymnasium plant's vector environment
+                env.close()
         self.trials += 1
         return ret
 
