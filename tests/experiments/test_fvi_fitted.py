@@ -169,3 +169,17 @@ def test_the_export_refuses_a_fitted_model_in_one_message(tmp_path):
     OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")     # as train.py leaves it
     with pytest.raises(ConfigError, match="model=fitted run .* is not exported yet"):
         export_ct(tmp_path / "checkpoint.pt", 0)
+
+
+def test_progress_csv_has_a_row_per_iteration_and_a_resume_continues_it(tmp_path):
+    import csv
+    args = [*TINY, "population=2", "logger.checkpoint_every=1"]
+    experiments.run(make_cfg(*args, "learner.iterations=2"), tmp_path)
+    experiments.run(make_cfg(*args, "learner.iterations=3",
+                             f"resume={tmp_path / 'checkpoint.pt'}"), tmp_path)
+    with open(tmp_path / "progress.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3]
+    assert [int(r["env_steps"]) for r in rows] == [100, 200, 300]   # one act of 100 each
+    assert all(float(r["model_error"]) >= 0 for r in rows)
+    assert rows[-1]["held_rate"] != "" and rows[-1]["test_t_up"] != ""

@@ -33,7 +33,7 @@ from torch_ctrl.experiments import _ct_build as build
 from torch_ctrl.experiments import _plant
 from torch_ctrl.experiments import _final_test as final
 from torch_ctrl.experiments._legacy import checkpoint_config, comparable
-from torch_ctrl.io import load_checkpoint, save_checkpoint, write_json
+from torch_ctrl.io import ProgressCSV, load_checkpoint, save_checkpoint, write_json
 from torch_ctrl.logging import RunLogger
 from torch_ctrl.systems.plant import rk4
 from torch_ctrl.trainers.experience import Experience
@@ -341,13 +341,21 @@ def _save(path: Path, trainer: FVITrainer, gens: list[torch.Generator], cfg: Dic
                     checkpoint_config(cfg, RESUMABLE))
 
 
+def progress_fields(goal: str) -> list[str]:
+    """``progress.csv``'s columns, one row per iteration (empty where nothing was measured)."""
+    return ["iteration", "env_steps", "train_s", "fit_loss", "target_mean", "model_error",
+            "explore_return", "held_rate", f"test_{goal}", "test_return"]
+
+
 class IterationReporter:
-    """``post_iteration`` hook: TensorBoard scalars, a progress line, checkpoints."""
+    """``post_iteration`` hook: TensorBoard scalars, a progress line, a ``progress.csv`` row
+    (means over the learners), checkpoints."""
 
     def __init__(self, cfg: DictConfig, logger: RunLogger, run_dir: Path, goal: str,
-                 gens: list[torch.Generator]) -> None:
+                 gens: list[torch.Generator], progress: ProgressCSV) -> None:
         self.cfg, self.logger, self.run_dir, self.goal, self.gens = cfg, logger, run_dir, goal, \
             gens
+        self.progress = progress
 
     def __call__(self, trainer: FVITrainer, k: int) -> None:
         h, step = trainer.history, k + 1
@@ -368,6 +376,15 @@ class IterationReporter:
                             f"eval/test_{self.goal}": h[self.goal][:, k].mean().item(),
                             "eval/test_return": h["return"][:, k].mean().item()})
         self.logger.scalars(scalars, step)
+        self.progress.write({
+            "iteration": step, "env_steps": 0 if exp is None else exp.env_steps,
+            "train_s": round(trainer.train_s, 3), "fit_loss": scalars["losses/fit_loss"],
+            "target_mean": scalars["values/target_mean"],
+            "model_error": scalars.get("model/held_out_error"),
+            "explore_return": scalars.get("model/explore_return"),
+            "held_rate": scalars.get("eval/held_rate"),
+            f"test_{self.goal}": scalars.get(f"eval/test_{self.goal}"),
+            "test_return": scalars.get("eval/test_return")})
         if tested and exp is not None:       # the learning curve against environment steps
             self.logger.scalars({f"env_steps/test_{self.goal}": scalars[f"eval/test_{self.goal}"],
                                  "env_steps/test_return": scalars["eval/test_return"],
@@ -395,8 +412,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     trainer, gens, policy = build_run(cfg)
     plant = trainer.plant
     goal = plant.goal_name
-    trainer.register("post_iteration", IterationReporter(cfg, logger, run_dir, goal, gens),
-                     name="reporter")
+    progress = ProgressCSV(run_dir / "progress.csv", progress_fields(goal))
+    trainer.register("post_iteration", IterationReporter(cfg, logger, run_dir, goal, gens,
+                                                         progress), name="reporter")
     if cfg.get("resume"):
         state = load_checkpoint(Path(cfg.resume), checkpoint_config(cfg, RESUMABLE),
                                 normalise=comparable, resumable=RESUMABLE)["state"]
@@ -407,6 +425,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             raise ConfigError(f"learner.iterations={cfg.learner.iterations}: the checkpoint "
                               f"{cfg.resume} has run {trainer.completed} already (a resume "
                               f"continues a run; give at least {trainer.completed})")
+        progress.rewind({"iteration": trainer.completed})    # rows past the checkpoint
         print(f"resumed from {cfg.resume} at iteration {trainer.completed}", flush=True)
     P = cfg.population
     exp = trainer.experience
