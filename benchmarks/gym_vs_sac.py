@@ -308,10 +308,12 @@ def main() -> None:
             args.json.write_text(json.dumps({"env": args.env, "budgets": budgets,
                                              "ctrl": args.ctrl, "results": results}))
     else:
-        results = {}
-        if args.json and args.json.exists():
-            results = json.loads(args.json.read_text())["results"]  # runs of an earlier call
-        budgets = {"ctrl": args.ctrl_steps, "fvi": args.fvi_steps, "sac": args.sac_steps}
+        results, budgets = {}, {}
+        if args.json and args.json.exists():                        # runs of an earlier call
+            saved = json.loads(args.json.read_text())
+            results, budgets = saved["results"], saved["budgets"]
+        asked = {"ctrl": args.ctrl_steps, "fvi": args.fvi_steps, "sac": args.sac_steps}
+        budgets.update({name: asked[name] for name in args.only})
         for name in args.only:
             for seed in args.seeds:
                 run = {"ctrl": ctrl_run, "fvi": fvi_run, "sac": sac_run}[name]
