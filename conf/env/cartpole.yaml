@@ -18,7 +18,7 @@ over_rotation: 15.707963267948966  # 5 pi: |theta| (unwrapped) that also ends a 
 start: fixed          # fixed: hanging at rest, x = 0; random: theta uniform in [-pi, pi)
 penalty_time: 1.0     # s of penalty_reward after leaving the track, then the trial ends
                       # (0: a one-off terminal reward penalty_reward); assumption
-penalty_reward: -3.0  # assumption (measured: docs/results/cartpole.md)
+penalty_reward: -3.0  # assumption (measured: docs/results/cartpole.md); null: derived from the reward
 track_cost: 0.0       # r = cos(theta) - track_cost (x / track)^2 (assumption; docs/results/cartpole.md)
 up_angle: 0.7853981633974483       # pi / 4: |theta| counted as "up" in t_up (issue 19)
 success_time: 10.0    # a trial succeeds when t_up > success_time (issue 19)

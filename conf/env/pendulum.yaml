@@ -12,6 +12,6 @@ trial_time: 20.0      # s
 start: fixed          # fixed: (pi, 0); random: theta uniform in [-pi, pi), omega = 0
 over_rotation: 15.707963267948966  # 5 pi: |theta| (unwrapped) that ends a trial
 penalty_time: 1.0     # s of penalty_reward after over-rotation, then the trial ends
-penalty_reward: -1.0
+penalty_reward: -1.0  # thesis 5.1; null: derived from the reward (docs/plants.md, penalty_reward)
 up_angle: 0.7853981633974483       # pi / 4: |theta| counted as "up" in t_up
 success_time: 10.0    # a trial succeeds when t_up > success_time

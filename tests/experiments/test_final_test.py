@@ -24,6 +24,7 @@ class Drift(ODEPlant):
     dt: float = 1.0
     trial_time: float = 20.0
     success_time: float = 5.0
+    penalty_reward: float | None = -1.0     # direct use: a number (ODEPlant's None is the task's)
     state_dim: ClassVar[int] = 1
     action_dim: ClassVar[int] = 1
     periodic: ClassVar[tuple[bool, ...]] = (False,)

@@ -18,9 +18,12 @@ from torch_ctrl.config import (import_class, is_finite_number, nearest_keys, req
                                select)
 from torch_ctrl.classic import lqr
 from torch_ctrl.errors import ConfigError
+from torch_ctrl.systems.plant import lowest_reward
 
 RULE_CHECKS = {"positive": require_positive, "nonnegative": require_nonnegative,
                "number": require_number, "positive_int": require_positive_int,
+               "optional_number": lambda cfg, key: (None if select(cfg, key) is None
+                                                    else require_number(cfg, key)),
                "own": select}      # own: read here, checked by the plant (a ConfigError naming it)
 # env.grids: a plant's default NRBF centres per dimension, not a field of the plant
 GRIDS = ("value", "full_model", "affine_model")
@@ -55,9 +58,9 @@ def import_class_keys(cfg: DictConfig, rules: dict) -> None:
 
 def validate_keys(cfg: DictConfig, cls: type) -> None:
     """Check every ``env`` key the plant's ``RULES`` name (``positive``, ``nonnegative``,
-    ``number``, ``positive_int``, a tuple of choices, or ``own``: the plant's constructor checks
-    it and raises a ``ConfigError`` naming the key); keys it does not name are refused as
-    unread by the task."""
+    ``number``, ``optional_number`` (a number or null), ``positive_int``, a tuple of choices, or
+    ``own``: the plant's constructor checks it and raises a ``ConfigError`` naming the key);
+    keys it does not name are refused as unread by the task."""
     rules = getattr(cls, "RULES", None)
     if not isinstance(rules, dict):
         raise ConfigError(f"env._target_={cfg.env._target_}: the plant declares no RULES (a "
@@ -99,7 +102,8 @@ def _near(key: str, rules: dict) -> str:
 
 
 def build_plant(cfg: DictConfig):
-    """The plant of ``cfg.env``, instantiated and probed (``check``)."""
+    """The plant of ``cfg.env``, instantiated, probed (``check``) and its ``penalty_reward``
+    resolved (``with_default_penalty``)."""
     cls = plant_class(cfg)
     validate_keys(cfg, cls)
     import_class_keys(cfg, cls.RULES)
@@ -111,7 +115,17 @@ def build_plant(cfg: DictConfig):
         raise ConfigError(f"env._target_={cfg.env._target_}: the plant refused its keys "
                           f"({exc})") from exc
     check(plant, cfg.env._target_)
-    return plant
+    return with_default_penalty(cfg, plant)
+
+
+def with_default_penalty(cfg: DictConfig, plant):
+    """``plant`` with a ``penalty_reward`` of ``None`` (``ODEPlant``'s default, where neither
+    the class nor ``env.penalty_reward`` gives a number) replaced by
+    ``systems.plant.default_penalty_reward`` at ``learner.tau_v``: failing no better than
+    holding the region's worst state (the lowest reward at ``u = 0`` on its check states)."""
+    if getattr(plant, "penalty_reward", 0.0) is not None:
+        return plant
+    return plant.with_default_penalty(require_positive(cfg, "learner.tau_v"))
 
 
 def test_episodes(cfg: DictConfig) -> int:
@@ -303,11 +317,8 @@ def lqr_floor(cfg: DictConfig, plant) -> float:
     zero = torch.zeros(1, plant.action_dim, dtype=torch.float64)
     if tau_v * float(model.reward(goal, zero)[0]) > 0:
         return 0.0
-    axes = [torch.linspace(float(lo), float(hi), int(cfg.init.grid_points), dtype=torch.float64)
-            for lo, hi in zip(plant.state_low, plant.state_high)]
-    states = torch.cartesian_prod(*axes).reshape(-1, plant.state_dim)
-    rates = model.reward(states, zero.expand(len(states), -1))
-    return tau_v * float(rates.min())
+    return tau_v * lowest_reward(model.reward, plant.state_low, plant.state_high,
+                                 plant.action_dim, int(cfg.init.grid_points))
 
 
 def with_lqr_floor(cfg: DictConfig, plant) -> DictConfig:

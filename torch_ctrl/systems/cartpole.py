@@ -44,6 +44,7 @@ class CartPole(ODEPlant):
     up_angle: float = math.pi / 4
     track_cost: float = 0.0         # r = cos(theta) - track_cost (x / track)^2
     over_rotation: float = 5 * math.pi   # |theta| (unwrapped) that also ends a trial
+    penalty_reward: float | None = -1.0  # as the pendulum's (conf/env/cartpole.yaml: -3)
 
     state_dim: ClassVar[int] = 4
     action_dim: ClassVar[int] = 1

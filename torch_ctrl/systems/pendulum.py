@@ -34,6 +34,7 @@ class Pendulum(ODEPlant):
     start: str = "fixed"                    # "fixed": (pi, 0); "random": theta ~ U[-pi, pi)
     over_rotation: float = 5 * math.pi
     up_angle: float = math.pi / 4
+    penalty_reward: float | None = -1.0     # thesis 5.1's terminal second (ODEPlant's: None)
 
     state_dim: ClassVar[int] = 2
     action_dim: ClassVar[int] = 1

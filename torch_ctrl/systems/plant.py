@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar, Protocol, runtime_checkable
 
 import torch
@@ -102,14 +102,17 @@ class ODEPlant:
     Subclasses (dataclasses, every field with a default) set ``state_dim``, ``action_dim``,
     ``periodic``, ``u_max``, ``state_low``/``state_high`` and write ``f``, ``reward``,
     ``initial_state``, ``failed`` and ``goal``; ``RULES`` maps each field to its config check
-    (``torch_ctrl.config.PLANT_RULES``: ``positive``, ``nonnegative``, ``number``,
-    ``positive_int`` or a tuple of choices).
+    (``experiments._plant.RULE_CHECKS``: ``positive``, ``nonnegative``, ``number``,
+    ``optional_number``, ``positive_int`` or a tuple of choices).
 
     A trial lasts ``trial_time`` s. When ``failed(x)`` first holds, the trial ends with a
     penalty: with ``penalty_time > 0`` the plant runs on for ``penalty_time`` s, each step's
     reward ``penalty_reward`` (the pendulum's terminal second, thesis 5.1), then restarts
     without a terminal update; with ``penalty_time = 0`` the trial is terminated at once with the
     one-off reward ``penalty_reward`` (the TD error ``(R - V(x)) / dt``, docs/architecture.md#how-a-trial-ends).
+    ``penalty_reward`` ``None`` (the default) is set by ``with_default_penalty(tau_v)``, which the
+    ``ct`` task calls: a penalty that makes failing no better than holding the region's worst
+    state (``default_penalty_reward``); a subclass may give its own number (the pendulum's -1).
     ``goal_time`` counts the time with ``goal(x)`` outside the penalty; a trial succeeds when it
     exceeds ``success_time``.
     """
@@ -118,14 +121,15 @@ class ODEPlant:
     substeps: int = 1
     trial_time: float = 20.0
     penalty_time: float = 1.0
-    penalty_reward: float = -1.0
+    penalty_reward: float | None = None     # None: with_default_penalty's, from the reward
     success_time: float = 10.0
 
     goal_name: ClassVar[str] = "t_goal"      # the per-trial metric of the time in the goal
     value_dims: ClassVar[tuple[int, int]] = (0, 1)   # the value figure's plane, others at 0
     RULES: ClassVar[dict[str, object]] = {
         "dt": "positive", "substeps": "positive_int", "trial_time": "positive",
-        "penalty_time": "nonnegative", "penalty_reward": "number", "success_time": "positive"}
+        "penalty_time": "nonnegative", "penalty_reward": "optional_number",
+        "success_time": "positive"}
 
     def f(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """State derivative ``(..., n), (..., m) -> (..., n)``."""
@@ -172,10 +176,49 @@ class ODEPlant:
         """Steps of the longest trial (time limit and penalty): a block of exploration draws."""
         return self.trial_steps + self.penalty_steps
 
+    def with_default_penalty(self, tau_v: float) -> ODEPlant:
+        """This plant, or where ``penalty_reward`` is ``None`` a copy with
+        ``default_penalty_reward`` of its lowest reward on the region (``lowest_reward``)."""
+        if self.penalty_reward is not None:
+            return self
+        r_min = lowest_reward(self.reward, self.state_low, self.state_high, self.action_dim,
+                              CHECK_POINTS)
+        return replace(self, penalty_reward=default_penalty_reward(r_min, tau_v,
+                                                                   self.penalty_time))
+
     def trials(self, population: int, generators: Sequence[torch.Generator],
                dtype: torch.dtype, device: torch.device | str = "cpu",
                fixed_start: bool = False) -> ODETrials:
+        if self.penalty_reward is None:
+            raise ValueError(f"{type(self).__name__}.penalty_reward is None: give a number, or "
+                             f"run plant.with_default_penalty(tau_v) first (docs/plants.md)")
         return ODETrials(self, population, generators, dtype, device, fixed_start)
+
+
+CHECK_POINTS = 7        # check states per dimension of the region (as init=lqr's grid_points)
+
+
+def lowest_reward(reward, low: Sequence[float], high: Sequence[float], action_dim: int,
+                  points: int) -> float:
+    """The lowest reward rate ``reward(x, 0)`` on a grid of ``points`` states per dimension
+    over ``[low, high]`` (its corners included), in float64."""
+    axes = [torch.linspace(float(lo), float(hi), points, dtype=torch.float64)
+            for lo, hi in zip(low, high)]
+    states = torch.cartesian_prod(*axes).reshape(-1, len(axes))
+    zero = torch.zeros(len(states), action_dim, dtype=torch.float64)
+    return float(reward(states, zero).min())
+
+
+def default_penalty_reward(r_min: float, tau_v: float, penalty_time: float) -> float:
+    """A failure penalty that makes failing no better than holding a state of reward ``r_min``
+    for ever (worth ``tau_v r_min``): failing is worth about ``R tau_v (1 - exp(-penalty_time
+    / tau_v))`` (``penalty_time`` s of the rate ``R``, then a restart without a terminal
+    update), or the one-off ``R`` itself at ``penalty_time = 0``. So ``R = r_min / (1 -
+    exp(-penalty_time / tau_v))``, or ``tau_v r_min`` at ``penalty_time = 0``; never milder
+    than -1 (the pendulum's penalty, for a reward that stays near 0)."""
+    if penalty_time == 0:
+        return min(-1.0, tau_v * r_min)
+    return min(-1.0, r_min / -math.expm1(-penalty_time / tau_v))
 
 
 class ODETrials:
