@@ -206,7 +206,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         logger.close()
     write_json(Path(run_dir) / "summary.json", summary)
     last = summary["last_400s"]
-    tail = ("last 400 s: RMS e_p2p " + (f"{1e3 * last['rms_e_p2p']:.2f} mm, fuel "
+    tail = ("last 400 s: RMS e_p2p " + (f"{1e3 * last['rms_e_p2p']:.2f} mm (the objective, "
+                                         f"in m: {last['rms_e_p2p']:.6g}), fuel "
                                          f"{last['fuel_per_400s']:.0f} N s"
                                          if last["rms_e_p2p"] is not None else "not reached"))
     print(f"windows inside bounds {summary['windows_inside_bounds']:.3f} (last {TAIL_S:g} s "
@@ -297,6 +298,7 @@ def summarise(cfg: DictConfig, trainer: CTTrainer, recorder: DockingRecorder,
     summary["objective"] = (summary["last_400s"]["rms_e_p2p"] if status != "diverged"
                             else None)
     summary["objective_direction"] = "minimize"
+    summary["objective_unit"] = "m"      # as last_400s (the printed lines give mm, saying so)
     if status == "ok" and not all(v is not None and math.isfinite(v)
                                   for v in summary["last_400s"].values()):
         raise DivergenceError("docking metrics are not finite")
