@@ -51,6 +51,8 @@ DOMAIN = {
     "policy.action_cost": {"True"},                                         # boolean
     # learner=fvi (conf/learner/fvi.yaml): shares in [0, 1]; test_every 0: after the last only
     "learner.goal_fraction": {"0"}, "learner.rollout_fraction": {"0"}, "learner.test_every": {"0"},
+    # model=fitted (conf/model/fitted.yaml): no exploration, no buffer share, no penalty allowed
+    "model.act_noise": {"0"}, "model.buffer_fraction": {"0"}, "model.uncertainty_penalty": {"0"},
     # approximator=goal_peaked: eps, offset >= 0; learn_peak a boolean
     "approximator.eps": {"0"}, "approximator.offset": {"0"}, "approximator.learn_peak": {"True"},
     # docking (docs/docking.md)

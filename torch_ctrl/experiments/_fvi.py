@@ -111,9 +111,11 @@ def validate_fitted(cfg: DictConfig, plant, design) -> None:
         raise ConfigError(f"model.act_steps=null takes one trial's length, and {plant_id(cfg)} "
                           f"has none (no trial_time, no time limit): give model.act_steps")
     require_number(cfg, "model.act_noise", ge=0)
-    shares = require_number(cfg, "model.buffer_fraction", ge=0, le=1) + float(
-        cfg.learner.goal_fraction) + (float(cfg.learner.rollout_fraction)
-                                      if cfg.learner.states == "rollouts" else 0.0)
+    rollouts = require_choice(cfg, "learner.states", STATES) == "rollouts"
+    shares = (require_number(cfg, "model.buffer_fraction", ge=0, le=1)
+              + require_number(cfg, "learner.goal_fraction", ge=0, le=1)
+              + (require_number(cfg, "learner.rollout_fraction", ge=0, le=1) if rollouts
+                 else 0.0))
     if shares > 1:
         raise ConfigError(f"model.buffer_fraction={cfg.model.buffer_fraction} with the "
                           f"goal and roll-out shares exceeds 1 of learner.samples")
