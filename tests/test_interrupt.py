@@ -194,6 +194,10 @@ def test_a_sweeps_parent_waits_for_its_jobs_then_exits_128_plus_the_signal(capsy
         os.kill(os.getpid(), signal.SIGTERM)                 # a second signal: at once
         raise AssertionError("not reached")
     assert exc.value.code == 143 and "SIGTERM: exiting now" in capsys.readouterr().err
+    later = _Trainer()                       # a run after the sweep, in the same process
+    with interrupt.stopping(later) as stop:
+        pass
+    assert later.reason is None and stop.signal is None     # the noted signal did not outlive it
 
 
 def test_an_interrupted_job_of_a_worker_process_returns_its_result(monkeypatch, tmp_path):

@@ -136,9 +136,9 @@ def handled(wait: bool = False) -> Iterator[None]:
         with _installed():
             yield
     finally:
-        _waiting, _handled = False, False
-    if _noted is not None:
-        raise SystemExit(exit_code(_noted))
+        noted, _waiting, _noted, _handled = _noted, False, None, False   # nothing outlives it
+    if noted is not None:
+        raise SystemExit(exit_code(noted))
 
 
 @contextlib.contextmanager

@@ -51,10 +51,13 @@ template: |
     pendulum_tuned        pendulum swing-up with learning parameters tuned by a population search
     pendulum_fvi          pendulum swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
     cartpole_fvi          cart-pole swing-up by continuous fitted value iteration, goal-peaked value (docs/fvi.md)
+    cartpole_fitted       the same on a model fitted to 600 s of its own trials (model=fitted; docs/fvi.md)
     cartpole_swingup      cart-pole swing-up (Doya 2000), 4-D NRBF, 16 learners (docs/plants.md)
     gym_pendulum          Gymnasium's Pendulum-v1 with a learned model (docs/gym.md)
+    gym_pendulum_fvi      Pendulum-v1 by fitted value iteration on a model fitted to 3,000 of its steps (docs/fvi.md)
     gym_mountaincar       Gymnasium's MountainCarContinuous-v0 with a learned model (docs/gym.md)
     dmc_cartpole_swingup  DeepMind Control's cartpole-swingup (pip install -e '.[dmc]'; docs/gym.md)
+    dmc_cartpole_fvi      the same by fitted value iteration on its design model (docs/fvi.md)
     dmc_pendulum_swingup  DeepMind Control's pendulum-swingup (pip install -e '.[dmc]'; docs/gym.md)
     evaluate              greedy test trials, figures and a GIF of a checkpoint (evaluate.checkpoint=)
     som_figures           self-organising maps and projections of thesis figures 4.1-4.5
