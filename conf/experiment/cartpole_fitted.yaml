@@ -23,7 +23,9 @@ learner:
   goal_fraction: 0.25
   test_every: 5
 approximator:
-  learn_peak: true
+  learn_peak: false     # V* fixed at tau_v rho(goal, 0): with V* learned (experiment=cartpole_fvi's
+                        # choice) the value fit drifted over the last iterations on the fitted
+                        # model, 11 of 16 held; fixed, 4 of 4 on seeds 0-3 (docs/fvi.md)
 policy:
   c: 0.03
 logger:

@@ -5,12 +5,11 @@ keys, the refusals, and learning the pendulum from its own trials."""
 
 from __future__ import annotations
 
-import copy
-
 import pytest
 import torch
 
 from tests.conftest import make_cfg
+from tests.experiments.test_fvi_run import continued_after
 from torch_ctrl import experiments
 from torch_ctrl.errors import ConfigError
 from torch_ctrl.experiments import _fvi
@@ -21,10 +20,6 @@ TINY = ["learner=fvi", "model=fitted", "dtype=float64", "env.trial_time=1.0",
         "learner.epochs=1", "learner.batch=64", "learner.iterations=2",
         "model.members=2", "model.hidden=[8]", "model.fit_steps=5", "model.batch=32",
         "logger.figures=false", "logger.tensorboard=false", "logger.progress_every=0"]
-
-
-def states(trainer) -> dict:
-    return copy.deepcopy(trainer.state_dict())
 
 
 # the cart-pole's trials end at different steps (strong exploration, a short track: each
@@ -59,21 +54,7 @@ def test_learner_i_of_a_fitted_population_equals_a_single_run_with_seed_s_plus_i
 
 
 def test_a_fitted_run_taken_after_an_iteration_continues_exactly():
-    cfg = make_cfg(*TINY, "population=2", "learner.iterations=3")
-    saved = {}
-
-    def grab(trainer, k):
-        if k == 0:
-            saved["trainer"] = states(trainer)
-            saved["gens"] = [g.get_state() for g in gens]
-
-    trainer, gens, _ = _fvi.build_run(cfg)
-    trainer.register("post_iteration", grab)
-    trainer.run()
-    fresh, fresh_gens, _ = _fvi.build_run(cfg)
-    fresh.load_state_dict(saved["trainer"])
-    for g, st in zip(fresh_gens, saved["gens"]):
-        g.set_state(st)
+    trainer, fresh = continued_after(make_cfg(*TINY, "population=2", "learner.iterations=3"), 0)
     fresh.run()
     a, b = trainer.state_dict(), fresh.state_dict()
     for key, w in a["value"].items():

@@ -88,16 +88,13 @@ def test_learner_i_of_a_population_equals_a_single_run_with_seed_s_plus_i(tmp_pa
 
 # ---- 5. resumes -------------------------------------------------------------------------------
 
-def test_a_state_taken_after_an_iteration_continues_exactly():
-    """In-process: the trainer's state and the generators after iteration 2 of 3 (with a
-    running-average frozen value, Adam's moments and roll-out states that depend on the value),
-    loaded into a fresh run, end bit-equal to the uninterrupted run."""
-    cfg = make_cfg(*TINY, *ROLLOUTS, "population=2", "learner.iterations=3",
-                   "learner.polyak=0.5")
+def continued_after(cfg, k: int):
+    """The run of ``cfg`` and a fresh one loaded with its trainer's state and generators taken
+    after iteration ``k`` (0-based), run to the end: ``(uninterrupted, continued)``."""
     saved = {}
 
-    def grab(trainer, k):
-        if k == 1:                   # V' = (V_0 + V_1) / 2 here: not the start's copy of V_0
+    def grab(trainer, i):
+        if i == k:
             saved["trainer"] = copy.deepcopy(trainer.state_dict())
             saved["gens"] = [g.get_state() for g in gens]
 
@@ -108,6 +105,16 @@ def test_a_state_taken_after_an_iteration_continues_exactly():
     fresh.load_state_dict(saved["trainer"])
     for g, s in zip(fresh_gens, saved["gens"]):
         g.set_state(s)
+    return trainer, fresh
+
+
+def test_a_state_taken_after_an_iteration_continues_exactly():
+    """In-process: the trainer's state and the generators after iteration 2 of 3 (with a
+    running-average frozen value, Adam's moments and roll-out states that depend on the value),
+    loaded into a fresh run, end bit-equal to the uninterrupted run."""
+    cfg = make_cfg(*TINY, *ROLLOUTS, "population=2", "learner.iterations=3",
+                   "learner.polyak=0.5")
+    trainer, fresh = continued_after(cfg, 1)  # V' = (V_0 + V_1) / 2: not the start's copy of V_0
     assert fresh.completed == 2
     fresh.run()
     assert fresh.completed == 3
