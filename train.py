@@ -24,6 +24,7 @@ import os
 import re
 import shutil
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TextIO
@@ -320,15 +321,20 @@ def say_interrupted(summary: dict, run_dir: Path) -> None:
 def resume_in_place(argv: list[str]) -> list[str]:
     """The command line with ``hydra.run.dir`` set to the directory of the checkpoint it
     resumes (one run, one directory, one TensorBoard run: its ``progress.csv`` and
-    ``train.log`` appended to, its ``tb/`` given the new events, its ``.hydra/`` the resuming
-    command's config), unless it sets ``hydra.run.dir`` itself or is a sweep (``-m``)."""
+    ``train.log`` appended to, its ``tb/`` given the new events), unless it sets
+    ``hydra.run.dir`` itself or is a sweep (``-m``). The resuming command's config goes to
+    ``.hydra/resume-<time>/``, beside the run's own ``.hydra/`` config, which evaluate, the
+    export and the printed resume command read: a resume that is refused changes nothing."""
     if any(a in ("-m", "--multirun") or a.split("=", 1)[0] == "hydra.run.dir" for a in argv):
         return argv
     resume = [a.split("=", 1)[1] for a in argv if a.split("=", 1)[0] == "resume"]
     if not resume or resume[-1].strip("'\"") in ("", "null"):
         return argv
     folder = str(Path(resume[-1].strip("'\"")).parent).replace("\\", "\\\\").replace("'", "\\'")
-    return [*argv, f"hydra.run.dir='{folder}'"]
+    extra = [f"hydra.run.dir='{folder}'"]
+    if not any(a.split("=", 1)[0] == "hydra.output_subdir" for a in argv):
+        extra.append(f"hydra.output_subdir=.hydra/resume-{time.strftime('%Y%m%d-%H%M%S')}")
+    return [*argv, *extra]
 
 
 if __name__ == "__main__":
