@@ -135,9 +135,8 @@ class Evaluation:
         best = self.best is None or score > self.best
         if best:
             self.best = score
-        self.save(self.run_dir / "checkpoint.pt")
-        if best:
-            self.save(self.run_dir / "best.pt")
+            self.save(self.run_dir / "best.pt")        # first: a kill between the two saves
+        self.save(self.run_dir / "checkpoint.pt")      # leaves the best on disk already
 
     def state_dict(self) -> dict:
         return {"best": list(self.best) if self.best is not None else None,

@@ -139,8 +139,10 @@ def headline(summary: dict) -> str:
     if not finite:
         return f"{held} | final {goal}: none finite"
     if goal == "return":
+        episodes = summary.get("final_test_episodes", 1)
+        each = f" x {episodes} episodes" if episodes > 1 else ""
         return (f"{held} | final mean return {statistics.fmean(finite):.1f} over "
-                f"{len(finite)} learners")
+                f"{len(finite)} learners{each}")
     return f"{held} | final {goal} median {statistics.median(finite):.2f}"
 
 

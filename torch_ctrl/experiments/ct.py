@@ -309,6 +309,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     steps = env_steps_budget(cfg)
     if not cfg.get("resume"):                    # a new run's file (a resumed one appends)
         (run_dir / "progress.csv").unlink(missing_ok=True)
+        (run_dir / "best.pt").unlink(missing_ok=True)     # an earlier run's, in this directory
     progress = ProgressCSV(run_dir / "progress.csv", progress_fields(goal, trainer.model.learns))
     reporter = TrialReporter(cfg, logger, run_dir, goal, getattr(plant, "goal_unit", " s"),
                              progress)
@@ -387,7 +388,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         summary["final_test_episodes"] = episodes
         logger.scalar(f"eval/test_{goal}", float(test.history[goal][:, 0].mean()), x)
         logger.scalar("eval/test_success_rate", summary["test_success_rate"], x)
-    summary["objective"] = summary["success_rate"]       # for sweeps (conf/hydra/sweeper/)
+    # for sweeps (conf/hydra/sweeper/): the end-of-training test where it ran, not the first
+    # successes of the exploring trials (issue 31: a sweep optimises what exists at the end)
+    summary["objective"] = summary.get("final_held_rate", summary["success_rate"])
     summary["objective_direction"] = "maximize"
     write_json(run_dir / "summary.json", summary)       # before the figures: kept if they fail
     if cfg.learner.test_trial and cfg.logger.figures:
