@@ -23,9 +23,8 @@ learner:
   goal_fraction: 0.25
   test_every: 5
 approximator:
-  learn_peak: false     # V* fixed at tau_v rho(goal, 0): with V* learned (experiment=cartpole_fvi's
-                        # choice) the value fit drifted over the last iterations on the fitted
-                        # model, 11 of 16 held; fixed, 4 of 4 on seeds 0-3 (docs/fvi.md)
+  learn_peak: false     # V* fixed at tau_v rho(goal, 0): 13 of 16 held; learned (experiment=
+                        # cartpole_fvi's choice) 11 of 16 (docs/fvi.md; both drift late)
 policy:
   c: 0.03
 logger:
