@@ -364,7 +364,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         "first_success_trial": first,
         "first_success_trial_median": median_first_success(first),
         goal: [[None if math.isnan(v) else round(v, 4) for v in row] for row in
-               h[goal].tolist()],
+               (h[goal] if steps is None else h[goal][:, :int(trainer.completed.max())]
+                ).tolist()],                   # a step-bounded history's spare slots left out
         "learner_steps_per_s": trainer.learner_steps / max(trainer.wall_s, 1e-9),
         "wall_s": trainer.wall_s,
         "status": ("interrupted" if stop.signal else "diverged" if trainer.diverged
@@ -458,8 +459,8 @@ def figures(logger: RunLogger, trainer: CTTrainer, test: CTTrainer, step: int,
     goal = plant.goal_name
     logger.figure("figures/value_function",
                   viz.value_function(trainer.learner.value, learner, plant, states), step)
-    logger.figure(f"figures/{goal}", viz.time_in_goal(trainer.history[goal], plant.success_time,
-                                                      goal), step)
+    ran = trainer.history[goal][:, :max(1, int(trainer.completed.max()))]   # no spare slots
+    logger.figure(f"figures/{goal}", viz.time_in_goal(ran, plant.success_time, goal), step)
     logger.figure("figures/test_trial", viz.test_trial(states, plant.dt, plant, learner), step)
     logger.figure("figures/test_action", viz.actions(actions, plant.dt, plant.u_max,
                                                      viz.action_label(plant), learner), step)
