@@ -107,3 +107,18 @@ def test_direct_use_without_a_penalty_says_what_to_do():
         Spring8().trials(1, [torch.Generator()], torch.float64)
     trials = Spring8().with_default_penalty(1.0).trials(1, [torch.Generator()], torch.float64)
     assert trials.plant.penalty_reward < -8.0
+
+
+def test_a_run_says_the_penalty_it_derived_and_keeps_it_in_its_summary(tmp_path, capsys):
+    from torch_ctrl import experiments
+    summary = experiments.run(make_cfg("env=pendulum", "env.penalty_reward=null", "trials=1",
+                                       "population=1", "env.trial_time=0.5",
+                                       "logger.figures=false", "logger.tensorboard=false"),
+                              tmp_path)
+    derived = -1.0 / (1 - math.exp(-1.0))
+    assert summary["penalty_reward_derived"] == pytest.approx(derived)
+    assert f"env.penalty_reward: none given, derived {derived:.4g}" in capsys.readouterr().out
+    given = experiments.run(make_cfg("env=pendulum", "trials=1", "population=1",
+                                     "env.trial_time=0.5", "logger.figures=false",
+                                     "logger.tensorboard=false"), tmp_path / "given")
+    assert "penalty_reward_derived" not in given                 # the class's -1 was used

@@ -128,6 +128,18 @@ def with_default_penalty(cfg: DictConfig, plant):
     return plant.with_default_penalty(require_positive(cfg, "learner.tau_v"))
 
 
+def derived_penalty(cfg: DictConfig, plant) -> float | None:
+    """The ``penalty_reward`` ``with_default_penalty`` derived for this run, or ``None`` where
+    the config or the plant's class gave one (a run says the derived value: it depends on
+    ``learner.tau_v``)."""
+    if "penalty_reward" in cfg.env:
+        derived = cfg.env.penalty_reward is None                 # null: asks for the default
+    else:
+        own = {f.name: f.default for f in fields(plant)} if is_dataclass(plant) else {}
+        derived = own.get("penalty_reward", 0.0) is None
+    return float(plant.penalty_reward) if derived else None
+
+
 def test_episodes(cfg: DictConfig) -> int:
     """``env.test_episodes``: the greedy test episodes per learner after training (1 where the
     plant's YAML gives none: a plant with a fixed start repeats it; ``conf/env/gym.yaml``: 10,

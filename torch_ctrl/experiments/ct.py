@@ -342,6 +342,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     bound = f"{cfg.trials} trials" if steps is None else f"{steps:,} env steps per learner"
     print(f"{plant_name(plant)}: population {P}, {bound}, "
           f"{type(trainer.learner.value).__name__} value, {cfg.model.kind} model", flush=True)
+    penalty = _plant.derived_penalty(cfg, plant)
+    if penalty is not None:
+        print(f"env.penalty_reward: none given, derived {penalty:.4g} at learner.tau_v="
+              f"{cfg.learner.tau_v} (failing no better than holding the region's worst state; "
+              f"docs/plants.md)", flush=True)
     _save(run_dir / "checkpoint.pt", trainer, gens, cfg)       # a good state to fall back on
     reporter.start(trainer)
     try:
@@ -374,6 +379,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     }
     if steps is not None:
         summary["env_steps_budget"] = steps
+    if penalty is not None:
+        summary["penalty_reward_derived"] = penalty
     if stop.signal:
         summary["interrupted_by"] = stop.signal
     if evaluation is not None:
