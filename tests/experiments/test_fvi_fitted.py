@@ -164,3 +164,10 @@ def test_progress_csv_has_a_row_per_iteration_and_a_resume_continues_it(tmp_path
     assert [int(r["env_steps"]) for r in rows] == [100, 200, 300]   # one act of 100 each
     assert all(float(r["model_error"]) >= 0 for r in rows)
     assert rows[-1]["held_rate"] != "" and rows[-1]["test_t_up"] != ""
+
+
+def test_absorbing_failures_is_refused_where_the_plant_has_no_failed():
+    with pytest.raises(ConfigError, match="learner.failures=absorb ends roll-outs"):
+        experiments.validate(make_cfg("env=gym", "env.id=Pendulum-v1", "learner=fvi",
+                                      "model=fitted", "approximator=mlp",
+                                      "learner.failures=absorb"))

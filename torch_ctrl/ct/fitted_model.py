@@ -27,7 +27,7 @@ Every learner's members use only that learner's generator and data: the populati
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import torch
 
@@ -49,7 +49,7 @@ class FittedNetwork:
     fitted: bool
     P: int
 
-    def parameters(self):
+    def parameters(self) -> Iterator[torch.nn.Parameter]:
         return self.network.parameters()
 
     def set_scale(self, buffer: ReplayBuffer, generators: Sequence[torch.Generator]) -> None:

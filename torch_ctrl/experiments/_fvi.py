@@ -67,6 +67,10 @@ def validate(cfg: DictConfig) -> None:
                           "goal_peaked)")
     build.require_goal(cfg, plant)
     validate_learner(cfg)
+    if cfg.learner.failures == "absorb" and not callable(getattr(design, "failed", None)):
+        raise ConfigError(f"learner.failures=absorb ends roll-outs where the plant says a state "
+                          f"failed: {plant_id(cfg)} has no failed(x) (use learner.failures="
+                          f"ignore)")
     if cfg.learner.failures == "absorb" and float(getattr(design, "penalty_time", 1.0)) == 0:
         raise ConfigError("learner.failures=absorb reads env.penalty_reward as a rate kept "
                           "forever: with env.penalty_time=0 it is a one-off reward (use "

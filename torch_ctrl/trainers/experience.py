@@ -23,13 +23,20 @@ model, their optimizers, the step count): a resume continues exactly.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import torch
+
+from torch_ctrl.approximators import Approximator
 
 from torch_ctrl.ct.fitted_model import FittedModel, FittedReward
 from torch_ctrl.ct.fvi import value_and_gradient
 from torch_ctrl.ct.policy import ValueGradientPolicy
 from torch_ctrl.ct.replay import ReplayBuffer
+from torch_ctrl.systems.plant import Plant
+
+if TYPE_CHECKING:                        # the trainer that calls it (no import cycle at run time)
+    from torch_ctrl.trainers.fvi_trainer import FVITrainer
 
 SEED_RANGE = 2 ** 31     # a Gymnasium reset seed drawn from a learner's generator
 
@@ -51,7 +58,7 @@ class Experience:
         env_steps: the budget of environment steps per learner, or ``None``.
     """
 
-    def __init__(self, plant, policy: ValueGradientPolicy, model: FittedModel,
+    def __init__(self, plant: Plant, policy: ValueGradientPolicy, model: FittedModel,
                  reward: FittedReward | None, buffer: ReplayBuffer,
                  optimizers: list[torch.optim.Optimizer], generators: list[torch.Generator],
                  act_every: int, steps: int, noise: float, fit_steps: int, fit_batch: int,
@@ -73,7 +80,7 @@ class Experience:
     def due(self, iteration: int) -> bool:
         return not self.spent and iteration % self.act_every == 0
 
-    def __call__(self, trainer) -> dict[str, torch.Tensor]:
+    def __call__(self, trainer: FVITrainer) -> dict[str, torch.Tensor]:
         """One trial per learner and the fits (module docstring): per learner, the trial's
         return (``explore_return``) and the model's held-out error (``model_error``)."""
         start = time.perf_counter()
@@ -92,7 +99,7 @@ class Experience:
         return [torch.Generator().manual_seed(int(torch.randint(SEED_RANGE, (1,), generator=g)))
                 for g in self.generators]
 
-    def act(self, value) -> torch.Tensor:
+    def act(self, value: Approximator) -> torch.Tensor:
         """``steps`` steps of every learner into the buffer (cut at the budget): their return
         ``(P,)``, the reward rates times ``dt`` and a failure's one-off penalty as it is."""
         env = self.plant.trials(self.P, self._seeded(), self.dtype, self.device)

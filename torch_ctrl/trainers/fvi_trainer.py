@@ -33,6 +33,7 @@ import torch
 from torch_ctrl.approximators import Approximator
 from torch_ctrl.ct.fvi import FittedValueIteration
 from torch_ctrl.trainers.ct_trainer import History
+from torch_ctrl.trainers.experience import Experience
 
 ITERATION_METRICS = ("fit_loss", "target_mean")
 Hook = Callable[..., None]
@@ -63,7 +64,8 @@ class FVITrainer:
                  generators: list[torch.Generator], iterations: int, epochs: int, batch: int,
                  polyak: float = 1.0, test: Callable[["FVITrainer"], dict] | None = None,
                  test_every: int = 1, on_divergence: str = "freeze", plant: object = None,
-                 step_scale: torch.Tensor | None = None, experience=None) -> None:
+                 step_scale: torch.Tensor | None = None,
+                 experience: Experience | None = None) -> None:
         if on_divergence not in ("freeze", "stop"):
             raise ValueError(f"on_divergence must be 'freeze' or 'stop', got {on_divergence!r}")
         if not 0.0 < polyak <= 1.0:
