@@ -135,13 +135,18 @@ class FittedModel(FittedNetwork):
         self._last: tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]] | None = None
 
     # --- the dynamics -----------------------------------------------------------------------
-    def _members(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Size]:
-        """``x (P, ..., n)`` -> ``(P E, B, n)`` (each learner's states to each of its members)
-        and the batch shape ``...``."""
-        batch = x.shape[1:-1]
-        flat = x.reshape(self.P, 1, -1, self.state_dim)
-        return flat.expand(-1, self.E, -1, -1).reshape(self.P * self.E, -1,
-                                                       self.state_dim), batch
+    def _decode(self, out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The networks' outputs ``(P, E, B, n + n m)`` as every member's ``s a_e``
+        ``(P, E, B, n)`` and ``s B_e / u_max`` ``(P, E, B, n, m)``."""
+        n, m = self.state_dim, self.action_dim
+        s = self.scale[:, None, None, :]
+        return s * out[..., :n], s[..., None] * out[..., n:].view(*out.shape[:-1], n, m) \
+            / self.u_max
+
+    def _outputs(self, xe: torch.Tensor) -> torch.Tensor:
+        """The networks at member ``e``'s states ``xe[:, e]`` ``(P, E, B, n)``."""
+        flat = xe.reshape(self.P * self.E, -1, self.state_dim)
+        return self.network(flat).view(self.P, self.E, flat.shape[1], -1)
 
     def drift_and_gain(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Every member's ``s a_e(x)`` ``(P, E, B, n)`` and ``s B_e(x) / u_max``
@@ -151,12 +156,8 @@ class FittedModel(FittedNetwork):
         last = self._last
         if last is not None and last[0] is x and not torch.is_grad_enabled():
             return last[1]
-        xm, _ = self._members(x)
-        out = self.network(xm).view(self.P, self.E, xm.shape[1], -1)
-        n, m = self.state_dim, self.action_dim
-        s = self.scale[:, None, None, :]
-        result = (s * out[..., :n],
-                  s[..., None] * out[..., n:].view(*out.shape[:-1], n, m) / self.u_max)
+        xe = x.reshape(self.P, 1, -1, self.state_dim).expand(-1, self.E, -1, -1)
+        result = self._decode(self._outputs(xe))
         self._last = None if torch.is_grad_enabled() else (x, result)
         return result
 
@@ -198,13 +199,10 @@ class FittedModel(FittedNetwork):
     def own_steps(self, xe: torch.Tensor, ue: torch.Tensor) -> torch.Tensor:
         """Member ``e``'s state after ``dt`` from its own states ``xe[:, e]`` ``(P, E, B, n)``
         with ``ue[:, e]`` held."""
-        n, m = self.state_dim, self.action_dim
 
-        def f(xx: torch.Tensor, uu: torch.Tensor) -> torch.Tensor:
-            flat = xx.reshape(self.P * self.E, -1, n)
-            out = self.network(flat).view(self.P, self.E, flat.shape[1], -1)
-            gain = out[..., n:].view(*out.shape[:-1], n, m) / self.u_max
-            return self.scale[:, None, None, :] * (out[..., :n] + (gain @ uu[..., None])[..., 0])
+        def f(xx: torch.Tensor, uu: torch.Tensor) -> torch.Tensor:   # members on their own
+            a, b = self._decode(self._outputs(xx))
+            return a + (b @ uu[..., None])[..., 0]
 
         if self.integrator == "euler":
             return xe + self.dt * f(xe, ue)
